@@ -1,0 +1,3 @@
+//! hsv-synth: uncertainty modelling, structured singular value analysis and
+//! fixed-structure robust synthesis for elastic high-speed vehicles.
+pub mod linalg;

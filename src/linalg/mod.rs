@@ -1,0 +1,1 @@
+//! Dense linear algebra helpers built on faer.
