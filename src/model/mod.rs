@@ -4,6 +4,7 @@
 //! model G_rigid of seed Fig. 6) and signal scaling G_s = S_out⁻¹ G S_in (seed
 //! Eqs. (3a)/(3b) insist on scaled signals).
 
+pub mod expr;
 mod freqresp;
 mod poles;
 mod residualize;
