@@ -1,7 +1,7 @@
 //! State-space core: frequency response against a direct complex solve, poles of a
 //! closed-form system, residualization preserves DC gain, scaling, pole-hitting grids.
 
-#![allow(non_snake_case)]
+#![allow(non_snake_case, clippy::needless_range_loop)]
 
 use faer::linalg::solvers::Solve;
 use faer::Mat;
@@ -30,8 +30,7 @@ fn random_system(seed: u64, n: usize, m: usize, p: usize) -> StateSpace {
 fn direct(sys: &StateSpace, w: f64) -> CMat {
     let n = sys.n_states();
     let M: CMat = Mat::from_fn(n, n, |i, j| {
-        c64::new(if i == j { 0.0 } else { 0.0 }, if i == j { w } else { 0.0 })
-            - c64::new(sys.a()[(i, j)], 0.0)
+        c64::new(0.0, if i == j { w } else { 0.0 }) - c64::new(sys.a()[(i, j)], 0.0)
     });
     let B: CMat = Mat::from_fn(n, sys.n_inputs(), |i, j| c64::new(sys.b()[(i, j)], 0.0));
     let X = M.partial_piv_lu().solve(&B);

@@ -5,6 +5,9 @@
 use faer::{Mat, MatRef};
 use thiserror::Error;
 
+mod rank;
+pub use rank::{rank_equilibrated, RANK_TOLERANCE};
+
 pub use faer::c64;
 
 /// A dense complex matrix (column-major, faer).

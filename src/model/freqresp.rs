@@ -167,8 +167,8 @@ impl FrequencyResponder {
         let (p, n, m) = (self.Ct.nrows(), self.Ct.ncols(), self.D.ncols());
         Ok(Mat::from_fn(p, m, |i, j| {
             let mut acc = c64::new(self.D[(i, j)], 0.0);
-            for k in 0..n {
-                acc += X[k][j] * self.Ct[(i, k)];
+            for (k, xk) in X.iter().enumerate().take(n) {
+                acc += xk[j] * self.Ct[(i, k)];
             }
             acc
         }))

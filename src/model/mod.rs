@@ -6,12 +6,14 @@
 
 pub mod expr;
 mod freqresp;
+mod parametric;
 mod poles;
 mod residualize;
 mod scaling;
 mod statespace;
 
 pub use freqresp::{log_grid, FrequencyResponder, FrequencyResponse, DEFAULT_POLE_TOLERANCE};
+pub use parametric::{EntryDependence, Jacobian, MatrixName, Parameter, ParametricPlant};
 pub use poles::{Pole, Stability};
 pub use statespace::StateSpace;
 

@@ -42,7 +42,7 @@ impl StateSpace {
         if !r.is_empty() {
             let s = Arr.singular_values().map_err(|_| singular())?;
             let (hi, lo) = (s[0], s[s.len() - 1]);
-            if !(lo > 1e-13 * hi.max(f64::MIN_POSITIVE)) {
+            if lo.is_nan() || lo <= 1e-13 * hi.max(f64::MIN_POSITIVE) {
                 return Err(singular());
             }
         }
