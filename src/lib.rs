@@ -1,4 +1,23 @@
-//! hsv-synth: uncertainty modelling, structured singular value analysis and
-//! fixed-structure robust synthesis for elastic high-speed vehicles.
+//! # hsv-synth
+//!
+//! Uncertainty modelling, structured singular value (μ) analysis and fixed-structure
+//! robust synthesis for elastic high-speed vehicles, after the paper "Uncertainty
+//! Modeling for Multivariable-Control Robustness Analysis of Elastic High-Speed
+//! Vehicles" (the seed).
+//!
+//! - [`model`]: LTI models ẋ = Ax + Bu, y = Cx + Du, frequency response
+//!   G(jω) = C(jωI − A)⁻¹B + D, poles, residualization (the rigid-body model), scaling
+//!   G_s = S_out⁻¹ G S_in, and the parametric plant G(δ) with exact Jacobians
+//!   ∂A/∂δ_i, ∂B/∂δ_i, ∂C/∂δ_i, ∂D/∂δ_i (seed Eq. (6)).
+//! - [`problem`]: the problem file (TOML) and its validation.
+//! - [`linalg`]: faer-based dense helpers, and the BLAS/LAPACK subset clarabel's SDP
+//!   cone needs, served by faer (no system library).
+//! - [`cli`]: the `hsv-synth` command-line program.
+
+pub mod cli;
+pub mod error;
 pub mod linalg;
 pub mod model;
+pub mod problem;
+
+pub use error::Error;

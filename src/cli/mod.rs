@@ -1,0 +1,18 @@
+//! The command-line program: clap arguments → validated options → library calls →
+//! terminal output and reports.
+
+mod args;
+mod check;
+
+pub use args::{Cli, Command};
+
+use crate::error::Error;
+use clap::Parser;
+
+/// Runs the program with the process arguments; `main` only prints the error chain.
+pub fn run() -> Result<(), Error> {
+    let cli = Cli::parse();
+    match cli.command {
+        Command::Check { problem, unscaled } => check::run(&problem, unscaled),
+    }
+}

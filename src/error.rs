@@ -1,0 +1,33 @@
+//! The crate's error: one variant family per module, and the exit code each maps to
+//! (0 success, 1 failed analysis, 2 bad input; architecture.md).
+
+use thiserror::Error;
+
+#[derive(Debug, Error)]
+pub enum Error {
+    /// A problem or input file that is not valid (exit code 2).
+    #[error(transparent)]
+    Input(#[from] crate::problem::InputError),
+    /// A model operation on valid input that cannot be carried out (exit code 2: the
+    /// input asks for something undefined, such as a frequency on a pole).
+    #[error(transparent)]
+    Model(#[from] crate::model::ModelError),
+    /// A file could not be written (exit code 1).
+    #[error("cannot write {path}: {source}")]
+    Write {
+        path: std::path::PathBuf,
+        source: std::io::Error,
+    },
+    /// An analysis that ran but failed (exit code 1).
+    #[error("{0}")]
+    Analysis(String),
+}
+
+impl Error {
+    pub fn exit_code(&self) -> i32 {
+        match self {
+            Error::Input(_) | Error::Model(_) => 2,
+            Error::Write { .. } | Error::Analysis(_) => 1,
+        }
+    }
+}

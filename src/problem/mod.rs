@@ -1,0 +1,102 @@
+//! Problem files: the TOML schema (serde, with spans), and its validation into a
+//! [`Problem`] whose every error names the file, line, column, field and what would be
+//! valid. A problem declares the signals (with scales), the nominal A, B, C, D, the
+//! uncertain parameters δ_i (range as a fraction of nominal, group such as p1/p2), how
+//! matrix entries depend on the multipliers 1 + δ_i, the states to residualize for the
+//! rigid-body model, and the analysis grid.
+
+mod location;
+mod schema;
+mod validate;
+
+pub use location::{InputError, Source};
+
+use crate::model::{ParametricPlant, StateSpace};
+use serde::Serialize;
+use std::path::{Path, PathBuf};
+
+/// A named signal with its unit and scale (largest expected change; 1 when unscaled).
+#[derive(Debug, Clone, Serialize)]
+pub struct Signal {
+    pub name: String,
+    pub unit: String,
+    pub scale: f64,
+}
+
+/// Frequency grid and sampling settings of the analyses.
+#[derive(Debug, Clone, Serialize)]
+pub struct AnalysisSettings {
+    /// lowest frequency of the grid, rad/s (default 0.01)
+    pub omega_min_rad_s: f64,
+    /// highest frequency of the grid, rad/s (default 1000)
+    pub omega_max_rad_s: f64,
+    /// number of logarithmically spaced frequencies (default 500)
+    pub omega_points: usize,
+    /// number of random parameter samples (default 200, as the seed)
+    pub samples: usize,
+    /// control-effectiveness uncertainty of Δ_cs = G_rigid·diag(±c) (default 0.2)
+    pub control_power_uncertainty: f64,
+}
+
+impl Default for AnalysisSettings {
+    fn default() -> Self {
+        Self {
+            omega_min_rad_s: 0.01,
+            omega_max_rad_s: 1000.0,
+            omega_points: 500,
+            samples: 200,
+            control_power_uncertainty: 0.2,
+        }
+    }
+}
+
+/// A validated problem.
+#[derive(Debug, Clone)]
+pub struct Problem {
+    pub path: PathBuf,
+    pub name: String,
+    pub description: String,
+    pub seed: u64,
+    pub states: Vec<Signal>,
+    pub inputs: Vec<Signal>,
+    pub outputs: Vec<Signal>,
+    pub plant: ParametricPlant,
+    /// states eliminated (residualized) in the rigid-body model
+    pub rigid_states: Vec<String>,
+    pub analysis: AnalysisSettings,
+    /// things that are allowed but probably not meant (e.g. a parameter nothing depends on)
+    pub warnings: Vec<InputError>,
+}
+
+impl Problem {
+    /// Reads and validates a problem file.
+    pub fn load(path: &Path) -> Result<Problem, InputError> {
+        let text = std::fs::read_to_string(path).map_err(|e| InputError {
+            file: path.to_path_buf(),
+            line: 1,
+            column: 1,
+            field: String::new(),
+            message: format!("cannot read the problem file: {e}"),
+        })?;
+        Self::parse(path, &text)
+    }
+
+    /// Validates problem text; `path` is used in error messages.
+    pub fn parse(path: &Path, text: &str) -> Result<Problem, InputError> {
+        validate::validate(&Source::new(path, text))
+    }
+
+    pub fn input_scales(&self) -> Vec<f64> {
+        self.inputs.iter().map(|s| s.scale).collect()
+    }
+    pub fn output_scales(&self) -> Vec<f64> {
+        self.outputs.iter().map(|s| s.scale).collect()
+    }
+
+    /// The nominal model in scaled signals G_s = S_out⁻¹ Ḡ S_in.
+    pub fn nominal_scaled(&self) -> Result<StateSpace, crate::model::ModelError> {
+        self.plant
+            .nominal()
+            .scaled(&self.input_scales(), &self.output_scales())
+    }
+}
