@@ -1,0 +1,46 @@
+#!/usr/bin/env python3
+"""Dev-only timing of SLICOT AB13MD (slycot) on the structures of benches/mu_bounds.rs,
+so the README's ratios are measured side by side with our bounds in one run
+(benches/compare_ab13md.sh). Prints one JSON object: {case: median seconds}.
+
+    pip install slycot==0.7.1 numpy
+    python3 benches/ab13md_timing.py
+"""
+import json
+import statistics
+import sys
+import time
+
+import numpy as np
+import slycot
+from slycot import ab13md
+
+
+def median_time(z, nblock, itype, budget_s=3.0, min_runs=3, max_runs=200):
+    times = []
+    start = time.perf_counter()
+    while len(times) < max_runs and (len(times) < min_runs or time.perf_counter() - start < budget_s):
+        t0 = time.perf_counter()
+        ab13md(z, nblock, itype)
+        times.append(time.perf_counter() - t0)
+    return statistics.median(times), len(times)
+
+
+def main():
+    sizes = [int(a) for a in sys.argv[1:]] or [3, 14, 23, 50, 100]
+    rng = np.random.default_rng(1)
+    out = {"slycot_version": slycot.__version__, "numpy_version": np.__version__, "cases": {}}
+    for kind, itype_value in (("complex", 2), ("real", 1)):
+        for k in sizes:
+            z = rng.standard_normal((k, k)) + 1j * rng.standard_normal((k, k))
+            nblock = np.ones(k, dtype=np.int64)
+            itype = np.full(k, itype_value, dtype=np.int64)
+            t, runs = median_time(z, nblock, itype)
+            out["cases"][f"{kind}_scalars_{k}"] = {"median_s": t, "runs": runs}
+            print(f"{kind}_scalars_{k}: {t*1e3:.3f} ms ({runs} runs)", file=sys.stderr)
+    json.dump(out, sys.stdout, indent=1)
+    sys.stdout.write("\n")
+
+
+if __name__ == "__main__":
+    main()
