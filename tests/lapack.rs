@@ -1160,11 +1160,27 @@ fn dsyevr_argument_errors_and_small_workspace() {
         call(b'V', b'A', b'U', nn, 0.0, 0.0, 0, 0, nn, lw, liw - 1),
         -20
     );
-    // non-finite input is reported, not propagated
+    // non-finite input propagates as NaN eigenpairs (no iteration on it)
+    for &(jobz, range, il, iu, m) in &[
+        (b'N', b'A', 0, 0, n),
+        (b'V', b'I', 2, 4, 3),
+        (b'V', b'V', 0, 0, 0),
+    ] {
+        let mut A = S.clone();
+        A.set(1, 3, f64::NAN);
+        let e = unsafe { syevr(jobz, range, b'U', &mut A, -10.0, 10.0, il, iu, 1) };
+        assert_eq!((e.info, e.m), (0, m));
+        assert!(e.w[..m].iter().all(|x| x.is_nan()));
+        if jobz == b'V' {
+            assert!((0..m).all(|j| (0..n).all(|i| e.z.at(i, j).is_nan())));
+            assert!(e.z.padding_intact());
+        }
+    }
     let mut A = S.clone();
-    A.set(1, 3, f64::NAN);
-    let e = unsafe { syevr(b'N', b'A', b'U', &mut A, 0.0, 0.0, 0, 0, 0) };
-    assert_eq!(e.info, 1);
+    A.set(0, 0, f64::INFINITY);
+    let e = unsafe { syevr(b'N', b'A', b'L', &mut A, 0.0, 0.0, 0, 0, 0) };
+    assert_eq!(e.info, 0);
+    assert!(e.w.iter().all(|x| x.is_nan()));
     // ... but NaN in the unreferenced triangle is fine
     let mut A = S.clone();
     A.set(3, 1, f64::NAN);

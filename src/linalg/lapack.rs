@@ -55,9 +55,13 @@
 //! - `dsyevr_` ignores `abstol` (faer always computes to full precision) and
 //!   reports `isuppz` as the actual first/last nonzero row of each computed
 //!   eigenvector (LAPACK typically reports `1..n` after back-transformation).
-//! - On input containing NaN or ±Inf, `dsyevr_` and `dgesvd_` return
-//!   `info = 1` (treated as "no convergence") and `dgesdd_` returns
-//!   `info = -4` (as LAPACK ≥ 3.7 does); outputs are then left untouched.
+//! - Non-finite input (NaN or ±Inf in the referenced part of `A`) is not
+//!   handed to faer's iterations: `dsyevr_` returns NaN for every selected
+//!   eigenvalue and eigenvector (`m` = number selected, none for
+//!   `range = 'V'`) with `info = 0`, i.e. the NaN propagates as it would
+//!   through the reference code; `dgesdd_` returns `info = -4` (as LAPACK
+//!   ≥ 3.7 does) and `dgesvd_` `info = 1` ("no convergence"), leaving the
+//!   outputs untouched.
 //! - `A` is never destroyed: on exit it holds its input, except where LAPACK
 //!   defines its contents (factors for `dpotrf_`/`dgesv_`, the `'O'` singular
 //!   vectors for `dgesdd_`/`dgesvd_`). When `dpotrf_` fails (`info > 0`) `A`
@@ -983,7 +987,26 @@ pub unsafe extern "C" fn dsyevr_(
         // faer reads the lower triangle; the upper one is the lower of Aᵀ.
         let A = if upper { A.transpose() } else { A };
         if !all_finite(A, Some(false)) {
-            return 1;
+            // Propagate instead of iterating on garbage: every selected
+            // eigenvalue (and vector) is NaN. 'V' selects none, since no NaN
+            // lies in (vl, vu].
+            let found = if vbounds.is_some() {
+                0
+            } else {
+                (ihi - ilo) as usize
+            };
+            for j in 0..found {
+                *w.add(j) = f64::NAN;
+            }
+            if wantz {
+                mmut(z, nu, found, ldz as usize).fill(f64::NAN);
+                for j in 0..found {
+                    *isuppz.add(2 * j) = 1;
+                    *isuppz.add(2 * j + 1) = n;
+                }
+            }
+            *m = found as c_int;
+            return 0;
         }
         let mut s = Diag::<f64>::zeros(nu);
         let mut u = if wantz {
