@@ -1655,3 +1655,103 @@ fn svd_clarabel_call_pattern() {
         );
     }
 }
+
+/// Sizes above the shim's sequential threshold, so faer runs in parallel.
+#[test]
+fn large_problems_take_the_parallel_path() {
+    let mut r = rng(20);
+    let n = 200;
+    // dsyrk / dsyr2k: lower triangle only, strict upper untouched
+    let A = M::rand(&mut r, n, 150, 1);
+    let B = M::rand(&mut r, n, 150, 1);
+    let mut C = M::rand(&mut r, n, n, 2);
+    let C0 = C.clone();
+    unsafe {
+        bs::dsyr2k_(
+            &ch(b'L'),
+            &ch(b'N'),
+            &200,
+            &150,
+            &0.5,
+            A.p(),
+            &A.ldi(),
+            B.p(),
+            &B.ldi(),
+            &0.0,
+            C.pm(),
+            &C.ldi(),
+        )
+    };
+    let S = A.repad(0).mul(&B.t());
+    let want = M::from_fn(n, n, 0, |i, j| 0.5 * (S.at(i, j) + S.at(j, i)));
+    check_tri(&C, &want, &C0, false, "large dsyr2k");
+    let mut C = C0.clone();
+    unsafe {
+        bs::dsyrk_(
+            &ch(b'U'),
+            &ch(b'N'),
+            &200,
+            &150,
+            &1.0,
+            A.p(),
+            &A.ldi(),
+            &1.0,
+            C.pm(),
+            &C.ldi(),
+        )
+    };
+    let AAt = A.repad(0).mul(&A.t());
+    let want = M::from_fn(n, n, 0, |i, j| AAt.at(i, j) + C0.at(i, j));
+    check_tri(&C, &want, &C0, true, "large dsyrk");
+
+    // dpotrf + dpotrs
+    let S = random_spd(&mut r, n);
+    let mut F = tri_only(&S, true, 3);
+    assert_eq!(unsafe { potrf(b'U', &mut F) }, 0);
+    let B0 = M::rand(&mut r, n, 150, 0);
+    let mut X = B0.clone();
+    let mut info = -1;
+    unsafe {
+        ls::dpotrs_(
+            &ch(b'U'),
+            &200,
+            &150,
+            F.p(),
+            &F.ldi(),
+            X.pm(),
+            &X.ldi(),
+            &mut info,
+        )
+    };
+    assert_eq!(info, 0);
+    assert_close(&S.mul(&X), &B0, 1e-11, "large dpotrs");
+
+    // dgesv
+    let G = M::rand(&mut r, n, n, 0);
+    let mut LU = G.repad(1);
+    let mut X = B0.clone();
+    let mut ipiv = vec![0; n];
+    assert_eq!(unsafe { gesv(&mut LU, &mut X, &mut ipiv) }, 0);
+    assert_close(&G.mul(&X), &B0, 1e-10, "large dgesv");
+
+    // dsyevr
+    let Sym = random_sym(&mut r, n);
+    let mut A = tri_only(&Sym, false, 0);
+    let e = unsafe { syevr(b'V', b'A', b'L', &mut A, 0.0, 0.0, 0, 0, 1) };
+    assert_eq!((e.info, e.m), (0, n));
+    let Z = e.z.repad(0);
+    let ZW = M::from_fn(n, n, 0, |i, j| Z.at(i, j) * e.w[j]);
+    assert_close(&Sym.mul(&Z), &ZW, 1e-11, "large dsyevr residual");
+
+    // dgesdd
+    let A0 = M::rand(&mut r, n, 120, 0);
+    let e = unsafe { run_svd(true, b'S', 0, &A0, 1) };
+    assert_eq!(e.info, 0);
+    check_svd(
+        &A0,
+        &e.s,
+        Some(e.u.sub(n, 120)),
+        Some(e.vt.sub(120, 120)),
+        "large dgesdd",
+    );
+}
