@@ -49,9 +49,18 @@
 //! # Not supported / differences from reference LAPACK
 //!
 //! - Single precision (`sgemm_`, `ssyevr_`, ...) is not served: clarabel
-//!   references the `s*` symbols only from its `f32` instantiations, which a
-//!   linker with section garbage collection drops unless an `f32` SDP solver
-//!   is actually used. Complex routines are not served either.
+//!   references the `s*` symbols only from its `f32` instantiations, which the
+//!   linker's section garbage collection drops unless an `f32` solver is
+//!   actually built (a `DefaultSolver::<f32>` would fail to link with
+//!   undefined `sgemm_`, `ssyevr_`, `spotrf_`, ...). Complex routines are not
+//!   served either.
+//!
+//! Of the routines above, clarabel 0.11's `f64` solver reaches `dgemm_`,
+//! `dsyrk_`, `dsyr2k_` (every PSD cone), `dpotrf_`, `dsyevr_` (`jobz = 'N'`,
+//! `range = 'A'`, `uplo = 'U'`), `dgesdd_` (`jobz = 'S'`, square) for cones
+//! of order ≥ 4, and `dpotrs_` (chordal dual completion). `dgesvd_` is linked
+//! but only used by an SVD algorithm no setting selects; `dgemv_`, `dsymv_`
+//! and `dgesv_` are declared by clarabel but not referenced by its solver.
 //! - `dsyevr_` ignores `abstol` (faer always computes to full precision) and
 //!   reports `isuppz` as the actual first/last nonzero row of each computed
 //!   eigenvector (LAPACK typically reports `1..n` after back-transformation).
