@@ -5,6 +5,9 @@
 use faer::{Mat, MatRef};
 use thiserror::Error;
 
+/// The BLAS/LAPACK subset clarabel's SDP cone calls, served by faer.
+#[cfg(not(feature = "system-lapack"))]
+pub mod lapack;
 mod rank;
 pub use rank::{rank_equilibrated, RANK_TOLERANCE};
 
