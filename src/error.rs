@@ -18,6 +18,10 @@ pub enum Error {
         path: std::path::PathBuf,
         source: std::io::Error,
     },
+    /// A report that could not be built or written: a non-finite value for the output,
+    /// or a file system error naming the path (exit code 1).
+    #[error(transparent)]
+    Report(#[from] crate::report::ReportError),
     /// An analysis that ran but failed (exit code 1).
     #[error("{0}")]
     Analysis(String),
@@ -27,7 +31,7 @@ impl Error {
     pub fn exit_code(&self) -> i32 {
         match self {
             Error::Input(_) | Error::Model(_) => 2,
-            Error::Write { .. } | Error::Analysis(_) => 1,
+            Error::Write { .. } | Error::Report(_) | Error::Analysis(_) => 1,
         }
     }
 }

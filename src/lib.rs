@@ -12,6 +12,8 @@
 //! - [`problem`]: the problem file (TOML) and its validation.
 //! - [`linalg`]: faer-based dense helpers, and the BLAS/LAPACK subset clarabel's SDP
 //!   cone needs, served by faer (no system library).
+//! - [`report`]: report.json, CSV, Markdown and terminal tables, SVG plots; files
+//!   written atomically.
 //! - [`cli`]: the `hsv-synth` command-line program.
 
 pub mod cli;
@@ -19,5 +21,6 @@ pub mod error;
 pub mod linalg;
 pub mod model;
 pub mod problem;
+pub mod report;
 
 pub use error::Error;

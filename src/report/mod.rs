@@ -1,0 +1,93 @@
+//! Writers for what `analyze` and `design` produce: `report.json`, CSV tables such as
+//! `additive.csv`, and Markdown and terminal tables (architecture.md, "Output contract").
+//!
+//! Everything here is pure string building except [`OutputDir`] and the `write_*`
+//! functions, which write each file atomically (a temporary file in the same directory,
+//! then a rename) so a reader never sees a half-written report. The output contract
+//! forbids NaN: [`CsvTable`] refuses non-finite values and names the column and row.
+//!
+//! - [`csv`]: [`CsvTable`], numeric tables with a header, shortest round-trip floats.
+//! - [`json`]: [`write_atomic`], [`write_json_pretty`] and [`OutputDir`].
+//! - [`markdown`]: [`Table`], as a Markdown table or an aligned terminal table.
+
+pub mod csv;
+pub mod json;
+pub mod markdown;
+
+pub use csv::CsvTable;
+pub use json::{write_atomic, write_json_pretty, OutputDir};
+pub use markdown::{display_width, Align, Border, Table};
+
+use std::path::PathBuf;
+use thiserror::Error;
+
+/// What can go wrong when building or writing a report.
+#[derive(Debug, Error)]
+pub enum ReportError {
+    /// The output contract has no NaN or ±∞; `row` is the 1-based data row (the header
+    /// is not counted).
+    #[error("column `{column}` has the non-finite value {value} in data row {row}; the output contract allows only finite numbers")]
+    NonFinite {
+        column: String,
+        row: usize,
+        value: f64,
+    },
+    #[error("data row {row} has {got} values, the header has {expected} columns")]
+    RowLength {
+        row: usize,
+        got: usize,
+        expected: usize,
+    },
+    #[error("column `{column}` has {got} values, the first column `{first}` has {expected}")]
+    ColumnLength {
+        column: String,
+        got: usize,
+        first: String,
+        expected: usize,
+    },
+    #[error("CSV column {index} (1-based) has the name `{name}`: {why}")]
+    BadHeader {
+        index: usize,
+        name: String,
+        why: &'static str,
+    },
+    #[error("CSV line {line}: {why}")]
+    Parse { line: usize, why: String },
+    #[error("output file name `{name}` is not valid: {why}")]
+    BadName { name: String, why: &'static str },
+    #[error("cannot create directory {path}: {source}")]
+    CreateDir {
+        path: PathBuf,
+        source: std::io::Error,
+    },
+    #[error("cannot write {path}: {source}")]
+    Write {
+        path: PathBuf,
+        source: std::io::Error,
+    },
+    #[error("cannot write {path} as JSON: {source}")]
+    Json {
+        path: PathBuf,
+        source: serde_json::Error,
+    },
+}
+
+/// The floor of [`to_db`], in dB: what a magnitude of exactly 0 (or below 10⁻²⁰) maps to.
+///
+/// −400 dB is far below anything a double-precision frequency response resolves
+/// (σ̄ ≈ 10⁻¹⁶ relative is −320 dB), so it never hides a real value, and it is finite, so
+/// it passes the output contract and plots as the bottom of the page rather than a gap.
+pub const DB_FLOOR: f64 = -400.0;
+
+/// 20 log₁₀(x) in dB for a magnitude x ≥ 0, floored at [`DB_FLOOR`] (so `to_db(0.0)` is
+/// −400 dB, never −∞ or NaN). `to_db(f64::INFINITY)` is +∞.
+///
+/// A negative or NaN `x` is not a magnitude; it gives NaN so the mistake is not hidden,
+/// and [`CsvTable`] then refuses it with the column and row named.
+pub fn to_db(x: f64) -> f64 {
+    if x.is_nan() || x < 0.0 {
+        f64::NAN
+    } else {
+        (20.0 * x.log10()).max(DB_FLOOR)
+    }
+}
