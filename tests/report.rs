@@ -1,7 +1,311 @@
-//! tests/report: CSV refuses non-finite values and round-trips exactly; atomic writes; tables.
+//! tests/report: SVG plots are well-formed and carry their ticks, legend and markers;
+//! CSV refuses non-finite values and round-trips exactly; atomic writes; tables.
 
-use hsv_synth::report::{to_db, Align, Border, CsvTable, OutputDir, ReportError, Table, DB_FLOOR};
+use hsv_synth::report::{
+    to_db, Align, Border, CsvTable, LinePlot, Marker, OutputDir, ReportError, Series, Table,
+    DB_FLOOR,
+};
 use std::path::PathBuf;
+
+// ---------- SVG ----------
+
+fn bode_plot() -> LinePlot {
+    let omega: Vec<f64> = (0..=200)
+        .map(|k| 10f64.powf(-2.0 + 5.0 * k as f64 / 200.0))
+        .collect();
+    let mut plot = LinePlot::new("σ̄ of G", "Frequency (rad/s)", "Magnitude (dB)");
+    plot.x_log = true;
+    for zeta in [0.05, 0.3] {
+        let y = omega
+            .iter()
+            .map(|&w| to_db(324.0 / (324.0 - w * w).hypot(2.0 * zeta * 18.0 * w)))
+            .collect();
+        plot.series
+            .push(Series::new(format!("zeta {zeta}"), omega.clone(), y));
+    }
+    plot.vertical_markers
+        .push(Marker::new(17.6, "elastic mode 17.6 rad/s"));
+    plot.vertical_markers
+        .push(Marker::new(1.46, "unstable pole 1.46 rad/s"));
+    plot
+}
+
+/// Parse as XML (panics with the document on failure) and check every number in a
+/// coordinate attribute is finite and on the 800×500 canvas (give or take a stroke).
+fn check_svg(svg: &str) -> roxmltree::Document<'_> {
+    let doc = roxmltree::Document::parse(svg).unwrap_or_else(|e| panic!("invalid XML: {e}\n{svg}"));
+    let root = doc.root_element();
+    assert_eq!(root.tag_name().name(), "svg");
+    assert_eq!(root.attribute("viewBox"), Some("0 0 800 500"));
+    assert_eq!(root.attribute("font-family"), Some("sans-serif"));
+    for node in doc.descendants().filter(|n| n.is_element()) {
+        for attr in node.attributes() {
+            let numeric = matches!(
+                attr.name(),
+                "x" | "y" | "x1" | "y1" | "x2" | "y2" | "cx" | "cy" | "width" | "height" | "points"
+            );
+            if !numeric {
+                continue;
+            }
+            for field in attr.value().split([' ', ',']).filter(|f| !f.is_empty()) {
+                let v: f64 = field.parse().unwrap_or_else(|_| {
+                    panic!("{}={:?} is not a number", attr.name(), attr.value())
+                });
+                assert!(
+                    v.is_finite() && (-5.0..=805.0).contains(&v),
+                    "{}={v} is off the canvas",
+                    attr.name()
+                );
+            }
+        }
+    }
+    doc
+}
+
+fn texts(doc: &roxmltree::Document) -> Vec<String> {
+    doc.descendants()
+        .filter(|n| n.has_tag_name("text"))
+        .map(|n| n.text().unwrap_or("").to_string())
+        .collect()
+}
+
+fn polylines(doc: &roxmltree::Document) -> usize {
+    doc.descendants()
+        .filter(|n| n.has_tag_name("polyline"))
+        .count()
+}
+
+#[test]
+fn bode_plot_is_well_formed_and_deterministic() {
+    let plot = bode_plot();
+    let svg = plot.to_svg();
+    check_svg(&svg);
+    assert_eq!(svg, plot.to_svg());
+    assert!(svg.starts_with("<?xml"));
+}
+
+#[test]
+fn log_axis_0_01_to_1000_labels_every_decade() {
+    let doc_text = bode_plot().to_svg();
+    let doc = check_svg(&doc_text);
+    let t = texts(&doc);
+    for label in ["0.01", "0.1", "1", "10", "100", "1000"] {
+        assert!(
+            t.iter().any(|s| s == label),
+            "no tick label {label} in {t:?}"
+        );
+    }
+    // Minor ticks 2..9 × decade: 5 decades × 8 minor grid lines + 6 major ones, drawn
+    // once as a grid line and once as a tick mark.
+    let vertical = doc
+        .descendants()
+        .filter(|n| n.has_tag_name("line") && n.attribute("x1") == n.attribute("x2"))
+        .filter(|n| n.attribute("stroke-dasharray").is_none())
+        .count();
+    assert_eq!(vertical, 2 * (5 * 8 + 6));
+}
+
+#[test]
+fn y_ticks_are_1_2_5_steps() {
+    let mut plot = LinePlot::new("", "", "");
+    plot.series
+        .push(Series::new("s", vec![0.0, 1.0], vec![-73.0, 28.0]));
+    let svg = plot.to_svg();
+    let doc = check_svg(&svg);
+    let t = texts(&doc);
+    // span 101 / 6 ≈ 17 → step 20, axis widened to −80..40.
+    for label in ["−80", "−60", "−40", "−20", "0", "20", "40"] {
+        assert!(t.iter().any(|s| s == label), "no y label {label} in {t:?}");
+    }
+}
+
+#[test]
+fn legend_names_each_series_and_markers_appear() {
+    let svg = bode_plot().to_svg();
+    let doc = check_svg(&svg);
+    let t = texts(&doc);
+    for name in [
+        "zeta 0.05",
+        "zeta 0.3",
+        "elastic mode 17.6 rad/s",
+        "unstable pole 1.46 rad/s",
+    ] {
+        assert!(t.iter().any(|s| s == name), "no text {name:?} in {t:?}");
+    }
+    let dashed_markers = doc
+        .descendants()
+        .filter(|n| n.has_tag_name("line") && n.attribute("stroke-dasharray") == Some("5 4"))
+        .count();
+    assert_eq!(dashed_markers, 2);
+}
+
+#[test]
+fn xml_special_characters_are_escaped() {
+    let mut plot = LinePlot::new("a < b & c > d", "x \"q\"", "y 'q'");
+    plot.series
+        .push(Series::new("<K&L>", vec![1.0, 2.0], vec![0.0, 1.0]));
+    plot.vertical_markers
+        .push(Marker::new(1.5, "pole <&> \u{1} here"));
+    let svg = plot.to_svg();
+    assert!(svg.contains("&lt;K&amp;L&gt;"));
+    let doc = check_svg(&svg);
+    let t = texts(&doc);
+    for s in [
+        "a < b & c > d",
+        "x \"q\"",
+        "y 'q'",
+        "<K&L>",
+        "pole <&>  here",
+    ] {
+        assert!(t.iter().any(|x| x == s), "no text {s:?} in {t:?}");
+    }
+}
+
+#[test]
+fn non_finite_values_break_the_line() {
+    let x: Vec<f64> = (1..=9).map(f64::from).collect();
+    let y = vec![
+        1.0,
+        2.0,
+        f64::NAN,
+        3.0,
+        4.0,
+        f64::INFINITY,
+        5.0,
+        f64::NEG_INFINITY,
+        6.0,
+    ];
+    let mut plot = LinePlot::new("gaps", "x", "y");
+    plot.series.push(Series::new("s", x, y));
+    let svg = plot.to_svg();
+    assert!(!svg.contains("NaN") && !svg.contains("inf"), "{svg}");
+    let doc = check_svg(&svg);
+    // Runs [1,2], [4,5] are lines; 7 and 9 are isolated points, drawn as dots.
+    assert_eq!(polylines(&doc), 2);
+    assert_eq!(
+        doc.descendants()
+            .filter(|n| n.has_tag_name("circle"))
+            .count(),
+        2
+    );
+}
+
+#[test]
+fn db_of_zero_and_non_positive_frequencies_on_a_log_axis() {
+    let mut plot = LinePlot::new("", "ω (rad/s)", "dB");
+    plot.x_log = true;
+    let x = vec![-1.0, 0.0, 0.1, 1.0, 10.0];
+    let y = vec![0.0, 0.0, to_db(0.0), to_db(1.0), to_db(f64::INFINITY)];
+    plot.series.push(Series::new("s", x, y));
+    check_svg(&plot.to_svg());
+}
+
+#[test]
+fn empty_single_point_and_all_nan_series() {
+    let mut empty = LinePlot::new("empty", "x", "y");
+    check_svg(&empty.to_svg());
+    empty.x_log = true;
+    empty.series.push(Series::new("nothing", vec![], vec![]));
+    empty
+        .series
+        .push(Series::new("all nan", vec![1.0, 2.0], vec![f64::NAN; 2]));
+    let doc_text = empty.to_svg();
+    let doc = check_svg(&doc_text);
+    assert_eq!(polylines(&doc), 0);
+
+    for x_log in [false, true] {
+        let mut single = LinePlot::new("one", "x", "y");
+        single.x_log = x_log;
+        single.series.push(Series::new("p", vec![10.0], vec![-3.0]));
+        let svg = single.to_svg();
+        let doc = check_svg(&svg);
+        assert_eq!(
+            doc.descendants()
+                .filter(|n| n.has_tag_name("circle"))
+                .count(),
+            1
+        );
+    }
+}
+
+#[test]
+fn huge_and_tiny_ranges_stay_on_the_canvas() {
+    let cases: Vec<(bool, Vec<f64>, Vec<f64>)> = vec![
+        (true, vec![1e-300, 1e300], vec![-1e300, 1e300]),
+        (
+            true,
+            vec![f64::MIN_POSITIVE, f64::MAX],
+            vec![f64::MAX, -f64::MAX],
+        ),
+        (false, vec![0.0, 1e-12, 2e-12], vec![1.0, 1.0 + 1e-15, 1.0]),
+        (false, vec![-1e308, 1e308], vec![5e-324, 0.0]),
+        (true, vec![2.0, 3.0, 8.0], vec![1e-7, 3e-7, 2e-7]),
+        (false, vec![1.0, 2.0, 3.0], vec![1e9, 3e9, 2e9]),
+    ];
+    for (x_log, x, y) in cases {
+        let mut plot = LinePlot::new("range", "x", "y");
+        plot.x_log = x_log;
+        plot.series.push(Series::new("s", x.clone(), y.clone()));
+        let svg = plot.to_svg();
+        check_svg(&svg);
+        assert!(svg.len() < 200_000, "{x:?} {y:?}: {} bytes", svg.len());
+    }
+}
+
+#[test]
+fn y_range_clips_data_in_data_space() {
+    let mut plot = LinePlot::new("clip", "x", "y");
+    plot.y_range = Some((-10.0, 10.0));
+    plot.x_range = Some((0.0, 3.0));
+    plot.series.push(Series::new(
+        "s",
+        vec![0.0, 1.0, 2.0, 3.0],
+        vec![0.0, 1e200, -1e200, 5.0],
+    ));
+    plot.vertical_markers
+        .push(Marker::new(99.0, "off the axis"));
+    let svg = plot.to_svg();
+    let doc = check_svg(&svg);
+    // The line leaves and re-enters the area twice: three visible pieces.
+    assert_eq!(polylines(&doc), 3);
+    // A marker beyond the given x range is not drawn (without x_range the axis would
+    // widen to show it).
+    assert!(!texts(&doc).iter().any(|t| t == "off the axis"));
+}
+
+#[test]
+fn legend_moves_outside_when_every_corner_has_data() {
+    let x: Vec<f64> = (0..=100).map(|k| k as f64 / 100.0).collect();
+    let mut plot = LinePlot::new("full", "x", "y");
+    for level in [0.03, 0.97] {
+        plot.series.push(Series::new(
+            format!("flat {level}"),
+            x.clone(),
+            vec![level; x.len()],
+        ));
+    }
+    plot.y_range = Some((0.0, 1.0));
+    let svg = plot.to_svg();
+    let doc = check_svg(&svg);
+    let frame = doc
+        .descendants()
+        .find(|n| n.has_tag_name("rect") && n.attribute("stroke") == Some("#333333"))
+        .unwrap();
+    let right: f64 = frame.attribute("x").unwrap().parse::<f64>().unwrap()
+        + frame.attribute("width").unwrap().parse::<f64>().unwrap();
+    let legend_text_x: f64 = doc
+        .descendants()
+        .find(|n| n.has_tag_name("text") && n.text() == Some("flat 0.03"))
+        .unwrap()
+        .attribute("x")
+        .unwrap()
+        .parse()
+        .unwrap();
+    assert!(
+        legend_text_x > right,
+        "legend at {legend_text_x}, plot ends at {right}"
+    );
+}
 
 // ---------- dB ----------
 
@@ -137,7 +441,7 @@ fn output_dir_writes_atomically_and_lists_what_it_wrote() {
     let mut t = CsvTable::new(["omega_rad_s", "sigma_G_db"]).unwrap();
     t.push_row([1.0, -3.0]).unwrap();
     out.write_csv("additive.csv", &t).unwrap();
-    out.write_str("plots/sigma.txt", "σ̄\n").unwrap();
+    out.write_svg("plots/sigma.svg", &bode_plot()).unwrap();
 
     // Overwrite: new content, listed once, no temporary files left.
     out.write_str("report.json", "{}\n").unwrap();
@@ -146,13 +450,13 @@ fn output_dir_writes_atomically_and_lists_what_it_wrote() {
         "{}\n"
     );
     assert_eq!(dir_listing(&root), ["additive.csv", "plots", "report.json"]);
-    assert_eq!(dir_listing(&root.join("plots")), ["sigma.txt"]);
+    assert_eq!(dir_listing(&root.join("plots")), ["sigma.svg"]);
     assert_eq!(
         out.written(),
         [
             root.join("report.json"),
             root.join("additive.csv"),
-            root.join("plots/sigma.txt")
+            root.join("plots/sigma.svg")
         ]
     );
     let summary = out.summary();

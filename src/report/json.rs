@@ -5,7 +5,7 @@
 //! file systems we run on, so another tool reading `report.json` sees the old file or
 //! the new one, never half of one. On error the temporary file is removed.
 
-use super::{CsvTable, ReportError};
+use super::{CsvTable, LinePlot, ReportError};
 use serde::Serialize;
 use std::fs;
 use std::io::Write;
@@ -143,6 +143,10 @@ impl OutputDir {
 
     pub fn write_csv(&mut self, name: &str, table: &CsvTable) -> Result<PathBuf, ReportError> {
         self.write_bytes(name, table.to_csv_string().as_bytes())
+    }
+
+    pub fn write_svg(&mut self, name: &str, plot: &LinePlot) -> Result<PathBuf, ReportError> {
+        self.write_bytes(name, plot.to_svg().as_bytes())
     }
 
     fn target(&self, name: &str) -> Result<PathBuf, ReportError> {

@@ -1,11 +1,14 @@
 //! Writers for what `analyze` and `design` produce: `report.json`, CSV tables such as
-//! `additive.csv`, and Markdown and terminal tables (architecture.md, "Output contract").
+//! `additive.csv`, Markdown and terminal tables, and SVG line plots of σ̄ and μ over
+//! frequency (architecture.md, "Output contract").
 //!
 //! Everything here is pure string building except [`OutputDir`] and the `write_*`
 //! functions, which write each file atomically (a temporary file in the same directory,
 //! then a rename) so a reader never sees a half-written report. The output contract
 //! forbids NaN: [`CsvTable`] refuses non-finite values and names the column and row.
 //!
+//! - [`svg`]: [`LinePlot`], a Bode-style plot (log frequency axis in rad/s, dB axis,
+//!   vertical markers at modes and poles), written by hand; no plotting crate, no fonts.
 //! - [`csv`]: [`CsvTable`], numeric tables with a header, shortest round-trip floats.
 //! - [`json`]: [`write_atomic`], [`write_json_pretty`] and [`OutputDir`].
 //! - [`markdown`]: [`Table`], as a Markdown table or an aligned terminal table.
@@ -13,10 +16,12 @@
 pub mod csv;
 pub mod json;
 pub mod markdown;
+pub mod svg;
 
 pub use csv::CsvTable;
 pub use json::{write_atomic, write_json_pretty, OutputDir};
 pub use markdown::{display_width, Align, Border, Table};
+pub use svg::{Colour, Dash, LinePlot, LineStyle, Marker, Series, OKABE_ITO};
 
 use std::path::PathBuf;
 use thiserror::Error;
