@@ -5,6 +5,7 @@
 //! matrix entries depend on the multipliers 1 + δ_i, the states to residualize for the
 //! rigid-body model, and the analysis grid.
 
+pub mod json_path;
 mod location;
 mod schema;
 mod validate;
