@@ -12,6 +12,8 @@
 //! - [`problem`]: the problem file (TOML) and its validation.
 //! - [`linalg`]: faer-based dense helpers, and the BLAS/LAPACK subset clarabel's SDP
 //!   cone needs, served by faer (no system library).
+//! - [`uncertainty`]: additive Δa* (seed Eq. (5)), Δ_rigid, Δ_cs, the structured LFT
+//!   (Eqs. (6)–(8)) with P and Q22, and the seed's assumption checks.
 //! - [`cli`]: the `hsv-synth` command-line program.
 
 pub mod cli;
@@ -19,5 +21,6 @@ pub mod error;
 pub mod linalg;
 pub mod model;
 pub mod problem;
+pub mod uncertainty;
 
 pub use error::Error;

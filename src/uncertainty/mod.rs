@@ -1,0 +1,55 @@
+//! Uncertainty models of the seed's sections "Uncertainty Model" and "Analysis of the
+//! Uncertainty Models", as data a report or a μ sweep can use:
+//!
+//! - [`additive`]: the unstructured additive set Δa* = {G^i − Ḡ} from random parameter
+//!   samples and its bound σ̄(Δa*) = sup_i σ̄(G^i(jω) − Ḡ(jω)) (seed Eq. (5), Fig. 5), in
+//!   total, per parameter and per group.
+//! - [`rigid`]: neglected elastic dynamics Δ_rigid = Ḡ − G_rigid, the parametric + rigid
+//!   bound sup_i σ̄(G^i − G_rigid) (Fig. 6), and the control-effectiveness uncertainty
+//!   Δ_cs = G_rigid·diag(±c) (Fig. 7).
+//! - [`factor`] and [`lft`]: the first-order structured model (Eq. (6)), the rank-minimal
+//!   factorization of each Jacobian (Fig. 4, Eq. (7)), the block structure (Eq. (8)) and
+//!   the interconnection P with P11 = Ḡ, P12, P21, P22.
+//! - [`q22`]: Q22 for a controller u = −K1 y + K2 (r − y), unstructured and structured.
+//! - [`assumptions`]: the seed's assumptions (Nyquist pole-count invariance, stability of
+//!   Δa, nominal closed-loop stability, small linearization error, independence) checked
+//!   as data, never hidden.
+//!
+//! Everything works in scaled signals G_s = S_out⁻¹ G S_in by default ([`SignalScaling`]);
+//! raw units are one constructor away. μ itself is computed elsewhere (`mu`).
+
+pub mod additive;
+pub mod assumptions;
+mod error;
+pub mod factor;
+pub mod lft;
+pub mod q22;
+pub mod rigid;
+mod scaling;
+pub mod small;
+pub mod table;
+
+pub use additive::{
+    additive_bounds, AdditiveBounds, AdditiveSettings, RefineSettings, Refinement, Sample,
+    SourceBound, SourceKind,
+};
+pub use assumptions::{check_assumptions, AssumptionCheck, AssumptionInputs, CheckStatus};
+pub use error::{UncertaintyError, UncertaintyWarning};
+pub use factor::{factor_equilibrated, LowRank};
+pub use lft::{
+    Factorization, LftModel, LftResponse, LinearizationError, ParameterBlock, ReconstructionError,
+    UncertaintyBlock,
+};
+pub use q22::{closed_loop_poles, ClosedLoopPoles, ControllerResponse, Q22Structured};
+pub use rigid::{rigid_bounds, RigidBounds};
+pub use scaling::{ScalingKind, SignalScaling};
+pub use table::{additive_table, AdditiveTable};
+
+/// 20·log10(x), with −∞ → a floor of −400 dB for exact zeros (so CSV stays numeric).
+pub fn db(x: f64) -> f64 {
+    if x > 0.0 {
+        20.0 * x.log10()
+    } else {
+        -400.0
+    }
+}

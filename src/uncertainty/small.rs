@@ -1,0 +1,286 @@
+//! Small dense kernels for the inner loops of the uncertainty sweeps:
+//! σ̄(M) = √λ_max(MᴴM) (or of MMᴴ, whichever is smaller) with the Gram matrix's
+//! eigenvalues found by cyclic Jacobi rotations, and a partial-pivoting LU solve of small
+//! complex systems. For the 8×3 plant σ̄ is the root of the largest eigenvalue of a 3×3
+//! Hermitian matrix: much cheaper than an SVD, and as accurate for the largest singular
+//! value (λ_max is computed to relative round-off, σ̄ = √λ_max to half of it). Checked
+//! against the SVD in the tests.
+
+use crate::linalg::{c64, CMat};
+use faer::Mat;
+
+/// Sweeps of the cyclic Jacobi method; 3×3 Hermitian matrices converge in 3–5.
+const MAX_SWEEPS: usize = 30;
+
+/// σ̄(M) via the eigenvalues of the smaller Gram matrix. An empty matrix has σ̄ = 0.
+pub fn sigma_max_gram(m: &CMat) -> f64 {
+    let (r, c) = (m.nrows(), m.ncols());
+    if r == 0 || c == 0 {
+        return 0.0;
+    }
+    let k = r.min(c);
+    let mut g = vec![c64::new(0.0, 0.0); k * k];
+    if c <= r {
+        // MᴴM, c×c
+        for i in 0..c {
+            for j in i..c {
+                let mut acc = c64::new(0.0, 0.0);
+                for l in 0..r {
+                    acc += m[(l, i)].conj() * m[(l, j)];
+                }
+                g[i * k + j] = acc;
+                g[j * k + i] = acc.conj();
+            }
+        }
+    } else {
+        // MMᴴ, r×r
+        for i in 0..r {
+            for j in i..r {
+                let mut acc = c64::new(0.0, 0.0);
+                for l in 0..c {
+                    acc += m[(i, l)] * m[(j, l)].conj();
+                }
+                g[i * k + j] = acc;
+                g[j * k + i] = acc.conj();
+            }
+        }
+    }
+    hermitian_lambda_max(&mut g, k).max(0.0).sqrt()
+}
+
+/// Largest eigenvalue of a k×k Hermitian matrix (row-major, overwritten).
+pub fn hermitian_lambda_max(h: &mut [c64], k: usize) -> f64 {
+    match k {
+        0 => return 0.0,
+        1 => return h[0].re,
+        2 => {
+            let (a, b, g) = (h[0].re, h[3].re, h[1].norm());
+            let mid = 0.5 * (a + b);
+            let half = 0.5 * (a - b);
+            return mid + half.hypot(g);
+        }
+        _ => {}
+    }
+    let scale: f64 = (0..k).map(|i| h[i * k + i].re.abs()).sum::<f64>();
+    if scale == 0.0 {
+        return 0.0;
+    }
+    for _ in 0..MAX_SWEEPS {
+        let off: f64 = (0..k)
+            .flat_map(|i| (i + 1..k).map(move |j| (i, j)))
+            .map(|(i, j)| h[i * k + j].norm_sqr())
+            .sum();
+        if off.sqrt() <= f64::EPSILON * scale * 1e-2 {
+            break;
+        }
+        for p in 0..k {
+            for q in p + 1..k {
+                let g = h[p * k + q];
+                let ga = g.norm();
+                if ga == 0.0 {
+                    continue;
+                }
+                // unitary diagonal similarity making h_pq real: column q × φ̄, row q × φ
+                let phi = g / ga;
+                for i in 0..k {
+                    h[i * k + q] *= phi.conj();
+                }
+                for j in 0..k {
+                    h[q * k + j] *= phi;
+                }
+                // real Jacobi rotation (Numerical Recipes convention) on the Hermitian matrix
+                let (a, b) = (h[p * k + p].re, h[q * k + q].re);
+                let theta = (b - a) / (2.0 * ga);
+                let t = if theta == 0.0 {
+                    1.0
+                } else {
+                    theta.signum() / (theta.abs() + (theta * theta + 1.0).sqrt())
+                };
+                let c = 1.0 / (t * t + 1.0).sqrt();
+                let s = t * c;
+                for r in 0..k {
+                    if r == p || r == q {
+                        continue;
+                    }
+                    let hrp = h[r * k + p];
+                    let hrq = h[r * k + q];
+                    let nrp = hrp * c - hrq * s;
+                    let nrq = hrp * s + hrq * c;
+                    h[r * k + p] = nrp;
+                    h[p * k + r] = nrp.conj();
+                    h[r * k + q] = nrq;
+                    h[q * k + r] = nrq.conj();
+                }
+                h[p * k + p] = c64::new(a - t * ga, 0.0);
+                h[q * k + q] = c64::new(b + t * ga, 0.0);
+                h[p * k + q] = c64::new(0.0, 0.0);
+                h[q * k + p] = c64::new(0.0, 0.0);
+            }
+        }
+    }
+    (0..k)
+        .map(|i| h[i * k + i].re)
+        .fold(f64::NEG_INFINITY, f64::max)
+}
+
+/// Solves A X = B for square A by LU with partial pivoting; `None` if a pivot is at or
+/// below `rel_singular`·max|A| (A numerically singular).
+pub fn solve_small(a: &CMat, b: &CMat, rel_singular: f64) -> Option<CMat> {
+    let n = a.nrows();
+    debug_assert_eq!(a.ncols(), n);
+    debug_assert_eq!(b.nrows(), n);
+    let nr = b.ncols();
+    let mut m: Vec<c64> = (0..n * n).map(|idx| a[(idx / n, idx % n)]).collect();
+    let mut x: Vec<c64> = (0..n * nr).map(|idx| b[(idx / nr, idx % nr)]).collect();
+    let amax = m.iter().map(|z| z.norm()).fold(0.0, f64::max);
+    let tiny = rel_singular * amax.max(f64::MIN_POSITIVE);
+    for k in 0..n {
+        let piv = (k..n)
+            .max_by(|&i, &j| m[i * n + k].norm().total_cmp(&m[j * n + k].norm()))
+            .unwrap_or(k);
+        if m[piv * n + k].norm() <= tiny {
+            return None;
+        }
+        if piv != k {
+            for j in 0..n {
+                m.swap(k * n + j, piv * n + j);
+            }
+            for j in 0..nr {
+                x.swap(k * nr + j, piv * nr + j);
+            }
+        }
+        let d = m[k * n + k];
+        for i in k + 1..n {
+            let l = m[i * n + k] / d;
+            if l == c64::new(0.0, 0.0) {
+                continue;
+            }
+            for j in k..n {
+                let t = m[k * n + j];
+                m[i * n + j] -= l * t;
+            }
+            for j in 0..nr {
+                let t = x[k * nr + j];
+                x[i * nr + j] -= l * t;
+            }
+        }
+    }
+    for i in (0..n).rev() {
+        let d = m[i * n + i];
+        for j in 0..nr {
+            let mut acc = x[i * nr + j];
+            for l in i + 1..n {
+                acc -= m[i * n + l] * x[l * nr + j];
+            }
+            x[i * nr + j] = acc / d;
+        }
+    }
+    Some(Mat::from_fn(n, nr, |i, j| x[i * nr + j]))
+}
+
+/// A B for complex matrices (small sizes; plain loops beat a general GEMM here).
+pub fn matmul(a: &CMat, b: &CMat) -> CMat {
+    debug_assert_eq!(a.ncols(), b.nrows());
+    let (r, k, c) = (a.nrows(), a.ncols(), b.ncols());
+    let mut out = Mat::zeros(r, c);
+    for j in 0..c {
+        for l in 0..k {
+            let blj = b[(l, j)];
+            if blj == c64::new(0.0, 0.0) {
+                continue;
+            }
+            for i in 0..r {
+                out[(i, j)] += a[(i, l)] * blj;
+            }
+        }
+    }
+    out
+}
+
+/// A − B (same shape).
+pub fn sub(a: &CMat, b: &CMat) -> CMat {
+    Mat::from_fn(a.nrows(), a.ncols(), |i, j| a[(i, j)] - b[(i, j)])
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::linalg::sigma_max;
+    use rand::{Rng, SeedableRng};
+    use rand_chacha::ChaCha8Rng;
+
+    fn random(rng: &mut ChaCha8Rng, r: usize, c: usize) -> CMat {
+        Mat::from_fn(r, c, |_, _| {
+            c64::new(rng.gen_range(-1.0..1.0), rng.gen_range(-1.0..1.0))
+        })
+    }
+
+    #[test]
+    fn gram_sigma_max_matches_svd_on_random_and_graded_matrices() {
+        let mut rng = ChaCha8Rng::seed_from_u64(7);
+        for &(r, c) in &[
+            (8, 3),
+            (3, 8),
+            (1, 1),
+            (2, 5),
+            (5, 2),
+            (4, 4),
+            (36, 3),
+            (6, 6),
+        ] {
+            for trial in 0..50 {
+                let mut m = random(&mut rng, r, c);
+                if trial % 3 == 0 {
+                    // graded rows, as unscaled plant rows are
+                    for i in 0..r {
+                        let s = 10f64.powi((i as i32 % 5) * 2 - 4);
+                        for j in 0..c {
+                            m[(i, j)] *= s;
+                        }
+                    }
+                }
+                if trial % 5 == 1 && c >= 2 {
+                    // rank one: repeated zero eigenvalues of the Gram matrix
+                    for i in 0..r {
+                        let v = m[(i, 0)];
+                        for j in 0..c {
+                            m[(i, j)] = v * (j as f64 + 1.0);
+                        }
+                    }
+                }
+                let svd = sigma_max(m.as_ref()).unwrap().sigma;
+                let gram = sigma_max_gram(&m);
+                assert!(
+                    (svd - gram).abs() <= 1e-13 * svd,
+                    "{r}×{c} trial {trial}: svd {svd} gram {gram}"
+                );
+            }
+        }
+    }
+
+    #[test]
+    fn gram_sigma_max_of_equal_singular_values() {
+        // unitary × 2: all singular values equal (a degenerate Jacobi case)
+        let mut m = CMat::zeros(3, 3);
+        m[(0, 1)] = c64::new(0.0, 2.0);
+        m[(1, 2)] = c64::new(-2.0, 0.0);
+        m[(2, 0)] = c64::new(2.0_f64.sqrt(), 2.0_f64.sqrt());
+        assert!((sigma_max_gram(&m) - 2.0).abs() < 1e-15);
+        assert_eq!(sigma_max_gram(&CMat::zeros(4, 3)), 0.0);
+    }
+
+    #[test]
+    fn small_solve_reproduces_right_hand_side_and_flags_singular() {
+        let mut rng = ChaCha8Rng::seed_from_u64(3);
+        let a = random(&mut rng, 5, 5);
+        let b = random(&mut rng, 5, 2);
+        let x = solve_small(&a, &b, 1e-14).unwrap();
+        let r = sub(&matmul(&a, &x), &b);
+        assert!(sigma_max(r.as_ref()).unwrap().sigma < 1e-13);
+        let mut s = a.clone();
+        for j in 0..5 {
+            s[(4, j)] = s[(3, j)] * 2.0;
+        }
+        assert!(solve_small(&s, &b, 1e-12).is_none());
+    }
+}
