@@ -12,6 +12,10 @@ pub enum Error {
     /// input asks for something undefined, such as a frequency on a pole).
     #[error(transparent)]
     Model(#[from] crate::model::ModelError),
+    /// An uncertainty model that cannot be built: bad settings or controller sizes (exit
+    /// code 2), or a controller whose loop is singular or ill posed (exit code 1).
+    #[error(transparent)]
+    Uncertainty(#[from] crate::uncertainty::UncertaintyError),
     /// A file could not be written (exit code 1).
     #[error("cannot write {path}: {source}")]
     Write {
@@ -27,6 +31,7 @@ impl Error {
     pub fn exit_code(&self) -> i32 {
         match self {
             Error::Input(_) | Error::Model(_) => 2,
+            Error::Uncertainty(e) => e.exit_code(),
             Error::Write { .. } | Error::Analysis(_) => 1,
         }
     }

@@ -55,6 +55,17 @@ pub enum UncertaintyError {
     Model(#[from] ModelError),
 }
 
+impl UncertaintyError {
+    /// 1 for a failed analysis (a singular or ill-posed loop for a given controller), 2 for
+    /// bad input (architecture.md).
+    pub fn exit_code(&self) -> i32 {
+        match self {
+            UncertaintyError::SingularReturnDifference { .. } | UncertaintyError::IllPosedLoop => 1,
+            _ => 2,
+        }
+    }
+}
+
 /// Things that are allowed but that a reader must see.
 #[derive(Debug, Clone, PartialEq, serde::Serialize)]
 #[serde(tag = "kind", rename_all = "snake_case")]
