@@ -14,6 +14,8 @@
 //!   cone needs, served by faer (no system library).
 //! - [`report`]: report.json, CSV, Markdown and terminal tables, SVG plots; files
 //!   written atomically.
+//! - [`uncertainty`]: additive Δa* (seed Eq. (5)), Δ_rigid, Δ_cs, the structured LFT
+//!   (Eqs. (6)–(8)) with P and Q22, and the seed's assumption checks.
 //! - [`cli`]: the `hsv-synth` command-line program.
 
 pub mod cli;
@@ -22,5 +24,6 @@ pub mod linalg;
 pub mod model;
 pub mod problem;
 pub mod report;
+pub mod uncertainty;
 
 pub use error::Error;
