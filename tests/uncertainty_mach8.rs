@@ -7,6 +7,7 @@
 
 use hsv_synth::model::log_grid;
 use hsv_synth::problem::Problem;
+use hsv_synth::report::to_db as db;
 use hsv_synth::uncertainty::*;
 use std::path::Path;
 use std::sync::OnceLock;

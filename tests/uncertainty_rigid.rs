@@ -6,6 +6,7 @@
 use hsv_synth::linalg::c64;
 use hsv_synth::model::log_grid;
 use hsv_synth::problem::Problem;
+use hsv_synth::report::{additive_table, to_db as db};
 use hsv_synth::uncertainty::*;
 use std::path::Path;
 
@@ -88,24 +89,24 @@ fn table_has_the_contract_columns() {
     let r = rigid_bounds(&pr.plant, &pr.rigid_states, &sc, &om, &deltas, 0.2).unwrap();
     let t = additive_table(&a, &r).unwrap();
     assert_eq!(
-        t.header,
+        t.header(),
         [
             "omega_rad_s",
             "sigma_G_db",
             "total_db",
             "k_db",
-            "default_db",
             "rigid_db",
             "param_plus_rigid_db",
-            "control_power_db"
+            "control_power_db",
+            "default_db"
         ]
         .map(String::from)
         .to_vec(),
         "{:?}",
-        t.header
+        t.header()
     );
-    assert_eq!(t.rows.len(), 5);
-    let csv = t.to_csv();
+    assert_eq!(t.rows().len(), 5);
+    let csv = t.to_csv_string();
     assert_eq!(csv.lines().count(), 6);
-    assert!((t.rows[2][5] - db(r.sigma_rigid_error[2])).abs() < 1e-12);
+    assert!((t.rows()[2][4] - db(r.sigma_rigid_error[2])).abs() < 1e-12);
 }

@@ -71,7 +71,8 @@ fn skip_value(b: &[u8], i: usize) -> Option<usize> {
         }
         _ => {
             let mut j = i;
-            while j < b.len() && !matches!(b[j], b',' | b'}' | b']') && !b[j].is_ascii_whitespace() {
+            while j < b.len() && !matches!(b[j], b',' | b'}' | b']') && !b[j].is_ascii_whitespace()
+            {
                 j += 1;
             }
             Some(j)
@@ -136,10 +137,28 @@ mod tests {
     #[test]
     fn finds_nested_values() {
         let t = r#"{ "a": [1, {"b": "x]"}, [3, 4]], "c": {"d": 5} }"#;
-        assert_eq!(&t[locate(t, &[JsonStep::Key("c"), JsonStep::Key("d")])..][..1], "5");
-        assert_eq!(&t[locate(t, &[JsonStep::Key("a"), JsonStep::Index(2), JsonStep::Index(1)])..][..1], "4");
-        assert_eq!(&t[locate(t, &[JsonStep::Key("a"), JsonStep::Index(1), JsonStep::Key("b")])..][..4], "\"x]\"");
+        assert_eq!(
+            &t[locate(t, &[JsonStep::Key("c"), JsonStep::Key("d")])..][..1],
+            "5"
+        );
+        assert_eq!(
+            &t[locate(
+                t,
+                &[JsonStep::Key("a"), JsonStep::Index(2), JsonStep::Index(1)]
+            )..][..1],
+            "4"
+        );
+        assert_eq!(
+            &t[locate(
+                t,
+                &[JsonStep::Key("a"), JsonStep::Index(1), JsonStep::Key("b")]
+            )..][..4],
+            "\"x]\""
+        );
         // a missing step stops at the deepest value found
-        assert_eq!(&t[locate(t, &[JsonStep::Key("a"), JsonStep::Index(9)])..][..1], "[");
+        assert_eq!(
+            &t[locate(t, &[JsonStep::Key("a"), JsonStep::Index(9)])..][..1],
+            "["
+        );
     }
 }

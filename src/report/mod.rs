@@ -13,11 +13,13 @@
 //! - [`json`]: [`write_atomic`], [`write_json_pretty`] and [`OutputDir`].
 //! - [`markdown`]: [`Table`], as a Markdown table or an aligned terminal table.
 
+pub mod additive_csv;
 pub mod csv;
 pub mod json;
 pub mod markdown;
 pub mod svg;
 
+pub use additive_csv::additive_table;
 pub use csv::CsvTable;
 pub use json::{write_atomic, write_json_pretty, OutputDir};
 pub use markdown::{display_width, Align, Border, Table};

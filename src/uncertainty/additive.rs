@@ -577,7 +577,7 @@ fn refine(
             omega_rad_s: omega[k],
             sampled,
             refined,
-            raise_db: super::db(refined) - super::db(sampled),
+            raise_db: crate::report::to_db(refined) - crate::report::to_db(sampled),
             delta: delta.clone(),
             evaluations,
         });
@@ -606,7 +606,7 @@ fn refine(
         .sigma
         .iter()
         .zip(&sigma_sampled)
-        .map(|(a, b)| super::db(*a) - super::db(*b))
+        .map(|(a, b)| crate::report::to_db(*a) - crate::report::to_db(*b))
         .fold(0.0, f64::max);
     Ok(RefinementReport {
         points,

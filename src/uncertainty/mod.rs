@@ -27,7 +27,6 @@ pub mod q22;
 pub mod rigid;
 mod scaling;
 pub mod small;
-pub mod table;
 
 pub use additive::{
     additive_bounds, AdditiveBounds, AdditiveSettings, RefineSettings, Refinement, Sample,
@@ -43,13 +42,3 @@ pub use lft::{
 pub use q22::{closed_loop_poles, ClosedLoopPoles, ControllerResponse, Q22Structured};
 pub use rigid::{rigid_bounds, RigidBounds};
 pub use scaling::{ScalingKind, SignalScaling};
-pub use table::{additive_table, AdditiveTable};
-
-/// 20·log10(x), with −∞ → a floor of −400 dB for exact zeros (so CSV stays numeric).
-pub fn db(x: f64) -> f64 {
-    if x > 0.0 {
-        20.0 * x.log10()
-    } else {
-        -400.0
-    }
-}
