@@ -24,6 +24,9 @@ use crate::model::{FrequencyResponder, ParametricPlant, StateSpace};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rayon::prelude::*;
+
+/// Called with the number of samples just finished, from any thread.
+pub type Progress<'a> = &'a (dyn Fn(u64) + Sync);
 use serde::Serialize;
 
 /// Settings of [`additive_bounds`].
@@ -235,10 +238,12 @@ pub(crate) fn sweep_samples(
     deltas: &[Vec<f64>],
     omega: &[f64],
     references: &[&[CMat]],
+    progress: Progress<'_>,
 ) -> Result<Vec<SampleSweep>, UncertaintyError> {
     deltas
         .par_iter()
         .map(|d| {
+            progress(1);
             let sys = plant_at(plant, scaling, d)?;
             let unstable_poles = sys.unstable_pole_count()?;
             let r = FrequencyResponder::new(&sys)?;
@@ -320,6 +325,29 @@ pub fn additive_bounds(
     omega_rad_s: &[f64],
     settings: &AdditiveSettings,
 ) -> Result<AdditiveBounds, UncertaintyError> {
+    additive_bounds_with_progress(plant, scaling, omega_rad_s, settings, &|_| {})
+}
+
+/// Number of sample sweeps [`additive_bounds`] runs with these settings (for a progress bar).
+pub fn additive_sample_count(plant: &ParametricPlant, settings: &AdditiveSettings) -> u64 {
+    let mut sources = 1;
+    if settings.per_parameter {
+        sources += plant.parameters().len();
+    }
+    if settings.per_group {
+        sources += groups(plant).len();
+    }
+    (sources * settings.samples) as u64
+}
+
+/// [`additive_bounds`], calling `progress(n)` as n more samples are done (from any thread).
+pub fn additive_bounds_with_progress(
+    plant: &ParametricPlant,
+    scaling: &SignalScaling,
+    omega_rad_s: &[f64],
+    settings: &AdditiveSettings,
+    progress: Progress<'_>,
+) -> Result<AdditiveBounds, UncertaintyError> {
     if settings.samples == 0 {
         return Err(UncertaintyError::ZeroSamples);
     }
@@ -364,7 +392,7 @@ pub fn additive_bounds(
         let deltas: Vec<Vec<f64>> = (0..settings.samples)
             .map(|_| draw(&mut rng, plant, &src.parameters))
             .collect();
-        let sweeps = sweep_samples(plant, scaling, &deltas, omega_rad_s, &[&g_nom])?;
+        let sweeps = sweep_samples(plant, scaling, &deltas, omega_rad_s, &[&g_nom], progress)?;
         let rows: Vec<&[f64]> = sweeps.iter().map(|s| s.sigma[0].as_slice()).collect();
         let (sigma, arg) = sup_over(&rows, omega_rad_s.len());
         let samples = deltas
@@ -584,7 +612,7 @@ fn refine(
         new_deltas.push(delta);
     }
     // the maximizers join the sample set and may raise the bound elsewhere too
-    let sweeps = sweep_samples(plant, scaling, &new_deltas, omega, &[g_nom])?;
+    let sweeps = sweep_samples(plant, scaling, &new_deltas, omega, &[g_nom], &|_| {})?;
     for (delta, s) in new_deltas.into_iter().zip(sweeps) {
         let idx = total.samples.len();
         let k = argmax(&s.sigma[0]);

@@ -73,7 +73,7 @@ pub fn rigid_bounds(
         .zip(&g_rig)
         .map(|(a, b)| sigma_max_gram(&sub(a, b)))
         .collect();
-    let sweeps = sweep_samples(plant, scaling, deltas, omega_rad_s, &[&g_rig])?;
+    let sweeps = sweep_samples(plant, scaling, deltas, omega_rad_s, &[&g_rig], &|_| {})?;
     let rows: Vec<&[f64]> = sweeps.iter().map(|s| s.sigma[0].as_slice()).collect();
     let (sigma_param_plus_rigid, _) = sup_over(&rows, omega_rad_s.len());
 
