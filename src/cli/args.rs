@@ -25,4 +25,35 @@ pub enum Command {
         #[arg(long)]
         unscaled: bool,
     },
+    /// Uncertainty models and open-loop analysis (seed Figs. 5–7, Eq. (8) LFT, assumption
+    /// checks); writes report.json, additive.csv, fig5–7.svg and report.md.
+    Analyze {
+        /// the problem file (TOML)
+        problem: PathBuf,
+        #[command(flatten)]
+        common: CommonArgs,
+        /// refine the sampled sup of Δa* by local maximization over the parameter box
+        #[arg(long)]
+        refine: bool,
+    },
+}
+
+/// Flags shared by the analysis commands.
+#[derive(Debug, clap::Args)]
+pub struct CommonArgs {
+    /// output directory (default results/<problem stem>/)
+    #[arg(long, value_name = "DIR")]
+    pub out: Option<PathBuf>,
+    /// random seed of the parameter samples (default: the problem file's, else 0)
+    #[arg(long, value_name = "N")]
+    pub seed: Option<u64>,
+    /// worker threads (default: all cores)
+    #[arg(long, value_name = "N", value_parser = clap::value_parser!(u16).range(1..))]
+    pub threads: Option<u16>,
+    /// no progress bars
+    #[arg(long)]
+    pub quiet: bool,
+    /// work in physical units instead of the scaled signals G_s = S_out⁻¹ G S_in
+    #[arg(long)]
+    pub unscaled: bool,
 }

@@ -1,10 +1,11 @@
 //! The command-line program: clap arguments → validated options → library calls →
 //! terminal output and reports.
 
+mod analyze;
 mod args;
 mod check;
 
-pub use args::{Cli, Command};
+pub use args::{Cli, Command, CommonArgs};
 
 use crate::error::Error;
 use clap::Parser;
@@ -14,5 +15,10 @@ pub fn run() -> Result<(), Error> {
     let cli = Cli::parse();
     match cli.command {
         Command::Check { problem, unscaled } => check::run(&problem, unscaled),
+        Command::Analyze {
+            problem,
+            common,
+            refine,
+        } => analyze::run(&problem, &common, refine),
     }
 }

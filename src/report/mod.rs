@@ -14,6 +14,7 @@
 //! - [`markdown`]: [`Table`], as a Markdown table or an aligned terminal table.
 
 pub mod additive_csv;
+pub mod analysis_report;
 pub mod csv;
 pub mod json;
 pub mod markdown;

@@ -504,7 +504,9 @@ impl LinePlot {
             let _ = writeln!(
                 s,
                 r#"<text x="{}" y="26" text-anchor="middle" font-size="15" font-weight="bold">{}</text>"#,
-                px(a.x0 + a.w / 2.0),
+                // centred on the canvas, not the plot area: with the legend outside, the
+                // plot area is narrower than a long title
+                px(WIDTH / 2.0),
                 escape(&self.title)
             );
         }

@@ -15,6 +15,11 @@ pub enum UncertaintyError {
     #[error("the frequency grid is empty; give at least one frequency")]
     EmptyGrid,
     #[error(
+        "the analysis needs a rigid-body model: add [rigid] residualize = [...] naming the \
+         elastic states to residualize (for Mach 8: [\"eta\", \"eta_dot\"])"
+    )]
+    NoRigidStates,
+    #[error(
         "controller {which} is {rows}×{cols} at ω = {omega_rad_s} rad/s, but it must be \
          {expected_rows}×{expected_cols} (plant inputs × plant outputs, u = −K y)"
     )]

@@ -19,6 +19,7 @@
 //! raw units are one constructor away. μ itself is computed elsewhere (`mu`).
 
 pub mod additive;
+pub mod analysis;
 pub mod assumptions;
 mod error;
 pub mod factor;
@@ -29,9 +30,10 @@ mod scaling;
 pub mod small;
 
 pub use additive::{
-    additive_bounds, additive_bounds_with_progress, additive_sample_count, AdditiveBounds, AdditiveSettings, RefineSettings, Refinement, Sample,
-    SourceBound, SourceKind,
+    additive_bounds, additive_bounds_with_progress, additive_sample_count, AdditiveBounds,
+    AdditiveSettings, RefineSettings, Refinement, Sample, SourceBound, SourceKind,
 };
+pub use analysis::{analyze, Analysis, AnalysisSettings};
 pub use assumptions::{check_assumptions, AssumptionCheck, AssumptionInputs, CheckStatus};
 pub use error::{UncertaintyError, UncertaintyWarning};
 pub use factor::{factor_equilibrated, LowRank};

@@ -1,0 +1,400 @@
+//! What `hsv-synth analyze` writes: report.json (the contract of architecture.md),
+//! additive.csv, fig5.svg (Δa*, seed Fig. 5), fig6.svg (Δ_rigid and parametric+rigid,
+//! Fig. 6), fig7.svg (Δ_rigid against Δ_cs, Fig. 7) and report.md; and the summary table
+//! printed on the terminal.
+
+use super::{
+    additive_table, to_db, Align, Border, LinePlot, Marker, OutputDir, ReportError, Series, Table,
+};
+use crate::model::{Pole, Stability};
+use crate::problem::Problem;
+use crate::uncertainty::{Analysis, CheckStatus, LftModel};
+use serde_json::{json, Value};
+use std::fmt::Write as _;
+
+/// Damping below which a complex pole pair is marked on the plots as a mode.
+const MODE_DAMPING: f64 = 0.3;
+
+fn markers(poles: &[Pole]) -> Vec<Marker> {
+    let mut out = Vec::new();
+    for p in poles {
+        if p.im > 0.0 && p.damping < MODE_DAMPING {
+            out.push(Marker::new(
+                p.omega_rad_s,
+                format!("mode {:.2} rad/s", p.omega_rad_s),
+            ));
+        } else if p.stability == Stability::Unstable && p.im >= 0.0 {
+            out.push(Marker::new(
+                p.omega_rad_s,
+                format!("unstable pole {:.3} rad/s", p.omega_rad_s),
+            ));
+        }
+    }
+    out
+}
+
+fn db(v: &[f64]) -> Vec<f64> {
+    v.iter().map(|&x| to_db(x)).collect()
+}
+
+fn check_passed(a: &Analysis, name: &str) -> Value {
+    match a
+        .assumptions
+        .iter()
+        .find(|c| c.name == name)
+        .map(|c| c.status)
+    {
+        Some(CheckStatus::Pass) => Value::Bool(true),
+        Some(CheckStatus::Violated) => Value::Bool(false),
+        _ => Value::Null,
+    }
+}
+
+fn lft_json(m: &LftModel, a: &Analysis) -> Value {
+    json!({
+        "factorization": m.factorization.as_str(),
+        "blocks": m.structure(),
+        "total_size": m.total_size(),
+        "max_reconstruction_error": m.max_reconstruction_error(),
+        "linearization_error": a.linearization.max_relative,
+        "linearization_error_at_omega_rad_s": a.linearization.at_omega_rad_s,
+    })
+}
+
+/// report.json: the contract keys (problem, plant, lft, assumptions, additive) and more.
+pub fn report_json(problem: &Problem, a: &Analysis) -> Value {
+    let plant = problem.plant.nominal();
+    let delta_a_stable = check_passed(a, "delta_a_stable");
+    json!({
+        "problem": {
+            "name": problem.name,
+            "path": problem.path.display().to_string(),
+            "seed": a.seed,
+            "scaling": a.scaling,
+        },
+        "plant": {
+            "states": plant.n_states(),
+            "inputs": plant.n_inputs(),
+            "outputs": plant.n_outputs(),
+            "poles": a.poles.iter().map(|p| json!({"re": p.re, "im": p.im})).collect::<Vec<_>>(),
+            "unstable_poles": a.unstable_poles,
+        },
+        "lft": lft_json(&a.lft_separate, a),
+        "lft_joint": lft_json(&a.lft_joint, a),
+        "assumptions": {
+            "nominal_closed_loop_stable": check_passed(a, "nominal_closed_loop_stable"),
+            "unstable_pole_count_invariant": check_passed(a, "unstable_pole_count_invariant"),
+            "delta_a_unstable": match delta_a_stable { Value::Bool(b) => Value::Bool(!b), v => v },
+            "samples": a.additive.total.samples.len(),
+            "checks": a.assumptions,
+        },
+        "additive": {
+            "csv": "additive.csv",
+            "peak_omega_rad_s": a.additive.peak_omega_rad_s(),
+            "peak_db": to_db(a.additive.total.peak(&a.omega_rad_s).1),
+            "refinement_max_raise_db": a.additive.refinement.as_ref().map(|r| r.max_raise_db),
+        },
+        "warnings": a.warnings.iter().map(|w| w.to_string()).collect::<Vec<_>>(),
+    })
+}
+
+fn plot(title: &str, a: &Analysis, series: Vec<(String, &[f64])>) -> LinePlot {
+    let mut p = LinePlot::new(title, "frequency ω (rad/s)", "σ̄ (dB)");
+    p.x_log = true;
+    p.series = series
+        .into_iter()
+        .map(|(name, y)| Series::new(name, a.omega_rad_s.clone(), db(y)))
+        .collect();
+    p.vertical_markers = markers(&a.poles);
+    p.x_range = Some((a.omega_rad_s[0], a.omega_rad_s[a.omega_rad_s.len() - 1]));
+    p
+}
+
+/// The three figures of the seed, in its signals (scaled unless --unscaled).
+pub fn figures(a: &Analysis) -> [(&'static str, LinePlot); 3] {
+    let add = &a.additive;
+    let mut fig5 = vec![
+        ("σ̄(Ḡ)".to_string(), add.sigma_nominal.as_slice()),
+        (
+            "σ̄(Δa*), all parameters".to_string(),
+            add.total.sigma.as_slice(),
+        ),
+    ];
+    for g in &add.per_group {
+        fig5.push((format!("σ̄(Δa*), group {}", g.name), g.sigma.as_slice()));
+    }
+    let fig6 = vec![
+        ("σ̄(Ḡ)".to_string(), add.sigma_nominal.as_slice()),
+        ("σ̄(Δa*) parametric".to_string(), add.total.sigma.as_slice()),
+        (
+            "σ̄(Δ_rigid) = σ̄(Ḡ − G_rigid)".to_string(),
+            a.rigid.sigma_rigid_error.as_slice(),
+        ),
+        (
+            "sup σ̄(G^i − G_rigid) parametric + rigid".to_string(),
+            a.rigid.sigma_param_plus_rigid.as_slice(),
+        ),
+    ];
+    let c = 100.0 * a.rigid.control_power_uncertainty;
+    let fig7 = vec![
+        (
+            "σ̄(G_rigid)".to_string(),
+            a.rigid.sigma_rigid_plant.as_slice(),
+        ),
+        (
+            "σ̄(Δ_rigid)".to_string(),
+            a.rigid.sigma_rigid_error.as_slice(),
+        ),
+        (
+            format!("σ̄(Δ_cs), control power ±{c:.0} %"),
+            a.rigid.sigma_control_power.as_slice(),
+        ),
+    ];
+    [
+        (
+            "fig5.svg",
+            plot(
+                "Additive uncertainty Δa* from random parameter samples (seed Fig. 5)",
+                a,
+                fig5,
+            ),
+        ),
+        (
+            "fig6.svg",
+            plot(
+                "Neglected elastic dynamics and parametric uncertainty (seed Fig. 6)",
+                a,
+                fig6,
+            ),
+        ),
+        (
+            "fig7.svg",
+            plot(
+                "Rigid-body error against control-effectiveness uncertainty (seed Fig. 7)",
+                a,
+                fig7,
+            ),
+        ),
+    ]
+}
+
+fn status_word(s: CheckStatus) -> &'static str {
+    match s {
+        CheckStatus::Pass => "PASS",
+        CheckStatus::Violated => "VIOLATED",
+        CheckStatus::NotChecked => "not checked",
+    }
+}
+
+/// The assumption table (terminal and Markdown): name, status, the numbers behind it.
+pub fn assumption_table(a: &Analysis) -> Table {
+    let mut t = Table::new(["assumption", "status", "numbers"]);
+    for c in &a.assumptions {
+        let numbers = c
+            .numbers
+            .iter()
+            .map(|(k, v)| format!("{k} = {}", short(*v)))
+            .collect::<Vec<_>>()
+            .join(", ");
+        t.push_row([
+            c.name.to_string(),
+            status_word(c.status).to_string(),
+            numbers,
+        ]);
+    }
+    t
+}
+
+fn short(v: f64) -> String {
+    if v == v.trunc() && v.abs() < 1e9 {
+        format!("{v:.0}")
+    } else if v.abs() < 1e-3 {
+        format!("{v:.3e}")
+    } else {
+        format!("{v:.4}")
+    }
+}
+
+fn value_at(a: &Analysis, v: &[f64], omega: f64) -> f64 {
+    let k = a
+        .omega_rad_s
+        .iter()
+        .enumerate()
+        .min_by(|x, y| {
+            (x.1.ln() - omega.ln())
+                .abs()
+                .total_cmp(&(y.1.ln() - omega.ln()).abs())
+        })
+        .map(|(k, _)| k)
+        .unwrap_or(0);
+    to_db(v[k])
+}
+
+/// The key figures: one row per uncertainty source with its peak and value at a few frequencies.
+pub fn summary_table(a: &Analysis) -> Table {
+    let probes = [1.0, 18.0, 60.0];
+    let mut header = vec![
+        "σ̄ of (dB)".to_string(),
+        "peak".into(),
+        "at ω (rad/s)".into(),
+    ];
+    header.extend(probes.iter().map(|w| format!("ω = {w}")));
+    let mut t = Table::new(header).with_align(&[
+        Align::Left,
+        Align::Right,
+        Align::Right,
+        Align::Right,
+        Align::Right,
+        Align::Right,
+    ]);
+    let mut row = |name: String, v: &[f64]| {
+        let k = (0..v.len())
+            .max_by(|&i, &j| v[i].total_cmp(&v[j]))
+            .unwrap_or(0);
+        let mut r = vec![
+            name,
+            format!("{:.2}", to_db(v[k])),
+            format!("{:.3}", a.omega_rad_s[k]),
+        ];
+        r.extend(probes.iter().map(|&w| format!("{:.2}", value_at(a, v, w))));
+        t.push_row(r);
+    };
+    row("Ḡ".into(), &a.additive.sigma_nominal);
+    row("Δa* (all parameters)".into(), &a.additive.total.sigma);
+    for s in a.additive.per_group.iter().chain(&a.additive.per_parameter) {
+        row(format!("Δa* {}", s.name), &s.sigma);
+    }
+    row("Δ_rigid".into(), &a.rigid.sigma_rigid_error);
+    row("parametric + rigid".into(), &a.rigid.sigma_param_plus_rigid);
+    row("Δ_cs".into(), &a.rigid.sigma_control_power);
+    t
+}
+
+fn lft_table(a: &Analysis) -> Table {
+    let mut t = Table::new(["parameter", "separate (seed Fig. 4)", "joint [A B; C D]"])
+        .with_align(&[Align::Left, Align::Right, Align::Right]);
+    for (s, j) in a.lft_separate.blocks.iter().zip(&a.lft_joint.blocks) {
+        t.push_row([s.name.clone(), s.size.to_string(), j.size.to_string()]);
+    }
+    t.push_row([
+        "total".to_string(),
+        a.lft_separate.total_size().to_string(),
+        a.lft_joint.total_size().to_string(),
+    ]);
+    t
+}
+
+/// report.md: what was run, the tables and the figures.
+pub fn report_markdown(problem: &Problem, a: &Analysis) -> String {
+    let mut s = String::new();
+    let _ = writeln!(s, "# Uncertainty analysis of `{}`\n", problem.name);
+    if !problem.description.is_empty() {
+        let _ = writeln!(s, "{}\n", problem.description);
+    }
+    let _ = writeln!(
+        s,
+        "Problem file `{}`, seed {}, {} random samples, {} frequencies from {} to {} rad/s, signals {}.\n",
+        problem.path.display(),
+        a.seed,
+        a.additive.total.samples.len(),
+        a.omega_rad_s.len(),
+        a.omega_rad_s[0],
+        a.omega_rad_s[a.omega_rad_s.len() - 1],
+        match a.scaling.kind {
+            crate::uncertainty::ScalingKind::Scaled => "scaled (G_s = S_out⁻¹ G S_in)",
+            crate::uncertainty::ScalingKind::Raw => "in physical units (--unscaled)",
+        }
+    );
+    let _ = writeln!(s, "## Open-loop poles\n");
+    let mut poles = Table::new(["real", "imag", "ω (rad/s)", "damping", "stability"])
+        .with_align(&[Align::Right; 5]);
+    for p in &a.poles {
+        poles.push_row([
+            format!("{:.5}", p.re),
+            format!("{:.5}", p.im),
+            format!("{:.5}", p.omega_rad_s),
+            format!("{:.4}", p.damping),
+            format!("{:?}", p.stability).to_lowercase(),
+        ]);
+    }
+    let _ = writeln!(s, "{}", poles.to_markdown());
+    let _ = writeln!(
+        s,
+        "## Uncertainty sizes\n\n{}",
+        summary_table(a).to_markdown()
+    );
+    if let Some(r) = &a.additive.refinement {
+        let _ = writeln!(s, "Local maximization over the parameter box raised the sampled bound by up to {:.2} dB (sampling underestimates a sup).\n", r.max_raise_db);
+    }
+    let _ = writeln!(
+        s,
+        "![Fig. 5](fig5.svg)\n\n![Fig. 6](fig6.svg)\n\n![Fig. 7](fig7.svg)\n"
+    );
+    let _ = writeln!(
+        s,
+        "## Structured model (seed Eqs. (6)–(8))\n\nRepeated real scalar block sizes:\n\n{}",
+        lft_table(a).to_markdown()
+    );
+    let _ = writeln!(
+        s,
+        "Largest reconstruction error ‖J_i − L_i R_i‖/‖J_i‖: {:.2e} (separate), {:.2e} (joint). \
+         Linearization error max σ̄(F_u(P,δ) − G(δ))/σ̄(G(δ)) over the samples: {:.4} at {:.3} rad/s.\n",
+        a.lft_separate.max_reconstruction_error(),
+        a.lft_joint.max_reconstruction_error(),
+        a.linearization.max_relative,
+        a.linearization.at_omega_rad_s
+    );
+    let _ = writeln!(s, "## Assumptions\n\n{}", assumption_table(a).to_markdown());
+    for c in &a.assumptions {
+        let _ = writeln!(
+            s,
+            "- **{}** ({}): {}",
+            c.name,
+            status_word(c.status),
+            c.explanation
+        );
+        for d in &c.details {
+            let _ = writeln!(s, "  - {d}");
+        }
+    }
+    if !a.warnings.is_empty() {
+        let _ = writeln!(s, "\n## Warnings\n");
+        for w in &a.warnings {
+            let _ = writeln!(s, "- {w}");
+        }
+    }
+    s
+}
+
+/// Writes every file of the analysis into `out`.
+pub fn write_analysis(
+    out: &mut OutputDir,
+    problem: &Problem,
+    a: &Analysis,
+) -> Result<(), ReportError> {
+    out.write_csv("additive.csv", &additive_table(&a.additive, &a.rigid)?)?;
+    for (name, plot) in figures(a) {
+        out.write_svg(name, &plot)?;
+    }
+    out.write_str("report.md", &report_markdown(problem, a))?;
+    out.write_json("report.json", &report_json(problem, a))?;
+    Ok(())
+}
+
+/// The terminal summary.
+pub fn terminal_summary(a: &Analysis) -> String {
+    format!(
+        "{}\n{}\nLFT blocks: separate {} (total {}), joint total {}; linearization error {:.4}\n",
+        summary_table(a).to_terminal(Border::Box),
+        assumption_table(a).to_terminal(Border::Box),
+        a.lft_separate
+            .structure()
+            .iter()
+            .map(|b| b.size.to_string())
+            .collect::<Vec<_>>()
+            .join(", "),
+        a.lft_separate.total_size(),
+        a.lft_joint.total_size(),
+        a.linearization.max_relative,
+    )
+}
