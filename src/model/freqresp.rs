@@ -22,9 +22,12 @@ pub struct FrequencyResponse {
 /// A model prepared for repeated frequency-response evaluation.
 #[derive(Debug, Clone)]
 pub struct FrequencyResponder {
-    H: Vec<Vec<f64>>,  // row-major upper Hessenberg
-    Bt: Vec<Vec<f64>>, // Qᵀ B, row-major n×m
-    Ct: RMat,          // C Q, p×n
+    n: usize,
+    m: usize,
+    H: Vec<f64>,  // row-major upper Hessenberg, n×n
+    h_scale: f64, // max |H_ij|, for the singular-pivot test
+    Bt: Vec<f64>, // Qᵀ B, row-major n×m
+    Ct: RMat,     // C Q, p×n
     D: RMat,
     poles: Vec<c64>,
     /// relative distance to a pole below which G(jω) is declared undefined
@@ -39,19 +42,25 @@ impl FrequencyResponder {
         let n = sys.n_states();
         let a = nalgebra::DMatrix::from_fn(n, n, |i, j| sys.a()[(i, j)]);
         let (q, h) = nalgebra::linalg::Hessenberg::new(a).unpack();
-        let H = (0..n)
-            .map(|i| {
-                (0..n)
-                    .map(|j| if i > j + 1 { 0.0 } else { h[(i, j)] })
-                    .collect()
+        let H: Vec<f64> = (0..n * n)
+            .map(|ij| {
+                let (i, j) = (ij / n, ij % n);
+                if i > j + 1 {
+                    0.0
+                } else {
+                    h[(i, j)]
+                }
             })
             .collect();
+        let h_scale = H
+            .iter()
+            .fold(0.0f64, |a, x| a.max(x.abs()))
+            .max(f64::MIN_POSITIVE);
         let m = sys.n_inputs();
-        let Bt = (0..n)
-            .map(|i| {
-                (0..m)
-                    .map(|j| (0..n).map(|k| q[(k, i)] * sys.b()[(k, j)]).sum())
-                    .collect()
+        let Bt: Vec<f64> = (0..n * m)
+            .map(|ij| {
+                let (i, j) = (ij / m, ij % m);
+                (0..n).map(|k| q[(k, i)] * sys.b()[(k, j)]).sum()
             })
             .collect();
         let p = sys.n_outputs();
@@ -59,7 +68,10 @@ impl FrequencyResponder {
             (0..n).map(|k| sys.c()[(i, k)] * q[(k, j)]).sum()
         });
         Ok(Self {
+            n,
+            m,
             H,
+            h_scale,
             Bt,
             Ct,
             D: sys.d().clone(),
@@ -87,63 +99,55 @@ impl FrequencyResponder {
         Ok(())
     }
 
-    /// (jωI − H)⁻¹ (Qᵀ B), n×m, by Hessenberg LU with partial pivoting.
-    fn resolvent_b(&self, omega_rad_s: f64) -> Result<Vec<Vec<c64>>, ModelError> {
-        let n = self.H.len();
+    /// (jωI − H)⁻¹ (Qᵀ B), row-major n×m, by Hessenberg LU with partial pivoting. Only
+    /// adjacent rows are ever swapped, so the elimination costs O(n²) and the solve O(n² m).
+    fn resolvent_b(&self, omega_rad_s: f64) -> Result<Vec<c64>, ModelError> {
+        let n = self.n;
+        let m = self.m;
         let s = c64::new(0.0, omega_rad_s);
-        let mut M: Vec<Vec<c64>> = (0..n)
-            .map(|i| {
-                (0..n)
-                    .map(|j| {
-                        let d = if i == j { s } else { c64::new(0.0, 0.0) };
-                        d - self.H[i][j]
-                    })
-                    .collect()
-            })
-            .collect();
-        let mut X: Vec<Vec<c64>> = self
-            .Bt
-            .iter()
-            .map(|r| r.iter().map(|&x| c64::new(x, 0.0)).collect())
-            .collect();
-        let scale = M
-            .iter()
-            .flat_map(|r| r.iter())
-            .map(|z| z.norm())
-            .fold(0.0, f64::max)
-            .max(f64::MIN_POSITIVE);
-        let tiny = scale * f64::EPSILON * (n as f64);
+        let mut M: Vec<c64> = self.H.iter().map(|&h| c64::new(-h, 0.0)).collect();
+        for i in 0..n {
+            M[i * n + i] += s;
+        }
+        let mut X: Vec<c64> = self.Bt.iter().map(|&x| c64::new(x, 0.0)).collect();
+        let tiny = (self.h_scale + omega_rad_s.abs()) * f64::EPSILON * (n as f64);
         for k in 0..n.saturating_sub(1) {
-            if M[k + 1][k].norm() > M[k][k].norm() {
-                M.swap(k, k + 1);
-                X.swap(k, k + 1);
+            let (r0, r1) = (k * n, (k + 1) * n);
+            if M[r1 + k].norm() > M[r0 + k].norm() {
+                for j in k..n {
+                    M.swap(r0 + j, r1 + j);
+                }
+                for j in 0..m {
+                    X.swap(k * m + j, (k + 1) * m + j);
+                }
             }
-            if M[k][k].norm() <= tiny {
+            let piv = M[r0 + k];
+            if piv.norm() <= tiny {
                 return Err(self.nearest_pole_error(omega_rad_s));
             }
-            let l = M[k + 1][k] / M[k][k];
+            let l = M[r1 + k] / piv;
             if l != c64::new(0.0, 0.0) {
-                let (top, bottom) = M.split_at_mut(k + 1);
                 for j in k..n {
-                    bottom[0][j] -= l * top[k][j];
+                    let t = M[r0 + j];
+                    M[r1 + j] -= l * t;
                 }
-                let (xt, xb) = X.split_at_mut(k + 1);
-                for (b, t) in xb[0].iter_mut().zip(xt[k].iter()) {
-                    *b -= l * t;
+                for j in 0..m {
+                    let t = X[k * m + j];
+                    X[(k + 1) * m + j] -= l * t;
                 }
             }
         }
         for i in (0..n).rev() {
-            let piv = M[i][i];
+            let piv = M[i * n + i];
             if piv.norm() <= tiny {
                 return Err(self.nearest_pole_error(omega_rad_s));
             }
-            for j in 0..X[i].len() {
-                let mut acc = X[i][j];
+            for j in 0..m {
+                let mut acc = X[i * m + j];
                 for k in i + 1..n {
-                    acc -= M[i][k] * X[k][j];
+                    acc -= M[i * n + k] * X[k * m + j];
                 }
-                X[i][j] = acc / piv;
+                X[i * m + j] = acc / piv;
             }
         }
         Ok(X)
@@ -164,11 +168,11 @@ impl FrequencyResponder {
     pub fn eval(&self, omega_rad_s: f64) -> Result<CMat, ModelError> {
         self.check_off_pole(omega_rad_s)?;
         let X = self.resolvent_b(omega_rad_s)?;
-        let (p, n, m) = (self.Ct.nrows(), self.Ct.ncols(), self.D.ncols());
+        let (p, n, m) = (self.Ct.nrows(), self.n, self.m);
         Ok(Mat::from_fn(p, m, |i, j| {
             let mut acc = c64::new(self.D[(i, j)], 0.0);
-            for (k, xk) in X.iter().enumerate().take(n) {
-                acc += xk[j] * self.Ct[(i, k)];
+            for k in 0..n {
+                acc += X[k * m + j] * self.Ct[(i, k)];
             }
             acc
         }))
