@@ -1,0 +1,36 @@
+//! Errors of the μ engine: bad input (a structure that is not one, a matrix that does not fit
+//! it, non-finite entries, settings out of range) and decompositions that failed. A bound
+//! solver that stops at its iteration limit is not an error: it is a status in
+//! [`super::MuBounds`] with the best bound found.
+
+use thiserror::Error;
+
+#[derive(Debug, Error, Clone, PartialEq)]
+pub enum MuError {
+    #[error("the block structure is empty: give at least one block")]
+    EmptyStructure,
+    #[error("block {index} has a zero size ({what} = 0): every size must be at least 1")]
+    ZeroSizeBlock { index: usize, what: &'static str },
+    #[error(
+        "Q is {rows}×{cols} but the block structure needs a {expected_rows}×{expected_cols} \
+         matrix (rows = Σ block columns, columns = Σ block rows, since Δ is (Σ rows)×(Σ cols))"
+    )]
+    Dimension {
+        rows: usize,
+        cols: usize,
+        expected_rows: usize,
+        expected_cols: usize,
+    },
+    #[error("Q holds a non-finite entry (NaN or ±Inf) at ({row}, {col})")]
+    NonFinite { row: usize, col: usize },
+    #[error("the perturbation parts do not fit the structure: {reason}")]
+    Parts { reason: String },
+    #[error("setting `{field}` is invalid: {reason}")]
+    Settings { field: &'static str, reason: String },
+    #[error("the warm start does not fit this problem: {reason}")]
+    WarmStart { reason: String },
+    #[error("the sweep has {omegas} frequencies but {matrices} matrices")]
+    SweepLength { omegas: usize, matrices: usize },
+    #[error("{what} did not converge on a problem of size {size}")]
+    NoConvergence { what: &'static str, size: usize },
+}

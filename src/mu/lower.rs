@@ -1,0 +1,732 @@
+//! Lower bound: μ(Q) ≥ 1/σ̄(Δ) for any structured Δ with det(I − QΔ) = 0 (seed Eq. (2b)),
+//! returned together with that Δ.
+//!
+//! * Complex structures (complex scalars and full blocks): Packard–Doyle power iteration.
+//!   For a structured "unitary" U (|u_i| = 1 on scalars, rank-one σ̄ = 1 on full blocks)
+//!   every eigenvalue λ of QU gives Δ = U/λ with σ̄(Δ) = 1/|λ| and det(I − QΔ) = 0, so
+//!   μ ≥ ρ(QU). The iteration alternates a ← Q U a/‖·‖ (right eigenvector of QU),
+//!   w ← Qᴴ Uᴴ w… (left) and the alignment of U with (a, w) that maximises the first-order
+//!   growth of λ: u_i = conj(w_iᴴ a_i)/|w_iᴴ a_i|, U_i = w_i a_iᴴ/(‖w_i‖‖a_i‖). Each run is
+//!   certified by the eigenvalues of QU.
+//! * Structures with real blocks (ours, instead of Young–Doyle's mixed power iteration):
+//!   for a direction Δ₀ (real δ_i ∈ [−1, 1], complex blocks of norm 1 with a free phase θ_i)
+//!   a *real* eigenvalue λ of QΔ₀ gives Δ = Δ₀/λ. We keep an eigenvalue on the real axis
+//!   by minimum-norm Newton steps on Im λ = 0 ("restoration", dλ = yᴴQ dΔ₀ x / yᴴx) and
+//!   climb Re λ along its gradient projected on the tangent of that constraint and on the
+//!   box, with an adaptive step that is accepted only if the restored, certified λ grew.
+//!   Seeds: the caller's previous Δ, the power iteration with real blocks treated as complex
+//!   (phases projected to the real line), and seeded random directions.
+//!
+//! Every candidate is verified on Q itself: an eigenvalue of QΔ within `check_tol` of 1.
+//! If nothing is found the bound is 0 with no Δ (never NaN).
+
+use faer::{c64, MatRef};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+
+use crate::linalg::{CMat, Tolerance};
+
+use super::kernels::{self, matvec, matvec_adj, norm};
+use super::structure::{Block, BlockStructure, DeltaPart};
+use super::{MuError, MuSettings, SolveStatus, WarmStart};
+
+/// Settings of the lower bound.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct LowerSettings {
+    /// Seed of the random restarts (default 0); results are a function of it.
+    pub seed: u64,
+    /// Random restarts in addition to the deterministic seeds (default 3).
+    pub restarts: usize,
+    /// Power iterations per start (default 200).
+    pub power_max_iter: usize,
+    /// Power iteration stops when the growth estimate changes by less than this, relative
+    /// (default 1e-10).
+    pub power_tol: f64,
+    /// Projected-gradient ascent steps per start for real blocks (default 30).
+    pub ascent_max_iter: usize,
+    /// Newton steps per restoration of Im λ = 0 (default 12).
+    pub restore_max_iter: usize,
+    /// |Im λ| ≤ real_tol·|λ| counts as real, after which Δ = Δ₀/Re λ (default 1e-13).
+    pub real_tol: f64,
+    /// Ascent stops when its trust radius (‖step‖∞ on the δ's and phases) is below this
+    /// (default 1e-7).
+    pub min_step: f64,
+    /// A Δ is accepted only if some eigenvalue of QΔ is within `check_tol.bound(1)` of 1
+    /// (default abs 1e-8, rel 0).
+    pub check_tol: Tolerance,
+}
+
+impl Default for LowerSettings {
+    fn default() -> Self {
+        Self {
+            seed: 0,
+            restarts: 3,
+            power_max_iter: 200,
+            power_tol: 1e-10,
+            ascent_max_iter: 30,
+            restore_max_iter: 12,
+            real_tol: 1e-13,
+            min_step: 1e-7,
+            check_tol: Tolerance::new(1e-8, 0.0),
+        }
+    }
+}
+
+impl LowerSettings {
+    pub fn validate(&self) -> Result<(), MuError> {
+        let bad = |field: &'static str, reason: &str| MuError::Settings {
+            field,
+            reason: reason.to_string(),
+        };
+        if self.power_max_iter == 0 {
+            return Err(bad("lower.power_max_iter", "must be at least 1"));
+        }
+        if !(self.power_tol.is_finite() && self.power_tol > 0.0) {
+            return Err(bad("lower.power_tol", "must be finite and > 0"));
+        }
+        if !(self.real_tol.is_finite() && self.real_tol > 0.0 && self.real_tol < 1e-3) {
+            return Err(bad("lower.real_tol", "must lie in (0, 1e-3)"));
+        }
+        if !(self.min_step.is_finite() && self.min_step > 0.0) {
+            return Err(bad("lower.min_step", "must be finite and > 0"));
+        }
+        if !(self.check_tol.abs >= 0.0 && self.check_tol.rel >= 0.0) {
+            return Err(bad("lower.check_tol", "abs and rel must be ≥ 0"));
+        }
+        Ok(())
+    }
+}
+
+/// A lower bound with the perturbation that proves it.
+#[derive(Debug, Clone)]
+pub struct LowerBound {
+    /// 1/σ̄(Δ), or 0 when no destabilising Δ was found.
+    pub bound: f64,
+    /// Δ with the structure, σ̄(Δ) = 1/bound, det(I − QΔ) = 0 to round-off.
+    pub perturbation: Option<CMat>,
+    /// Eigen-decompositions and power iterations spent (a cost measure).
+    pub iterations: usize,
+    pub status: SolveStatus,
+}
+
+/// A search direction: per block, a real δ ∈ [−1, 1], a unit complex scalar, or a full
+/// block of norm 1; `theta` rotates the complex blocks.
+#[derive(Clone, Debug)]
+struct Dir {
+    parts: Vec<DeltaPart>,
+}
+
+impl Dir {
+    fn matrix(&self, s: &BlockStructure) -> CMat {
+        s.assemble(&self.parts)
+            .expect("directions are built to fit")
+    }
+}
+
+/// The unit-norm structured U aligned with (a, w) (see the module doc).
+fn align(s: &BlockStructure, a: &[c64], w: &[c64], real_as_complex: bool) -> Vec<DeltaPart> {
+    s.blocks()
+        .iter()
+        .enumerate()
+        .map(|(i, b)| {
+            let (rr, cc) = (s.q_rows(i), s.q_cols(i));
+            match b {
+                Block::RealScalar { .. } | Block::ComplexScalar { .. } => {
+                    let c: c64 = rr
+                        .clone()
+                        .zip(cc.clone())
+                        .map(|(r, k)| w[k].conj() * a[r])
+                        .sum();
+                    let u = if c.norm() > 0.0 {
+                        c.conj() / c.norm()
+                    } else {
+                        c64::new(1.0, 0.0)
+                    };
+                    if b.is_real() && !real_as_complex {
+                        DeltaPart::Real(if u.re >= 0.0 { 1.0 } else { -1.0 })
+                    } else {
+                        DeltaPart::Complex(u)
+                    }
+                }
+                Block::FullComplex { rows, cols } => {
+                    let (na, nw) = (norm(&a[rr.clone()]), norm(&w[cc.clone()]));
+                    let m = if na > 0.0 && nw > 0.0 {
+                        CMat::from_fn(*rows, *cols, |p, q| {
+                            w[cc.start + p] * a[rr.start + q].conj() / (na * nw)
+                        })
+                    } else {
+                        CMat::from_fn(*rows, *cols, |p, q| {
+                            c64::new(if p == 0 && q == 0 { 1.0 } else { 0.0 }, 0.0)
+                        })
+                    };
+                    DeltaPart::Full(m)
+                }
+            }
+        })
+        .collect()
+}
+
+/// Packard–Doyle power iteration from (a, w); returns the aligned U and iterations used.
+fn power_iteration(
+    m: MatRef<'_, c64>,
+    s: &BlockStructure,
+    mut a: Vec<c64>,
+    mut w: Vec<c64>,
+    st: &LowerSettings,
+) -> (Vec<DeltaPart>, usize) {
+    let na = norm(&a);
+    let nw = norm(&w);
+    if na == 0.0 || nw == 0.0 {
+        return (align(s, &a, &w, true), 0);
+    }
+    a.iter_mut().for_each(|z| *z /= na);
+    w.iter_mut().for_each(|z| *z /= nw);
+    let mut beta_prev = f64::NAN;
+    let mut it = 0;
+    while it < st.power_max_iter {
+        it += 1;
+        let u = align(s, &a, &w, true);
+        let um = s.assemble_complexified(&u).expect("aligned parts fit");
+        let b = matvec(um.as_ref(), &a);
+        let z = matvec_adj(um.as_ref(), &w);
+        let a2 = matvec(m, &b);
+        let w2 = matvec_adj(m, &z);
+        let beta = norm(&a2);
+        let nw2 = norm(&w2);
+        if beta == 0.0 || nw2 == 0.0 {
+            break;
+        }
+        a = a2.into_iter().map(|x| x / beta).collect();
+        w = w2.into_iter().map(|x| x / nw2).collect();
+        if (beta - beta_prev).abs() <= st.power_tol * beta {
+            break;
+        }
+        beta_prev = beta;
+    }
+    (align(s, &a, &w, true), it)
+}
+
+/// The candidate Δ = U/λ for the largest |λ| of MU (all-complex structures).
+fn certify_complex(
+    m: MatRef<'_, c64>,
+    s: &BlockStructure,
+    parts: &[DeltaPart],
+) -> Result<Option<(f64, CMat)>, MuError> {
+    let u = s.assemble(parts)?;
+    let mu = m * &u;
+    let vals = kernels::eigvals(mu.as_ref())?;
+    let Some(lam) = vals
+        .into_iter()
+        .max_by(|x, y| x.norm().total_cmp(&y.norm()))
+    else {
+        return Ok(None);
+    };
+    if !(lam.norm() > 0.0 && lam.norm().is_finite()) {
+        return Ok(None);
+    }
+    let inv = c64::new(1.0, 0.0) / lam;
+    Ok(Some((lam.norm(), &u * faer::Scale(inv))))
+}
+
+/// Verify det(I − QΔ) ≈ 0 on the original Q and report 1/σ̄(Δ).
+fn verify(q: MatRef<'_, c64>, delta: &CMat, tol: &Tolerance) -> Result<Option<f64>, MuError> {
+    let qd = q * delta;
+    let vals = kernels::eigvals(qd.as_ref())?;
+    let dist = vals
+        .iter()
+        .map(|l| (c64::new(1.0, 0.0) - l).norm())
+        .fold(f64::INFINITY, f64::min);
+    if dist > tol.bound(1.0) {
+        return Ok(None);
+    }
+    let sig = kernels::sigma_max_value(delta.as_ref())?;
+    if sig > 0.0 && sig.is_finite() {
+        Ok(Some(1.0 / sig))
+    } else {
+        Ok(None)
+    }
+}
+
+fn random_unit(rng: &mut ChaCha8Rng, n: usize) -> Vec<c64> {
+    let v: Vec<c64> = (0..n)
+        .map(|_| c64::new(rng.gen::<f64>() - 0.5, rng.gen::<f64>() - 0.5))
+        .collect();
+    let nv = norm(&v);
+    v.into_iter().map(|z| z / nv).collect()
+}
+
+fn random_dir(rng: &mut ChaCha8Rng, s: &BlockStructure) -> Dir {
+    let mut parts: Vec<DeltaPart> = s
+        .blocks()
+        .iter()
+        .map(|b| match b {
+            Block::RealScalar { .. } => DeltaPart::Real(2.0 * rng.gen::<f64>() - 1.0),
+            Block::ComplexScalar { .. } => DeltaPart::Complex(c64::from_polar(
+                1.0,
+                std::f64::consts::TAU * rng.gen::<f64>(),
+            )),
+            Block::FullComplex { rows, cols } => {
+                let x = random_unit(rng, *rows);
+                let y = random_unit(rng, *cols);
+                DeltaPart::Full(CMat::from_fn(*rows, *cols, |p, q| x[p] * y[q].conj()))
+            }
+        })
+        .collect();
+    normalize_real(&mut parts, s);
+    Dir { parts }
+}
+
+/// In an all-real structure rescale so max |δ_i| = 1 (λ scales with it); with complex
+/// blocks present the complex norms are 1 already and real δ's are clamped to [−1, 1].
+fn normalize_real(parts: &mut [DeltaPart], s: &BlockStructure) {
+    if s.all_real() {
+        let mx = parts
+            .iter()
+            .map(|p| match p {
+                DeltaPart::Real(x) => x.abs(),
+                _ => 0.0,
+            })
+            .fold(0.0, f64::max);
+        if mx > 0.0 {
+            for p in parts.iter_mut() {
+                if let DeltaPart::Real(x) = p {
+                    *x /= mx;
+                }
+            }
+        }
+    } else {
+        for p in parts.iter_mut() {
+            if let DeltaPart::Real(x) = p {
+                *x = x.clamp(-1.0, 1.0);
+            }
+        }
+    }
+}
+
+/// A direction from a (complex-ified) U and the eigenvalue it produced: rotate so λ is real
+/// positive, then project the real blocks onto the real line.
+fn dir_from_complex(parts: &[DeltaPart], s: &BlockStructure, phase: c64) -> Dir {
+    let mut out: Vec<DeltaPart> = parts
+        .iter()
+        .zip(s.blocks())
+        .map(|(p, b)| match (p, b) {
+            (DeltaPart::Complex(z), Block::RealScalar { .. }) => DeltaPart::Real((z * phase).re),
+            (DeltaPart::Complex(z), _) => DeltaPart::Complex(z * phase),
+            (DeltaPart::Full(m), _) => DeltaPart::Full(m * faer::Scale(phase)),
+            (DeltaPart::Real(x), _) => DeltaPart::Real(*x),
+        })
+        .collect();
+    normalize_real(&mut out, s);
+    Dir { parts: out }
+}
+
+/// A direction from a previous Δ (any scale): its blocks, normalised.
+fn dir_from_delta(delta: &CMat, s: &BlockStructure) -> Result<Dir, MuError> {
+    if s.structure_defect(delta.as_ref()).is_infinite() {
+        return Err(MuError::WarmStart {
+            reason: "the warm perturbation has the wrong shape".into(),
+        });
+    }
+    let sig = kernels::sigma_max_value(delta.as_ref())?;
+    let sc = if sig > 0.0 { 1.0 / sig } else { 1.0 };
+    let mut parts: Vec<DeltaPart> = s
+        .blocks()
+        .iter()
+        .enumerate()
+        .map(|(i, b)| {
+            let (r0, c0) = (s.q_cols(i).start, s.q_rows(i).start);
+            match b {
+                Block::RealScalar { .. } => DeltaPart::Real(delta[(r0, c0)].re * sc),
+                Block::ComplexScalar { .. } => {
+                    let z = delta[(r0, c0)];
+                    DeltaPart::Complex(if z.norm() > 0.0 {
+                        z / z.norm()
+                    } else {
+                        c64::new(1.0, 0.0)
+                    })
+                }
+                Block::FullComplex { rows, cols } => {
+                    let m = CMat::from_fn(*rows, *cols, |p, q| delta[(r0 + p, c0 + q)]);
+                    let nm = kernels::sigma_max_value(m.as_ref()).unwrap_or(0.0);
+                    if nm > 0.0 {
+                        DeltaPart::Full(&m * faer::Scale(c64::new(1.0 / nm, 0.0)))
+                    } else {
+                        DeltaPart::Full(CMat::from_fn(*rows, *cols, |p, q| {
+                            c64::new(if p == 0 && q == 0 { 1.0 } else { 0.0 }, 0.0)
+                        }))
+                    }
+                }
+            }
+        })
+        .collect();
+    normalize_real(&mut parts, s);
+    Ok(Dir { parts })
+}
+
+/// The tracked eigenvalue of MΔ₀ with its derivatives with respect to the parameters
+/// (δ_i for real blocks, the phase θ_i for complex ones).
+struct Tracked {
+    lambda: c64,
+    grad: Vec<c64>,
+}
+
+fn track(
+    m: MatRef<'_, c64>,
+    s: &BlockStructure,
+    dir: &Dir,
+    target: Option<c64>,
+) -> Result<Option<Tracked>, MuError> {
+    let d0 = dir.matrix(s);
+    let a = m * &d0;
+    let e = kernels::eig_lr(a.as_ref())?;
+    let n = e.values.len();
+    let vmax = e.values.iter().map(|z| z.norm()).fold(0.0, f64::max);
+    if vmax == 0.0 {
+        return Ok(None);
+    }
+    let idx = match target {
+        Some(t) => (0..n)
+            .min_by(|&i, &j| {
+                (e.values[i] - t)
+                    .norm()
+                    .total_cmp(&(e.values[j] - t).norm())
+            })
+            .unwrap(),
+        None => (0..n)
+            .max_by(|&i, &j| {
+                let sc = |z: c64| z.re.abs() - z.im.abs();
+                sc(e.values[i]).total_cmp(&sc(e.values[j]))
+            })
+            .unwrap(),
+    };
+    let lambda = e.values[idx];
+    let x: Vec<c64> = (0..n).map(|i| e.right[(i, idx)]).collect();
+    let y: Vec<c64> = (0..n).map(|i| e.left[(i, idx)]).collect();
+    let denom: c64 = y.iter().zip(&x).map(|(yi, xi)| yi.conj() * xi).sum();
+    if denom.norm() < f64::MIN_POSITIVE {
+        return Ok(None);
+    }
+    let w = matvec_adj(m, &y);
+    let grad = s
+        .blocks()
+        .iter()
+        .enumerate()
+        .map(|(i, b)| {
+            let (rr, cc) = (s.q_rows(i), s.q_cols(i));
+            let j = c64::new(0.0, 1.0);
+            match (b, &dir.parts[i]) {
+                (Block::RealScalar { .. }, _) => {
+                    rr.zip(cc).map(|(r, k)| w[k].conj() * x[r]).sum::<c64>() / denom
+                }
+                (Block::ComplexScalar { .. }, DeltaPart::Complex(u)) => {
+                    j * u * rr.zip(cc).map(|(r, k)| w[k].conj() * x[r]).sum::<c64>() / denom
+                }
+                (Block::FullComplex { .. }, DeltaPart::Full(um)) => {
+                    let ux = matvec(um.as_ref(), &x[rr]);
+                    j * cc.zip(ux).map(|(k, v)| w[k].conj() * v).sum::<c64>() / denom
+                }
+                _ => c64::new(0.0, 0.0),
+            }
+        })
+        .collect();
+    Ok(Some(Tracked { lambda, grad }))
+}
+
+/// Move the direction by `step` (δ's added, phases rotated), then renormalise.
+fn moved(dir: &Dir, s: &BlockStructure, step: &[f64]) -> Dir {
+    let mut parts: Vec<DeltaPart> = dir
+        .parts
+        .iter()
+        .zip(step)
+        .map(|(p, &t)| match p {
+            DeltaPart::Real(x) => DeltaPart::Real(x + t),
+            DeltaPart::Complex(z) => DeltaPart::Complex(z * c64::from_polar(1.0, t)),
+            DeltaPart::Full(m) => DeltaPart::Full(m * faer::Scale(c64::from_polar(1.0, t))),
+        })
+        .collect();
+    normalize_real(&mut parts, s);
+    Dir { parts }
+}
+
+fn flipped(dir: &Dir) -> Dir {
+    Dir {
+        parts: dir
+            .parts
+            .iter()
+            .map(|p| match p {
+                DeltaPart::Real(x) => DeltaPart::Real(-x),
+                DeltaPart::Complex(z) => DeltaPart::Complex(-z),
+                DeltaPart::Full(m) => DeltaPart::Full(m * faer::Scale(c64::new(-1.0, 0.0))),
+            })
+            .collect(),
+    }
+}
+
+/// Which parameters may move: real δ's strictly inside the box, or on its boundary with the
+/// gradient pointing inwards; phases always.
+fn free_mask(dir: &Dir, dir_grad: &[f64], s: &BlockStructure) -> Vec<bool> {
+    dir.parts
+        .iter()
+        .zip(dir_grad)
+        .map(|(p, &g)| match p {
+            DeltaPart::Real(x) => {
+                if s.all_real() {
+                    // the scale is free: only the largest |δ| is pinned by normalisation
+                    true
+                } else {
+                    !((*x >= 1.0 && g > 0.0) || (*x <= -1.0 && g < 0.0))
+                }
+            }
+            _ => true,
+        })
+        .collect()
+}
+
+/// Newton on Im λ = 0 with minimum-norm steps; returns the direction with λ real positive.
+fn restore(
+    m: MatRef<'_, c64>,
+    s: &BlockStructure,
+    mut dir: Dir,
+    mut target: Option<c64>,
+    st: &LowerSettings,
+    evals: &mut usize,
+) -> Result<Option<(Dir, Tracked)>, MuError> {
+    for _ in 0..=st.restore_max_iter {
+        *evals += 1;
+        let Some(t) = track(m, s, &dir, target)? else {
+            return Ok(None);
+        };
+        if t.lambda.re < 0.0 {
+            // −Δ₀ has eigenvalue −λ; its derivatives differ in sign per kind, so re-track
+            dir = flipped(&dir);
+            target = Some(-t.lambda);
+            continue;
+        }
+        if t.lambda.im.abs() <= st.real_tol * t.lambda.norm() {
+            return Ok(Some((dir, t)));
+        }
+        let gi: Vec<f64> = t.grad.iter().map(|g| g.im).collect();
+        let free = free_mask(
+            &dir,
+            &gi.iter()
+                .map(|g| -g * t.lambda.im.signum())
+                .collect::<Vec<_>>(),
+            s,
+        );
+        let nn: f64 = gi
+            .iter()
+            .zip(&free)
+            .filter(|(_, f)| **f)
+            .map(|(g, _)| g * g)
+            .sum();
+        if nn <= 0.0 {
+            return Ok(None);
+        }
+        let c = -t.lambda.im / nn;
+        let step: Vec<f64> = gi
+            .iter()
+            .zip(&free)
+            .map(|(g, f)| if *f { c * g } else { 0.0 })
+            .collect();
+        let pred: c64 = t.lambda + t.grad.iter().zip(&step).map(|(g, dx)| g * *dx).sum::<c64>();
+        dir = moved(&dir, s, &step);
+        target = Some(pred);
+    }
+    Ok(None)
+}
+
+/// Projected-gradient ascent of a real eigenvalue from `dir`; returns the best certified
+/// direction and its λ (> 0).
+fn real_ascent(
+    m: MatRef<'_, c64>,
+    s: &BlockStructure,
+    dir: Dir,
+    st: &LowerSettings,
+    evals: &mut usize,
+) -> Result<Option<(Dir, f64)>, MuError> {
+    let Some((mut dir, mut t)) = restore(m, s, dir, None, st, evals)? else {
+        return Ok(None);
+    };
+    let mut radius = 0.25;
+    for _ in 0..st.ascent_max_iter {
+        let gr: Vec<f64> = t.grad.iter().map(|g| g.re).collect();
+        let gi: Vec<f64> = t.grad.iter().map(|g| g.im).collect();
+        let free = free_mask(&dir, &gr, s);
+        let f = |v: &[f64]| -> Vec<f64> {
+            v.iter()
+                .zip(&free)
+                .map(|(x, f)| if *f { *x } else { 0.0 })
+                .collect()
+        };
+        let (gr, gi) = (f(&gr), f(&gi));
+        let nn: f64 = gi.iter().map(|x| x * x).sum();
+        let proj = if nn > 0.0 {
+            gr.iter().zip(&gi).map(|(a, b)| a * b).sum::<f64>() / nn
+        } else {
+            0.0
+        };
+        let mut d: Vec<f64> = gr.iter().zip(&gi).map(|(a, b)| a - proj * b).collect();
+        if s.all_real() {
+            // the radial direction only rescales λ; remove it
+            let p: Vec<f64> = dir
+                .parts
+                .iter()
+                .map(|p| if let DeltaPart::Real(x) = p { *x } else { 0.0 })
+                .collect();
+            let pp: f64 = p.iter().map(|x| x * x).sum();
+            if pp > 0.0 {
+                let c = d.iter().zip(&p).map(|(a, b)| a * b).sum::<f64>() / pp;
+                d.iter_mut().zip(&p).for_each(|(a, b)| *a -= c * b);
+            }
+        }
+        let dmax = d.iter().fold(0.0f64, |a, x| a.max(x.abs()));
+        if dmax <= 0.0 {
+            break;
+        }
+        let mut improved = false;
+        while radius >= st.min_step {
+            let step: Vec<f64> = d.iter().map(|x| x * radius / dmax).collect();
+            let trial = moved(&dir, s, &step);
+            let pred = t.lambda + t.grad.iter().zip(&step).map(|(g, dx)| g * *dx).sum::<c64>();
+            if let Some((nd, nt)) = restore(m, s, trial, Some(pred), st, evals)? {
+                if nt.lambda.re > t.lambda.re * (1.0 + 1e-15) {
+                    dir = nd;
+                    t = nt;
+                    improved = true;
+                    radius = (radius * 2.0).min(1.0);
+                    break;
+                }
+            }
+            radius *= 0.5;
+        }
+        if !improved {
+            break;
+        }
+    }
+    let lam = t.lambda.re;
+    Ok(Some((dir, lam)))
+}
+
+/// Lower bound for Q, searching on a scaled `m` = D_L Q D_R⁻¹ (same μ, same Δ) with seeds
+/// `(a, w)` (Q-output and Q-input side vectors, e.g. σ̄'s singular vectors of m).
+pub(crate) fn lower_scaled(
+    q: MatRef<'_, c64>,
+    m: MatRef<'_, c64>,
+    s: &BlockStructure,
+    st: &LowerSettings,
+    seeds: &[(Vec<c64>, Vec<c64>)],
+    warm: Option<&CMat>,
+) -> Result<LowerBound, MuError> {
+    let mut rng = ChaCha8Rng::seed_from_u64(st.seed);
+    let (nr, nc) = s.q_shape();
+    let mut evals = 0usize;
+    let mut best: Option<(f64, CMat)> = None;
+    let consider = |cand: CMat, best: &mut Option<(f64, CMat)>| -> Result<(), MuError> {
+        if let Some(lb) = verify(q, &cand, &st.check_tol)? {
+            if best.as_ref().is_none_or(|(b, _)| lb > *b) {
+                *best = Some((lb, cand));
+            }
+        }
+        Ok(())
+    };
+    let mut starts: Vec<(Vec<c64>, Vec<c64>)> = seeds.to_vec();
+    for _ in 0..st.restarts {
+        starts.push((random_unit(&mut rng, nr), random_unit(&mut rng, nc)));
+    }
+    if !s.has_real() {
+        let mut warm_seed = None;
+        if let Some(wd) = warm {
+            let dir = dir_from_delta(wd, s)?;
+            if let Some((_, c)) = certify_complex(m, s, &dir.parts)? {
+                // continue the power iteration from the warm Δ's eigenvectors
+                let mu = m * &c;
+                let e = kernels::eig_lr(mu.as_ref())?;
+                let k = (0..e.values.len())
+                    .min_by(|&i, &j| {
+                        (e.values[i] - 1.0)
+                            .norm()
+                            .total_cmp(&(e.values[j] - 1.0).norm())
+                    })
+                    .unwrap_or(0);
+                let a: Vec<c64> = (0..nr).map(|i| e.right[(i, k)]).collect();
+                let y: Vec<c64> = (0..nr).map(|i| e.left[(i, k)]).collect();
+                warm_seed = Some((a, matvec_adj(m, &y)));
+                consider(c, &mut best)?;
+            }
+        }
+        if let Some(ws) = warm_seed {
+            starts.insert(0, ws);
+        }
+        for (a, w) in starts {
+            let (parts, it) = power_iteration(m, s, a, w, st);
+            evals += it;
+            if let Some((_, c)) = certify_complex(m, s, &parts)? {
+                consider(c, &mut best)?;
+            }
+        }
+    } else {
+        let mut dirs: Vec<Dir> = Vec::new();
+        if let Some(wd) = warm {
+            dirs.push(dir_from_delta(wd, s)?);
+        }
+        for (a, w) in seeds {
+            let (parts, it) = power_iteration(m, s, a.clone(), w.clone(), st);
+            evals += it;
+            let u = s.assemble_complexified(&parts)?;
+            let mu = m * &u;
+            let vals = kernels::eigvals(mu.as_ref())?;
+            if let Some(l) = vals
+                .into_iter()
+                .max_by(|x, y| x.norm().total_cmp(&y.norm()))
+            {
+                if l.norm() > 0.0 {
+                    dirs.push(dir_from_complex(&parts, s, l.conj() / l.norm()));
+                }
+            }
+        }
+        for _ in 0..st.restarts {
+            dirs.push(random_dir(&mut rng, s));
+        }
+        for dir in dirs {
+            if let Some((d, lam)) = real_ascent(m, s, dir, st, &mut evals)? {
+                if lam > 0.0 {
+                    let cand = &d.matrix(s) * faer::Scale(c64::new(1.0 / lam, 0.0));
+                    consider(cand, &mut best)?;
+                }
+            }
+        }
+    }
+    Ok(match best {
+        Some((b, d)) => LowerBound {
+            bound: b,
+            perturbation: Some(d),
+            iterations: evals,
+            status: SolveStatus::Converged,
+        },
+        None => LowerBound {
+            bound: 0.0,
+            perturbation: None,
+            iterations: evals,
+            status: SolveStatus::Stalled,
+        },
+    })
+}
+
+/// The lower bound on Q itself (seeded by σ̄(Q)'s singular vectors and the warm Δ).
+pub fn lower(
+    q: MatRef<'_, c64>,
+    s: &BlockStructure,
+    settings: &MuSettings,
+    warm: Option<&WarmStart>,
+) -> Result<LowerBound, MuError> {
+    s.validate_q(q)?;
+    let (_, u, v) = kernels::sigma_max_vec(q)?;
+    lower_scaled(
+        q,
+        q,
+        s,
+        &settings.lower,
+        &[(u, v)],
+        warm.and_then(|w| w.perturbation.as_ref()),
+    )
+}

@@ -1,0 +1,252 @@
+//! The structured singular value and its bounds.
+//!
+//! For a block structure Δ (see [`structure`], seed Eq. (8)) and a complex matrix Q,
+//!
+//! μ_Δ(Q) = 1 / min{ σ̄(Δ) : Δ ∈ Δ-structure, det(I − QΔ) = 0 }   (seed Eq. (2b)),
+//!
+//! with μ = 0 when no structured Δ makes I − QΔ singular. It is bracketed by
+//!
+//! lower ≤ μ(Q) ≤ upper (D–G, mixed) ≤ inf_D σ̄(DQD⁻¹) ≤ σ̄(D_o Q D_o⁻¹), and
+//! inf_D σ̄(DQD⁻¹) ≤ λ̄(|Q|) (Perron; seed after Eq. (8)),
+//!
+//! where D runs over the scalings that commute with Δ and D_o is Osborne's balancing.
+//! One file per bound, all with the same signature
+//! `fn(Q, &BlockStructure, &MuSettings, Option<&WarmStart>) -> Result<_, MuError>`:
+//! [`perron`], [`osborne`], [`dscale`] (optimal complex D), [`mixed`] (D–G),
+//! [`lower`] (power iteration / real-axis ascent). An LMI bound through clarabel will come as
+//! `lmi.rs` with the same signature. [`mu_bounds`] runs them all; [`sweep`] runs them over a
+//! frequency grid in parallel with deterministic warm starts.
+
+pub mod bfgs;
+pub mod dscale;
+mod error;
+mod kernels;
+pub mod lower;
+pub mod mixed;
+pub mod osborne;
+pub mod perron;
+pub mod scaling;
+pub mod structure;
+pub mod sweep;
+
+use std::time::Instant;
+
+use faer::{c64, MatRef};
+
+pub use bfgs::BfgsSettings;
+pub use error::MuError;
+pub use lower::{LowerBound, LowerSettings};
+pub use mixed::MixedSettings;
+pub use osborne::OsborneSettings;
+pub use perron::PerronSettings;
+pub use scaling::{GScalings, Scalings};
+pub use structure::{Block, BlockStructure, DeltaPart};
+pub use sweep::{refine_peak, sweep, PeakInfo, SweepResult};
+
+use crate::linalg::CMat;
+
+/// How an iterative bound ended. Only `Converged` means the stopping rule was met; the
+/// others still come with a valid bound (the best found).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum SolveStatus {
+    Converged,
+    /// Stopped at its iteration limit.
+    IterationLimit,
+    /// Could not improve any further (e.g. a line search or the lower-bound search found
+    /// nothing).
+    Stalled,
+    /// Not computed (disabled in the settings).
+    NotRun,
+}
+
+/// An upper bound with the scalings that prove it.
+#[derive(Debug, Clone)]
+pub struct UpperBound {
+    pub bound: f64,
+    pub d: Scalings,
+    pub g: Option<GScalings>,
+    pub iterations: usize,
+    pub status: SolveStatus,
+}
+
+/// Everything a caller may pass from a previous solve (e.g. the neighbouring frequency).
+#[derive(Debug, Clone, Default)]
+pub struct WarmStart {
+    pub d: Option<Scalings>,
+    pub g: Option<GScalings>,
+    pub perturbation: Option<CMat>,
+}
+
+impl From<&MuBounds> for WarmStart {
+    fn from(b: &MuBounds) -> Self {
+        Self {
+            d: Some(b.d.clone()),
+            g: b.g.clone(),
+            perturbation: b.perturbation.clone(),
+        }
+    }
+}
+
+/// Status of each part of a [`MuBounds`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct MuStatus {
+    pub lower: SolveStatus,
+    pub upper_complex: SolveStatus,
+    pub upper_mixed: SolveStatus,
+    pub osborne: SolveStatus,
+    pub perron: SolveStatus,
+}
+
+/// All bounds of one matrix.
+#[derive(Debug, Clone)]
+pub struct MuBounds {
+    /// 1/σ̄(perturbation), or 0 when none was found.
+    pub lower: f64,
+    /// The mixed D–G bound when `mixed_bound`, else equal to `upper_complex`.
+    pub upper: f64,
+    /// inf_D σ̄(DQD⁻¹) with real blocks treated as complex.
+    pub upper_complex: f64,
+    /// σ̄(D_o Q D_o⁻¹) with Osborne's D_o.
+    pub upper_osborne: f64,
+    /// λ̄ of the block-norm matrix (Perron).
+    pub upper_perron: f64,
+    /// σ̄(Q).
+    pub sigma_max: f64,
+    /// A destabilising Δ with the structure: σ̄(Δ) = 1/lower, det(I − QΔ) = 0.
+    pub perturbation: Option<CMat>,
+    /// The scalings of `upper` (of `upper_complex` when not mixed).
+    pub d: Scalings,
+    /// The G of the D–G bound (present only when `mixed_bound`).
+    pub g: Option<GScalings>,
+    /// Whether `upper` is a genuine D–G bound (true only for structures with real blocks
+    /// and the mixed bound enabled).
+    pub mixed_bound: bool,
+    pub status: MuStatus,
+    pub solve_time_s: f64,
+}
+
+/// Settings of all bounds, with documented defaults.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct MuSettings {
+    pub perron: PerronSettings,
+    pub osborne: OsborneSettings,
+    /// BFGS of the optimal complex D bound (defaults of [`BfgsSettings`]).
+    pub upper: BfgsSettings,
+    pub mixed: MixedSettings,
+    pub lower: LowerSettings,
+    /// Skip the lower bound (default false), e.g. inside a D–K step that needs only D.
+    pub skip_lower: bool,
+    /// Frequencies per warm-start chain in a sweep (default 16). Results depend on it, not
+    /// on the number of threads.
+    pub sweep_chunk: usize,
+    /// Golden-section steps of the peak refinement (default 40).
+    pub peak_refine_iter: usize,
+}
+
+impl Default for MuSettings {
+    fn default() -> Self {
+        Self {
+            perron: PerronSettings::default(),
+            osborne: OsborneSettings::default(),
+            upper: BfgsSettings::default(),
+            mixed: MixedSettings::default(),
+            lower: LowerSettings::default(),
+            skip_lower: false,
+            sweep_chunk: 16,
+            peak_refine_iter: 40,
+        }
+    }
+}
+
+impl MuSettings {
+    pub fn validate(&self) -> Result<(), MuError> {
+        self.perron.validate()?;
+        self.osborne.validate()?;
+        self.upper.validate("upper")?;
+        self.mixed.validate()?;
+        self.lower.validate()?;
+        if self.sweep_chunk == 0 {
+            return Err(MuError::Settings {
+                field: "sweep_chunk",
+                reason: "must be at least 1".into(),
+            });
+        }
+        Ok(())
+    }
+}
+
+/// All bounds of μ_Δ(Q): Perron, Osborne, optimal complex D, mixed D–G and the lower bound
+/// with its perturbation. `warm` (e.g. the neighbouring frequency's result) seeds the D, G
+/// and Δ searches.
+pub fn mu_bounds(
+    q: MatRef<'_, c64>,
+    s: &BlockStructure,
+    settings: &MuSettings,
+    warm: Option<&WarmStart>,
+) -> Result<MuBounds, MuError> {
+    let t0 = Instant::now();
+    settings.validate()?;
+    s.validate_q(q)?;
+    if let Some(d) = warm.and_then(|w| w.d.as_ref()) {
+        d.check(s)?;
+    }
+    let sigma_max = kernels::sigma_max_value(q)?;
+    let per = perron::perron(q, s, settings, None)?;
+    let osb = osborne::osborne(q, s, settings, None)?;
+    let mut starts = vec![&osb.d, &per.d];
+    if let Some(d) = warm.and_then(|w| w.d.as_ref()) {
+        starts.push(d);
+    }
+    let opt = dscale::optimize(q, s, &settings.upper, &starts)?;
+    let mut cplx = opt.bound.clone();
+    if osb.bound < cplx.bound {
+        cplx = UpperBound {
+            status: SolveStatus::Stalled,
+            ..osb.clone()
+        };
+    }
+    let mixed = if s.has_real() && settings.mixed.enabled {
+        Some(mixed::upper_mixed_from(q, s, settings, &opt, warm)?)
+    } else {
+        None
+    };
+    let (lower, perturbation, lower_status) = if settings.skip_lower {
+        (0.0, None, SolveStatus::NotRun)
+    } else {
+        let (_, u, v) = kernels::sigma_max_vec(opt.scaled.as_ref())?;
+        let lb = lower::lower_scaled(
+            q,
+            opt.scaled.as_ref(),
+            s,
+            &settings.lower,
+            &[(u, v)],
+            warm.and_then(|w| w.perturbation.as_ref()),
+        )?;
+        (lb.bound, lb.perturbation, lb.status)
+    };
+    let (upper, d, g, mixed_bound, mixed_status) = match mixed {
+        Some(m) if m.bound <= cplx.bound => (m.bound, m.d, m.g, true, m.status),
+        Some(m) => (cplx.bound, cplx.d.clone(), None, true, m.status),
+        None => (cplx.bound, cplx.d.clone(), None, false, SolveStatus::NotRun),
+    };
+    Ok(MuBounds {
+        lower,
+        upper,
+        upper_complex: cplx.bound,
+        upper_osborne: osb.bound,
+        upper_perron: per.bound,
+        sigma_max,
+        perturbation,
+        d,
+        g,
+        mixed_bound,
+        status: MuStatus {
+            lower: lower_status,
+            upper_complex: cplx.status,
+            upper_mixed: mixed_status,
+            osborne: osb.status,
+            perron: per.status,
+        },
+        solve_time_s: t0.elapsed().as_secs_f64(),
+    })
+}

@@ -1,0 +1,246 @@
+//! The scalings of the upper bounds: D in the commutant of Δ (an invertible r×r block per
+//! repeated scalar, d·I per full block), applied as D_L Q D_R⁻¹ (see `structure`), and G,
+//! Hermitian and nonzero only on the real blocks, for the mixed bound
+//! Qᴴ D_L² Q + j(G Q − Qᴴ Gᴴ) − β² D_R² ⪯ 0 (G placed as a (Σ rows)×(Σ cols) block
+//! diagonal, which is square on the real blocks, where it lives).
+//!
+//! Flat layout (the `d` and `g` lists of the `mu` JSON output): block after block, the
+//! block's matrix entries row-major, each as its real part followed by its imaginary part.
+//! A full block or a 1×1 scalar block gives `[d, 0]`; a repeated scalar of size r gives 2r²
+//! numbers. `g` lists the real blocks only, in structure order.
+
+use faer::linalg::solvers::DenseSolveCore;
+use faer::{c64, MatRef};
+
+use crate::linalg::CMat;
+
+use super::kernels;
+use super::structure::BlockStructure;
+use super::MuError;
+
+/// D scalings, one Hermitian positive definite block per structure block (r×r for a
+/// repeated scalar, 1×1 for a full block), normalised so the last block's (0, 0) entry is 1.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Scalings {
+    pub blocks: Vec<CMat>,
+}
+
+/// G scalings of the mixed bound, one Hermitian r×r block per real block, in structure
+/// order, in the coordinates of the LMI with the reported D (see the module doc).
+#[derive(Debug, Clone, PartialEq)]
+pub struct GScalings {
+    pub blocks: Vec<CMat>,
+}
+
+fn flat(blocks: &[CMat]) -> Vec<f64> {
+    let mut out = Vec::new();
+    for b in blocks {
+        for i in 0..b.nrows() {
+            for j in 0..b.ncols() {
+                out.push(b[(i, j)].re);
+                out.push(b[(i, j)].im);
+            }
+        }
+    }
+    out
+}
+
+impl GScalings {
+    /// The flat list of the JSON output (see the module doc).
+    pub fn flat(&self) -> Vec<f64> {
+        flat(&self.blocks)
+    }
+    /// The (Σ rows)×(Σ cols) block-diagonal G of the LMI.
+    pub fn embed(&self, s: &BlockStructure) -> CMat {
+        let (r, c) = s.delta_shape();
+        let mut g = CMat::zeros(r, c);
+        let mut k = 0;
+        for (i, b) in s.blocks().iter().enumerate() {
+            if !b.is_real() {
+                continue;
+            }
+            let (r0, c0) = (s.q_cols(i).start, s.q_rows(i).start);
+            let gb = &self.blocks[k];
+            for jj in 0..gb.ncols() {
+                for ii in 0..gb.nrows() {
+                    g[(r0 + ii, c0 + jj)] = gb[(ii, jj)];
+                }
+            }
+            k += 1;
+        }
+        g
+    }
+}
+
+impl Scalings {
+    /// D = I.
+    pub fn identity(s: &BlockStructure) -> Self {
+        Self {
+            blocks: s
+                .blocks()
+                .iter()
+                .map(|b| {
+                    let r = b.scaling_dim();
+                    CMat::from_fn(r, r, |i, j| c64::new(if i == j { 1.0 } else { 0.0 }, 0.0))
+                })
+                .collect(),
+        }
+    }
+    /// d_i I on every block (the Perron and Osborne scalings).
+    pub fn from_diagonal(s: &BlockStructure, d: &[f64]) -> Self {
+        let last = *d.last().unwrap_or(&1.0);
+        Self {
+            blocks: s
+                .blocks()
+                .iter()
+                .zip(d)
+                .map(|(b, &di)| {
+                    let r = b.scaling_dim();
+                    CMat::from_fn(r, r, |i, j| {
+                        c64::new(if i == j { di / last } else { 0.0 }, 0.0)
+                    })
+                })
+                .collect(),
+        }
+    }
+    /// The flat list of the JSON output (see the module doc).
+    pub fn flat(&self) -> Vec<f64> {
+        flat(&self.blocks)
+    }
+    /// Check the blocks fit the structure and are finite.
+    pub fn check(&self, s: &BlockStructure) -> Result<(), MuError> {
+        if self.blocks.len() != s.len() {
+            return Err(MuError::WarmStart {
+                reason: format!(
+                    "{} D blocks for {} structure blocks",
+                    self.blocks.len(),
+                    s.len()
+                ),
+            });
+        }
+        for (i, (b, blk)) in self.blocks.iter().zip(s.blocks()).enumerate() {
+            let r = blk.scaling_dim();
+            if b.nrows() != r || b.ncols() != r {
+                return Err(MuError::WarmStart {
+                    reason: format!("D block {i} is {}×{}, needs {r}×{r}", b.nrows(), b.ncols()),
+                });
+            }
+            for jj in 0..r {
+                for ii in 0..r {
+                    let z = b[(ii, jj)];
+                    if !(z.re.is_finite() && z.im.is_finite()) {
+                        return Err(MuError::WarmStart {
+                            reason: format!("D block {i} holds a non-finite entry"),
+                        });
+                    }
+                }
+            }
+        }
+        Ok(())
+    }
+    /// D_L Q D_R⁻¹.
+    pub fn apply(&self, q: MatRef<'_, c64>, s: &BlockStructure) -> Result<CMat, MuError> {
+        let inv: Vec<CMat> = self
+            .blocks
+            .iter()
+            .map(|b| b.partial_piv_lu().inverse())
+            .collect();
+        Ok(scale(q, s, &self.blocks, &inv))
+    }
+}
+
+/// D_L Q D_R⁻¹ given the blocks D_i and their inverses.
+pub(crate) fn scale(q: MatRef<'_, c64>, s: &BlockStructure, d: &[CMat], dinv: &[CMat]) -> CMat {
+    let (nr, nc) = (q.nrows(), q.ncols());
+    // T = Q D_R⁻¹, column block by column block
+    let mut t = CMat::zeros(nr, nc);
+    for (j, b) in s.blocks().iter().enumerate() {
+        let cols = s.q_cols(j);
+        if b.is_scalar() && b.scaling_dim() > 1 {
+            let di = &dinv[j];
+            let r = di.nrows();
+            for (lc, c) in cols.clone().enumerate() {
+                for k in 0..r {
+                    let f = di[(k, lc)];
+                    if f == c64::new(0.0, 0.0) {
+                        continue;
+                    }
+                    let src = cols.start + k;
+                    for i in 0..nr {
+                        t[(i, c)] += q[(i, src)] * f;
+                    }
+                }
+            }
+        } else {
+            let f = dinv[j][(0, 0)];
+            for c in cols {
+                for i in 0..nr {
+                    t[(i, c)] = q[(i, c)] * f;
+                }
+            }
+        }
+    }
+    // M = D_L T, row block by row block
+    let mut m = CMat::zeros(nr, nc);
+    for (i, b) in s.blocks().iter().enumerate() {
+        let rows = s.q_rows(i);
+        if b.is_scalar() && b.scaling_dim() > 1 {
+            let di = &d[i];
+            let r = di.nrows();
+            for c in 0..nc {
+                for (lr, row) in rows.clone().enumerate() {
+                    let mut acc = c64::new(0.0, 0.0);
+                    for k in 0..r {
+                        acc += di[(lr, k)] * t[(rows.start + k, c)];
+                    }
+                    m[(row, c)] = acc;
+                }
+            }
+        } else {
+            let f = d[i][(0, 0)];
+            for c in 0..nc {
+                for row in rows.clone() {
+                    m[(row, c)] = t[(row, c)] * f;
+                }
+            }
+        }
+    }
+    m
+}
+
+/// The Hermitian positive square root of RᴴR (the canonical D with the same σ̄(DQD⁻¹)).
+pub(crate) fn hermitian_from_factor(r: &CMat) -> Result<CMat, MuError> {
+    let n = r.nrows();
+    if n == 1 {
+        return Ok(CMat::from_fn(1, 1, |_, _| c64::new(r[(0, 0)].norm(), 0.0)));
+    }
+    let p = r.adjoint() * r;
+    let (vals, u) = kernels::herm_eig(p.as_ref())?;
+    let sq: Vec<f64> = vals.iter().map(|v| v.max(0.0).sqrt()).collect();
+    Ok(CMat::from_fn(n, n, |i, j| {
+        (0..n).map(|k| u[(i, k)] * sq[k] * u[(j, k)].conj()).sum()
+    }))
+}
+
+/// An upper-triangular R with RᴴR = DᴴD (Cholesky of DᴴD), for warm starts.
+pub(crate) fn factor_from_any(d: &CMat) -> Result<CMat, MuError> {
+    let n = d.nrows();
+    let p = d.adjoint() * d;
+    let llt = p.llt(faer::Side::Lower).map_err(|_| MuError::WarmStart {
+        reason: "a D block is singular".to_string(),
+    })?;
+    let l = llt.L();
+    Ok(CMat::from_fn(n, n, |i, j| {
+        if i <= j {
+            l[(j, i)].conj()
+        } else {
+            c64::new(0.0, 0.0)
+        }
+    }))
+}
+
+/// D_i = Rᴴ G̃ R style congruence for G blocks: returns Aᴴ B A.
+pub(crate) fn congruence(a: &CMat, b: &CMat) -> CMat {
+    let ab = b * a;
+    a.adjoint() * &ab
+}
