@@ -23,6 +23,10 @@ pub struct BfgsSettings {
     pub max_line_search: usize,
     /// Largest ‖step‖∞ tried first (default 1.0: a factor e on a scaling).
     pub max_step: f64,
+    /// Parameters are confined to |x_i| ≤ max_abs (default 30, i.e. scalings within
+    /// e^±30): where the infimum is approached only as D → ∞ (μ = 0 of a nilpotent Q) the
+    /// search stops at this box instead of overflowing.
+    pub max_abs: f64,
 }
 
 impl Default for BfgsSettings {
@@ -34,6 +38,7 @@ impl Default for BfgsSettings {
             g_tol: 1e-9,
             max_line_search: 40,
             max_step: 1.0,
+            max_abs: 30.0,
         }
     }
 }
@@ -55,6 +60,9 @@ impl BfgsSettings {
         }
         if self.stall_iters == 0 || self.max_line_search == 0 {
             return Err(bad("stall_iters and max_line_search must be at least 1"));
+        }
+        if !(self.max_abs.is_finite() && self.max_abs > 0.0) {
+            return Err(bad("max_abs must be finite and > 0"));
         }
         if !(self.max_step.is_finite() && self.max_step > 0.0) {
             return Err(bad("max_step must be finite and > 0"));
@@ -87,7 +95,15 @@ where
     F: FnMut(&[f64], &mut [f64]) -> Result<f64, MuError>,
 {
     let n = x0.len();
-    let mut x = x0;
+    let max_abs = s.max_abs;
+    let mut f = move |x: &[f64], g: &mut [f64]| -> Result<f64, MuError> {
+        if x.iter().any(|v| !(v.abs() <= max_abs)) {
+            g.iter_mut().for_each(|v| *v = 0.0);
+            return Ok(f64::INFINITY);
+        }
+        f(x, g)
+    };
+    let mut x: Vec<f64> = x0.iter().map(|v| v.clamp(-max_abs, max_abs)).collect();
     let mut g = vec![0.0; n];
     let mut fx = f(&x, &mut g)?;
     if n == 0 {

@@ -128,7 +128,7 @@ impl DParam {
     }
 }
 
-fn upper_inverse(r: &CMat) -> CMat {
+pub(crate) fn upper_inverse(r: &CMat) -> CMat {
     let n = r.nrows();
     let mut inv = CMat::zeros(n, n);
     for j in 0..n {
@@ -225,17 +225,9 @@ pub(crate) fn optimize(
         Some((_, p)) => p,
         None => vec![0.0; dp.len()],
     };
-    let res = bfgs::minimize(|p, g| objective(q, s, &dp, p, g), p0, st, f64::NEG_INFINITY)?;
+    let res = bfgs::minimize(|p, g| objective(q, s, &dp, p, g), p0, st, f64::MIN)?;
     let (rs, _) = dp.factors(&res.x);
-    let mut herm: Vec<CMat> = rs
-        .iter()
-        .map(scaling::hermitian_from_factor)
-        .collect::<Result<_, _>>()?;
-    let c = herm.last().unwrap()[(0, 0)].re;
-    for h in herm.iter_mut() {
-        *h = &*h * faer::Scale(c64::new(1.0 / c, 0.0));
-    }
-    let d = Scalings { blocks: herm };
+    let d = Scalings { blocks: rs.clone() };
     let scaled = d.apply(q, s)?;
     let bound = kernels::sigma_max_value(scaled.as_ref())?;
     Ok(DOptimum {

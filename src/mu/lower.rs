@@ -49,8 +49,14 @@ pub struct LowerSettings {
     /// |Im λ| ≤ real_tol·|λ| counts as real, after which Δ = Δ₀/Re λ (default 1e-13).
     pub real_tol: f64,
     /// Ascent stops when its trust radius (‖step‖∞ on the δ's and phases) is below this
-    /// (default 1e-7).
+    /// (default 1e-5).
     pub min_step: f64,
+    /// Ascent stops when an accepted step raised λ by less than this, relative
+    /// (default 1e-9).
+    pub ascent_tol: f64,
+    /// All searches stop once the lower bound is within this relative gap of the upper
+    /// bound passed in (default 1e-7): nothing better can be found.
+    pub gap_tol: f64,
     /// A Δ is accepted only if some eigenvalue of QΔ is within `check_tol.bound(1)` of 1
     /// (default abs 1e-8, rel 0).
     pub check_tol: Tolerance,
@@ -66,7 +72,9 @@ impl Default for LowerSettings {
             ascent_max_iter: 30,
             restore_max_iter: 12,
             real_tol: 1e-13,
-            min_step: 1e-7,
+            min_step: 1e-5,
+            ascent_tol: 1e-9,
+            gap_tol: 1e-7,
             check_tol: Tolerance::new(1e-8, 0.0),
         }
     }
@@ -89,6 +97,12 @@ impl LowerSettings {
         }
         if !(self.min_step.is_finite() && self.min_step > 0.0) {
             return Err(bad("lower.min_step", "must be finite and > 0"));
+        }
+        if !(self.ascent_tol.is_finite() && self.ascent_tol >= 0.0) {
+            return Err(bad("lower.ascent_tol", "must be finite and ≥ 0"));
+        }
+        if !(self.gap_tol.is_finite() && self.gap_tol >= 0.0) {
+            return Err(bad("lower.gap_tol", "must be finite and ≥ 0"));
         }
         if !(self.check_tol.abs >= 0.0 && self.check_tol.rel >= 0.0) {
             return Err(bad("lower.check_tol", "abs and rel must be ≥ 0"));
@@ -463,26 +477,21 @@ fn flipped(dir: &Dir) -> Dir {
 }
 
 /// Which parameters may move: real δ's strictly inside the box, or on its boundary with the
-/// gradient pointing inwards; phases always.
-fn free_mask(dir: &Dir, dir_grad: &[f64], s: &BlockStructure) -> Vec<bool> {
+/// gradient pointing inwards; phases always. (In an all-real structure the largest |δ| sits
+/// on the box by normalisation, and λ grows along the radial direction, so it is pinned.)
+fn free_mask(dir: &Dir, grad: &[f64]) -> Vec<bool> {
     dir.parts
         .iter()
-        .zip(dir_grad)
+        .zip(grad)
         .map(|(p, &g)| match p {
-            DeltaPart::Real(x) => {
-                if s.all_real() {
-                    // the scale is free: only the largest |δ| is pinned by normalisation
-                    true
-                } else {
-                    !((*x >= 1.0 && g > 0.0) || (*x <= -1.0 && g < 0.0))
-                }
-            }
+            DeltaPart::Real(x) => !((*x >= 1.0 && g > 0.0) || (*x <= -1.0 && g < 0.0)),
             _ => true,
         })
         .collect()
 }
 
-/// Newton on Im λ = 0 with minimum-norm steps; returns the direction with λ real positive.
+/// Newton on Im λ = 0 with minimum-norm steps; returns the direction with λ real positive
+/// and the parameter change the Newton steps made.
 fn restore(
     m: MatRef<'_, c64>,
     s: &BlockStructure,
@@ -490,7 +499,10 @@ fn restore(
     mut target: Option<c64>,
     st: &LowerSettings,
     evals: &mut usize,
-) -> Result<Option<(Dir, Tracked)>, MuError> {
+) -> Result<Option<(Dir, Tracked, Vec<f64>)>, MuError> {
+    let mut prev_rel = f64::INFINITY;
+    let mut slow = 0;
+    let mut total = vec![0.0; s.len()];
     for _ in 0..=st.restore_max_iter {
         *evals += 1;
         let Some(t) = track(m, s, &dir, target)? else {
@@ -500,19 +512,25 @@ fn restore(
             // −Δ₀ has eigenvalue −λ; its derivatives differ in sign per kind, so re-track
             dir = flipped(&dir);
             target = Some(-t.lambda);
+            total.iter_mut().for_each(|v| *v = 0.0);
             continue;
         }
-        if t.lambda.im.abs() <= st.real_tol * t.lambda.norm() {
-            return Ok(Some((dir, t)));
+        let rel = t.lambda.im.abs() / t.lambda.norm();
+        if rel <= st.real_tol {
+            return Ok(Some((dir, t, total)));
         }
+        // Newton converges quadratically near a real crossing; a residual that does not
+        // halve twice means there is none nearby
+        if rel > 0.5 * prev_rel {
+            slow += 1;
+            if slow >= 2 {
+                return Ok(None);
+            }
+        }
+        prev_rel = rel;
         let gi: Vec<f64> = t.grad.iter().map(|g| g.im).collect();
-        let free = free_mask(
-            &dir,
-            &gi.iter()
-                .map(|g| -g * t.lambda.im.signum())
-                .collect::<Vec<_>>(),
-            s,
-        );
+        let push: Vec<f64> = gi.iter().map(|g| -g * t.lambda.im.signum()).collect();
+        let free = free_mask(&dir, &push);
         let nn: f64 = gi
             .iter()
             .zip(&free)
@@ -530,13 +548,21 @@ fn restore(
             .collect();
         let pred: c64 = t.lambda + t.grad.iter().zip(&step).map(|(g, dx)| g * *dx).sum::<c64>();
         dir = moved(&dir, s, &step);
+        total.iter_mut().zip(&step).for_each(|(a, b)| *a += b);
         target = Some(pred);
     }
     Ok(None)
 }
 
-/// Projected-gradient ascent of a real eigenvalue from `dir`; returns the best certified
-/// direction and its λ (> 0).
+fn dotv(a: &[f64], b: &[f64]) -> f64 {
+    a.iter().zip(b).map(|(x, y)| x * y).sum()
+}
+
+/// Ascent of a real eigenvalue from `dir`: maximise Re λ on {Im λ = 0} ∩ box by a reduced
+/// quasi-Newton method. With the least-squares multiplier ν = ⟨∇Re λ, ∇Im λ⟩/‖∇Im λ‖² the
+/// Lagrangian gradient is g = ∇Re λ − ν∇Im λ; the step is the BFGS direction Hg projected
+/// in H's metric on the tangent {⟨∇Im λ, d⟩ = 0} of the free variables, limited to a trust
+/// radius, followed by a restoration. Returns the best certified direction and its λ > 0.
 fn real_ascent(
     m: MatRef<'_, c64>,
     s: &BlockStructure,
@@ -544,60 +570,128 @@ fn real_ascent(
     st: &LowerSettings,
     evals: &mut usize,
 ) -> Result<Option<(Dir, f64)>, MuError> {
-    let Some((mut dir, mut t)) = restore(m, s, dir, None, st, evals)? else {
+    let Some((mut dir, mut t, _)) = restore(m, s, dir, None, st, evals)? else {
         return Ok(None);
     };
-    let mut radius = 0.25;
+    let n = s.len();
+    let mut radius: f64 = 0.25;
+    let mut h = vec![0.0; n * n];
+    let mut fresh = true;
+    let mut last_free: Vec<bool> = Vec::new();
     for _ in 0..st.ascent_max_iter {
         let gr: Vec<f64> = t.grad.iter().map(|g| g.re).collect();
-        let gi: Vec<f64> = t.grad.iter().map(|g| g.im).collect();
-        let free = free_mask(&dir, &gr, s);
-        let f = |v: &[f64]| -> Vec<f64> {
-            v.iter()
-                .zip(&free)
-                .map(|(x, f)| if *f { *x } else { 0.0 })
-                .collect()
-        };
-        let (gr, gi) = (f(&gr), f(&gi));
-        let nn: f64 = gi.iter().map(|x| x * x).sum();
-        let proj = if nn > 0.0 {
-            gr.iter().zip(&gi).map(|(a, b)| a * b).sum::<f64>() / nn
-        } else {
-            0.0
-        };
-        let mut d: Vec<f64> = gr.iter().zip(&gi).map(|(a, b)| a - proj * b).collect();
-        if s.all_real() {
-            // the radial direction only rescales λ; remove it
-            let p: Vec<f64> = dir
-                .parts
-                .iter()
-                .map(|p| if let DeltaPart::Real(x) = p { *x } else { 0.0 })
-                .collect();
-            let pp: f64 = p.iter().map(|x| x * x).sum();
-            if pp > 0.0 {
-                let c = d.iter().zip(&p).map(|(a, b)| a * b).sum::<f64>() / pp;
-                d.iter_mut().zip(&p).for_each(|(a, b)| *a -= c * b);
+        let free = free_mask(&dir, &gr);
+        if free != last_free {
+            fresh = true;
+            last_free = free.clone();
+        }
+        if fresh {
+            h.iter_mut().for_each(|v| *v = 0.0);
+            for i in 0..n {
+                h[i * n + i] = 1.0;
             }
         }
+        let mask = |v: Vec<f64>| -> Vec<f64> {
+            v.into_iter()
+                .zip(&free)
+                .map(|(x, f)| if *f { x } else { 0.0 })
+                .collect()
+        };
+        let gr = mask(gr);
+        let gi = mask(t.grad.iter().map(|g| g.im).collect());
+        let hv = |v: &[f64]| -> Vec<f64> {
+            (0..n)
+                .map(|i| {
+                    if !free[i] {
+                        return 0.0;
+                    }
+                    (0..n)
+                        .filter(|&j| free[j])
+                        .map(|j| h[i * n + j] * v[j])
+                        .sum()
+                })
+                .collect()
+        };
+        let nn = dotv(&gi, &gi);
+        let nu = if nn > 0.0 { dotv(&gr, &gi) / nn } else { 0.0 };
+        let gl: Vec<f64> = gr.iter().zip(&gi).map(|(a, b)| a - nu * b).collect();
+        let hg = hv(&gl);
+        let hgi = hv(&gi);
+        let den = dotv(&gi, &hgi);
+        let c = if den > 0.0 { dotv(&gi, &hg) / den } else { 0.0 };
+        let d: Vec<f64> = hg.iter().zip(&hgi).map(|(a, b)| a - c * b).collect();
         let dmax = d.iter().fold(0.0f64, |a, x| a.max(x.abs()));
-        if dmax <= 0.0 {
-            break;
+        if dmax <= 0.0 || dotv(&d, &gl) <= 0.0 {
+            if fresh {
+                break;
+            }
+            fresh = true;
+            continue;
         }
         let mut improved = false;
-        while radius >= st.min_step {
-            let step: Vec<f64> = d.iter().map(|x| x * radius / dmax).collect();
+        let mut accepted = false;
+        let scale0 = if dmax > radius { radius / dmax } else { 1.0 };
+        let mut sc = scale0;
+        while sc * dmax >= st.min_step {
+            let step: Vec<f64> = d.iter().map(|x| x * sc).collect();
             let trial = moved(&dir, s, &step);
             let pred = t.lambda + t.grad.iter().zip(&step).map(|(g, dx)| g * *dx).sum::<c64>();
-            if let Some((nd, nt)) = restore(m, s, trial, Some(pred), st, evals)? {
-                if nt.lambda.re > t.lambda.re * (1.0 + 1e-15) {
+            if let Some((nd, nt, corr)) = restore(m, s, trial, Some(pred), st, evals)? {
+                if nt.lambda.re > t.lambda.re {
+                    let gain = (nt.lambda.re - t.lambda.re) / t.lambda.re;
+                    // BFGS on −L with the new multiplier in both gradients
+                    let sv: Vec<f64> = step.iter().zip(&corr).map(|(a, b)| a + b).collect();
+                    let gr2 = mask(nt.grad.iter().map(|g| g.re).collect());
+                    let gi2 = mask(nt.grad.iter().map(|g| g.im).collect());
+                    let nn2 = dotv(&gi2, &gi2);
+                    let nu2 = if nn2 > 0.0 {
+                        dotv(&gr2, &gi2) / nn2
+                    } else {
+                        0.0
+                    };
+                    let yv: Vec<f64> = (0..n)
+                        .map(|i| -((gr2[i] - nu2 * gi2[i]) - (gr[i] - nu2 * gi[i])))
+                        .collect();
+                    let sy = dotv(&sv, &yv);
+                    if sy > 0.0 {
+                        if fresh {
+                            let sc0 = sy / dotv(&yv, &yv);
+                            for i in 0..n {
+                                for j in 0..n {
+                                    h[i * n + j] = if i == j { sc0 } else { 0.0 };
+                                }
+                            }
+                        }
+                        let rho = 1.0 / sy;
+                        let hy: Vec<f64> = (0..n)
+                            .map(|i| (0..n).map(|j| h[i * n + j] * yv[j]).sum())
+                            .collect();
+                        let yhy = dotv(&yv, &hy);
+                        for i in 0..n {
+                            for j in 0..n {
+                                h[i * n + j] += -rho * (sv[i] * hy[j] + hy[i] * sv[j])
+                                    + (rho * rho * yhy + rho) * sv[i] * sv[j];
+                            }
+                        }
+                        fresh = false;
+                    }
                     dir = nd;
                     t = nt;
-                    improved = true;
-                    radius = (radius * 2.0).min(1.0);
+                    accepted = true;
+                    improved = gain > st.ascent_tol;
+                    if sc == scale0 {
+                        radius = (radius * 2.0).min(1.0);
+                    }
                     break;
                 }
             }
-            radius *= 0.5;
+            sc *= 0.5;
+            radius = radius.min(sc * dmax).max(st.min_step);
+        }
+        if !accepted && !fresh {
+            // the quasi-Newton model misled; retry once from the gradient
+            fresh = true;
+            continue;
         }
         if !improved {
             break;
@@ -616,7 +710,10 @@ pub(crate) fn lower_scaled(
     st: &LowerSettings,
     seeds: &[(Vec<c64>, Vec<c64>)],
     warm: Option<&CMat>,
+    upper: f64,
 ) -> Result<LowerBound, MuError> {
+    let enough = upper * (1.0 - st.gap_tol);
+    let done = |best: &Option<(f64, CMat)>| best.as_ref().is_some_and(|(b, _)| *b >= enough);
     let mut rng = ChaCha8Rng::seed_from_u64(st.seed);
     let (nr, nc) = s.q_shape();
     let mut evals = 0usize;
@@ -658,6 +755,9 @@ pub(crate) fn lower_scaled(
             starts.insert(0, ws);
         }
         for (a, w) in starts {
+            if done(&best) {
+                break;
+            }
             let (parts, it) = power_iteration(m, s, a, w, st);
             evals += it;
             if let Some((_, c)) = certify_complex(m, s, &parts)? {
@@ -688,6 +788,9 @@ pub(crate) fn lower_scaled(
             dirs.push(random_dir(&mut rng, s));
         }
         for dir in dirs {
+            if done(&best) {
+                break;
+            }
             if let Some((d, lam)) = real_ascent(m, s, dir, st, &mut evals)? {
                 if lam > 0.0 {
                     let cand = &d.matrix(s) * faer::Scale(c64::new(1.0 / lam, 0.0));
@@ -728,5 +831,6 @@ pub fn lower(
         &settings.lower,
         &[(u, v)],
         warm.and_then(|w| w.perturbation.as_ref()),
+        f64::INFINITY,
     )
 }

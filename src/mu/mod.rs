@@ -221,6 +221,9 @@ pub fn mu_bounds(
             &settings.lower,
             &[(u, v)],
             warm.and_then(|w| w.perturbation.as_ref()),
+            mixed
+                .as_ref()
+                .map_or(cplx.bound, |m| m.bound.min(cplx.bound)),
         )?;
         (lb.bound, lb.perturbation, lb.status)
     };

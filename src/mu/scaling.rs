@@ -1,7 +1,7 @@
 //! The scalings of the upper bounds: D in the commutant of Δ (an invertible r×r block per
 //! repeated scalar, d·I per full block), applied as D_L Q D_R⁻¹ (see `structure`), and G,
 //! Hermitian and nonzero only on the real blocks, for the mixed bound
-//! Qᴴ D_L² Q + j(G Q − Qᴴ Gᴴ) − β² D_R² ⪯ 0 (G placed as a (Σ rows)×(Σ cols) block
+//! Qᴴ D_LᴴD_L Q + j(G Q − Qᴴ Gᴴ) − β² D_RᴴD_R ⪯ 0 (G placed as a (Σ rows)×(Σ cols) block
 //! diagonal, which is square on the real blocks, where it lives).
 //!
 //! Flat layout (the `d` and `g` lists of the `mu` JSON output): block after block, the
@@ -14,12 +14,13 @@ use faer::{c64, MatRef};
 
 use crate::linalg::CMat;
 
-use super::kernels;
 use super::structure::BlockStructure;
 use super::MuError;
 
-/// D scalings, one Hermitian positive definite block per structure block (r×r for a
-/// repeated scalar, 1×1 for a full block), normalised so the last block's (0, 0) entry is 1.
+/// D scalings, one invertible block per structure block (r×r for a repeated scalar, 1×1 for
+/// a full block), normalised so the last block's (0, 0) entry is 1. The optimal-D and D–G
+/// bounds return upper-triangular blocks with positive diagonal (see `dscale`); only DᴴD
+/// matters for σ̄(D_L Q D_R⁻¹).
 #[derive(Debug, Clone, PartialEq)]
 pub struct Scalings {
     pub blocks: Vec<CMat>,
@@ -143,7 +144,15 @@ impl Scalings {
         let inv: Vec<CMat> = self
             .blocks
             .iter()
-            .map(|b| b.partial_piv_lu().inverse())
+            .map(|b| {
+                let upper = (0..b.ncols())
+                    .all(|j| (j + 1..b.nrows()).all(|i| b[(i, j)] == c64::new(0.0, 0.0)));
+                if upper {
+                    super::dscale::upper_inverse(b)
+                } else {
+                    b.partial_piv_lu().inverse()
+                }
+            })
             .collect();
         Ok(scale(q, s, &self.blocks, &inv))
     }
@@ -206,20 +215,6 @@ pub(crate) fn scale(q: MatRef<'_, c64>, s: &BlockStructure, d: &[CMat], dinv: &[
         }
     }
     m
-}
-
-/// The Hermitian positive square root of RᴴR (the canonical D with the same σ̄(DQD⁻¹)).
-pub(crate) fn hermitian_from_factor(r: &CMat) -> Result<CMat, MuError> {
-    let n = r.nrows();
-    if n == 1 {
-        return Ok(CMat::from_fn(1, 1, |_, _| c64::new(r[(0, 0)].norm(), 0.0)));
-    }
-    let p = r.adjoint() * r;
-    let (vals, u) = kernels::herm_eig(p.as_ref())?;
-    let sq: Vec<f64> = vals.iter().map(|v| v.max(0.0).sqrt()).collect();
-    Ok(CMat::from_fn(n, n, |i, j| {
-        (0..n).map(|k| u[(i, k)] * sq[k] * u[(j, k)].conj()).sum()
-    }))
 }
 
 /// An upper-triangular R with RᴴR = DᴴD (Cholesky of DᴴD), for warm starts.
