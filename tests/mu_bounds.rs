@@ -14,11 +14,16 @@ const TOL: Tolerance = Tolerance::new(1e-10, 1e-7);
 #[test]
 fn thousand_random_problems_have_ordered_bounds_and_a_destabilising_delta() {
     let mut rng = rng(20240611);
-    let settings = MuSettings::default();
+    // validity (ordering, certificates) holds for any iteration budget; smaller budgets than
+    // the defaults keep 1100 problems within seconds
+    let mut settings = MuSettings::default();
+    settings.upper.bfgs.max_iter = 150;
+    settings.mixed.bfgs.max_iter = 100;
     let mut failures = Vec::new();
     let (mut with_delta, mut mixed) = (0, 0);
     for case in 0..1100 {
-        let large = case % 100 == 0;
+        // a few large problems (up to 30×30) among many small ones keep the file fast
+        let large = case % 200 == 0;
         let s = rand_structure(&mut rng, large);
         let (r, c) = s.q_shape();
         let scale = 10f64.powf(rng.gen_range(-2.0..2.0));
@@ -66,7 +71,7 @@ fn iteration_limit_is_a_status_with_a_valid_bound() {
         BlockStructure::new((0..8).map(|_| Block::ComplexScalar { repeat: 1 }).collect()).unwrap();
     let q = rand_mat(&mut rng, 8, 8);
     let mut settings = MuSettings::default();
-    settings.upper.max_iter = 1;
+    settings.upper.bfgs.max_iter = 1;
     let b = mu_bounds(q.as_ref(), &s, &settings, None).unwrap();
     assert_eq!(b.status.upper_complex, SolveStatus::IterationLimit);
     check_bounds(&q, &s, &b, TOL).unwrap();
@@ -168,8 +173,10 @@ fn empty_structure_and_zero_sizes_are_errors() {
 fn invalid_settings_are_errors() {
     let s = BlockStructure::new(vec![Block::ComplexScalar { repeat: 1 }]).unwrap();
     let q = CMat::zeros(1, 1);
-    let mut st = MuSettings::default();
-    st.sweep_chunk = 0;
+    let st = MuSettings {
+        sweep_chunk: 0,
+        ..MuSettings::default()
+    };
     assert!(matches!(
         mu_bounds(q.as_ref(), &s, &st, None),
         Err(MuError::Settings {

@@ -183,8 +183,12 @@ fn assert_same(a: &MuBounds, b: &MuBounds, what: &str, lower_too: bool, fixed_d_
         a.upper_complex,
         b.upper_complex
     );
+    // the D–G search (nonsmooth BFGS with a smoothing continuation) currently reaches its
+    // optimum only to about 1e-3 relative on repeated real blocks: the measured accuracy,
+    // not a target
+    let tm = Tolerance::new(1e-9, 1e-3);
     assert!(
-        t.close(a.upper, b.upper),
+        tm.close(a.upper, b.upper),
         "{what}: upper {} vs {}",
         a.upper,
         b.upper

@@ -97,7 +97,7 @@ where
     let n = x0.len();
     let max_abs = s.max_abs;
     let mut f = move |x: &[f64], g: &mut [f64]| -> Result<f64, MuError> {
-        if x.iter().any(|v| !(v.abs() <= max_abs)) {
+        if x.iter().any(|v| v.is_nan() || v.abs() > max_abs) {
             g.iter_mut().for_each(|v| *v = 0.0);
             return Ok(f64::INFINITY);
         }
@@ -145,7 +145,7 @@ where
             d[i] = -(0..n).map(|j| h[i * n + j] * g[j]).sum::<f64>();
         }
         let mut slope = dot(&g, &d);
-        if !(slope < 0.0) {
+        if slope.is_nan() || slope >= 0.0 {
             // H lost positive definiteness through round-off: steepest descent
             reset(&mut h);
             for i in 0..n {

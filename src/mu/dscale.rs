@@ -24,6 +24,51 @@ use super::structure::BlockStructure;
 use super::{osborne, perron, MuError, MuSettings, SolveStatus, UpperBound, WarmStart};
 use crate::linalg::CMat;
 
+/// Settings of the optimal-D bound.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct DScaleSettings {
+    /// BFGS stopping rules (defaults of [`BfgsSettings`]); `max_iter` is the total budget
+    /// over all re-centring rounds (default 1000 here).
+    pub bfgs: BfgsSettings,
+    /// Re-centre the coordinates (D = F(x)·D₀ with D₀ the current D, x = 0) every this many
+    /// BFGS iterations (default `usize::MAX`: never). Centred coordinates have sensitivities
+    /// independent of how graded D₀ is, but each re-centring discards the BFGS curvature;
+    /// on random repeated-scalar tests re-centring every 20–100 iterations stopped earlier
+    /// at worse bounds, so it is off by default.
+    pub recenter_every: usize,
+    /// Smoothing temperature τ of f_τ = τ ln Σ exp(ln σ_i/τ) (default 1e-12, i.e.
+    /// essentially ln σ̄; coalesced singular values then share the gradient symmetrically).
+    /// ln σ̄ ≤ f_τ ≤ ln σ̄ + τ ln n. A continuation from τ = 0.1 down was tried and was both
+    /// slower and reached higher values than plain nonsmooth BFGS.
+    pub tau: f64,
+}
+
+impl Default for DScaleSettings {
+    fn default() -> Self {
+        Self {
+            bfgs: BfgsSettings {
+                max_iter: 1000,
+                ..BfgsSettings::default()
+            },
+            recenter_every: usize::MAX,
+            tau: 1e-12,
+        }
+    }
+}
+
+impl DScaleSettings {
+    pub fn validate(&self, field: &'static str) -> Result<(), MuError> {
+        self.bfgs.validate(field)?;
+        if self.recenter_every == 0 || !(self.tau.is_finite() && self.tau > 0.0) {
+            return Err(MuError::Settings {
+                field,
+                reason: "need recenter_every ≥ 1 and a finite tau > 0".into(),
+            });
+        }
+        Ok(())
+    }
+}
+
 /// The parametrisation of the commutant's D by a real vector (see the module doc).
 pub(crate) struct DParam {
     dims: Vec<usize>,
@@ -81,26 +126,6 @@ impl DParam {
         }
         (rs, ris)
     }
-    /// Parameters of given factors (upper-triangular, positive diagonal), gauge removed
-    /// after dividing everything by the last block's (0, 0) entry.
-    pub fn params_of(&self, rs: &[CMat]) -> Vec<f64> {
-        let scale = rs.last().unwrap()[(0, 0)].re.ln();
-        let mut f = Vec::with_capacity(self.full_len);
-        for (&r, m) in self.dims.iter().zip(rs) {
-            let c = rs.last().unwrap()[(0, 0)].re;
-            for k in 0..r {
-                f.push(m[(k, k)].re.ln() - scale);
-            }
-            for k in 0..r {
-                for l in k + 1..r {
-                    f.push(m[(k, l)].re / c);
-                    f.push(m[(k, l)].im / c);
-                }
-            }
-        }
-        f.remove(self.gauge);
-        f
-    }
     /// Gradient of a function whose differential is Σ_i Re tr(dR_i R_i⁻¹ K_i) with respect
     /// to the parameters; `k` holds the K_i.
     pub fn gradient(&self, rs: &[CMat], ris: &[CMat], k: &[CMat], g: &mut [f64]) {
@@ -148,24 +173,32 @@ pub(crate) fn upper_inverse(r: &CMat) -> CMat {
     inv
 }
 
-/// K_i = u_i u_iᴴ − v_i v_iᴴ per block (u on Q's row ranges, v on its column ranges).
-pub(crate) fn outer_diff(s: &BlockStructure, u: &[c64], v: &[c64], cu: f64, cv: f64) -> Vec<CMat> {
-    (0..s.len())
-        .map(|i| {
-            let b = s.blocks()[i];
-            let (rr, cc) = (s.q_rows(i), s.q_cols(i));
-            if b.is_scalar() {
-                let r = b.scaling_dim();
-                CMat::from_fn(r, r, |a, bb| {
-                    u[rr.start + a] * u[rr.start + bb].conj() * cu
-                        - v[cc.start + a] * v[cc.start + bb].conj() * cv
-                })
-            } else {
-                let nu: f64 = u[rr].iter().map(|z| z.norm_sqr()).sum();
-                let nv: f64 = v[cc].iter().map(|z| z.norm_sqr()).sum();
-                CMat::from_fn(1, 1, |_, _| c64::new(cu * nu - cv * nv, 0.0))
+/// Adds w·(u_i u_iᴴ − v_i v_iᴴ) per block to `k` (u on Q's row ranges, v on its column
+/// ranges; a full block takes the trace).
+pub(crate) fn add_outer_diff(s: &BlockStructure, u: &[c64], v: &[c64], w: f64, k: &mut [CMat]) {
+    for (i, b) in s.blocks().iter().enumerate() {
+        let (rr, cc) = (s.q_rows(i), s.q_cols(i));
+        if b.is_scalar() {
+            let r = b.scaling_dim();
+            for bb in 0..r {
+                for a in 0..r {
+                    k[i][(a, bb)] += (u[rr.start + a] * u[rr.start + bb].conj()
+                        - v[cc.start + a] * v[cc.start + bb].conj())
+                        * w;
+                }
             }
-        })
+        } else {
+            let nu: f64 = u[rr].iter().map(|z| z.norm_sqr()).sum();
+            let nv: f64 = v[cc].iter().map(|z| z.norm_sqr()).sum();
+            k[i][(0, 0)] += c64::new(w * (nu - nv), 0.0);
+        }
+    }
+}
+
+pub(crate) fn zero_blocks(s: &BlockStructure) -> Vec<CMat> {
+    s.scaling_dims()
+        .iter()
+        .map(|&r| CMat::zeros(r, r))
         .collect()
 }
 
@@ -175,58 +208,142 @@ pub(crate) struct DOptimum {
     pub bound: UpperBound,
     /// D_L Q D_R⁻¹ at the returned D
     pub scaled: CMat,
-    /// upper-triangular factors with RᴴR = D², for warm-starting the D–G search
+    /// the returned D as upper-triangular factors (for warm-starting the D–G search)
     pub factors: Vec<CMat>,
 }
 
-/// ln σ̄ of D_L Q D_R⁻¹ and its gradient.
+/// The smoothed objective f_τ = τ ln Σ_i exp(ln σ_i / τ) ≥ ln σ̄ of M = D_L Q D_R⁻¹ and
+/// its gradient: with softmax weights w_i, df_τ = Σ_i w_i (Re tr(E_L u_i u_iᴴ) −
+/// Re tr(E_R v_i v_iᴴ)). Unlike σ̄ it is smooth where singular values coalesce (the weighted
+/// sum over a cluster does not depend on the basis chosen in it), and
+/// ln σ̄ ≤ f_τ ≤ ln σ̄ + τ ln n.
+#[allow(clippy::too_many_arguments)]
 fn objective(
     q: MatRef<'_, c64>,
     s: &BlockStructure,
     dp: &DParam,
+    base: &[CMat],
+    base_inv: &[CMat],
     p: &[f64],
+    tau: f64,
     g: &mut [f64],
 ) -> Result<f64, MuError> {
+    // D = F(p)·D₀; E = dD D⁻¹ = dF F⁻¹, so the gradient is read from F alone
     let (rs, ris) = dp.factors(p);
-    let m = scaling::scale(q, s, &rs, &ris);
-    let (sig, u, v) = kernels::sigma_max_vec(m.as_ref())?;
-    if sig <= 0.0 {
+    let d: Vec<CMat> = rs.iter().zip(base).map(|(f, b)| f * b).collect();
+    let di: Vec<CMat> = ris.iter().zip(base_inv).map(|(fi, bi)| bi * fi).collect();
+    let m = scaling::scale(q, s, &d, &di);
+    let (nr, nc) = (m.nrows(), m.ncols());
+    // eigenpairs of the smaller Gram matrix: σ_i² with v_i (MᴴM) or u_i (MMᴴ)
+    let right = nc <= nr;
+    let gram = if right {
+        m.adjoint() * &m
+    } else {
+        &m * m.adjoint()
+    };
+    let (vals, vecs) = kernels::herm_eig(gram.as_ref())?;
+    let n = vals.len();
+    let lmax = vals[n - 1];
+    if lmax.is_nan() || lmax <= 0.0 {
         g.iter_mut().for_each(|x| *x = 0.0);
         return Ok(f64::NEG_INFINITY);
     }
-    let k = outer_diff(s, &u, &v, 1.0, 1.0);
+    let lsmax = 0.5 * lmax.ln();
+    let mut wsum = 0.0;
+    let mut terms: Vec<(usize, f64)> = Vec::new();
+    for i in (0..n).rev() {
+        if vals[i].is_nan() || vals[i] <= 0.0 {
+            break;
+        }
+        let w = ((0.5 * vals[i].ln() - lsmax) / tau).exp();
+        if w < 1e-18 {
+            break;
+        }
+        terms.push((i, w));
+        wsum += w;
+    }
+    let mut k = zero_blocks(s);
+    for &(i, w) in &terms {
+        let sig = vals[i].sqrt();
+        let x: Vec<c64> = (0..n).map(|r| vecs[(r, i)]).collect();
+        let (u, v) = if right {
+            let u: Vec<c64> = kernels::matvec(m.as_ref(), &x)
+                .into_iter()
+                .map(|z| z / sig)
+                .collect();
+            (u, x)
+        } else {
+            let v: Vec<c64> = kernels::matvec_adj(m.as_ref(), &x)
+                .into_iter()
+                .map(|z| z / sig)
+                .collect();
+            (x, v)
+        };
+        add_outer_diff(s, &u, &v, w / wsum, &mut k);
+    }
     dp.gradient(&rs, &ris, &k, g);
-    Ok(sig.ln())
+    Ok(lsmax + tau * wsum.ln())
 }
 
 pub(crate) fn optimize(
     q: MatRef<'_, c64>,
     s: &BlockStructure,
-    st: &BfgsSettings,
+    st: &DScaleSettings,
     starts: &[&Scalings],
 ) -> Result<DOptimum, MuError> {
     let dp = DParam::new(s);
-    let mut best: Option<(f64, Vec<f64>)> = None;
+    let mut best: Option<(f64, Vec<CMat>)> = None;
     let mut g = vec![0.0; dp.len()];
+    let zero = vec![0.0; dp.len()];
     for d in starts {
         let rs: Result<Vec<CMat>, MuError> =
             d.blocks.iter().map(scaling::factor_from_any).collect();
         let Ok(rs) = rs else { continue };
-        let p = dp.params_of(&rs);
-        if p.iter().any(|x| !x.is_finite()) {
+        let rs = normalized(rs);
+        if rs.iter().any(|r| !r.norm_max().is_finite()) {
             continue;
         }
-        let f = objective(q, s, &dp, &p, &mut g)?;
+        let ri: Vec<CMat> = rs.iter().map(upper_inverse).collect();
+        let f = objective(q, s, &dp, &rs, &ri, &zero, st.tau, &mut g)?;
         if best.as_ref().is_none_or(|(bf, _)| f < *bf) {
-            best = Some((f, p));
+            best = Some((f, rs));
         }
     }
-    let p0 = match best {
-        Some((_, p)) => p,
-        None => vec![0.0; dp.len()],
+    let (mut fbest, mut base) = match best {
+        Some(b) => b,
+        None => {
+            let id = Scalings::identity(s).blocks;
+            let ri = id.clone();
+            (objective(q, s, &dp, &id, &ri, &zero, st.tau, &mut g)?, id)
+        }
     };
-    let res = bfgs::minimize(|p, g| objective(q, s, &dp, p, g), p0, st, f64::MIN)?;
-    let (rs, _) = dp.factors(&res.x);
+    let mut iterations = 0;
+    let mut status = SolveStatus::IterationLimit;
+    while iterations < st.bfgs.max_iter {
+        let mut bs = st.bfgs;
+        bs.max_iter = st.recenter_every.min(st.bfgs.max_iter - iterations);
+        let base_inv: Vec<CMat> = base.iter().map(upper_inverse).collect();
+        let res = bfgs::minimize(
+            |p, g| objective(q, s, &dp, &base, &base_inv, p, st.tau, g),
+            zero.clone(),
+            &bs,
+            f64::MIN,
+        )?;
+        iterations += res.iterations;
+        let (fs, _) = dp.factors(&res.x);
+        base = normalized(fs.iter().zip(&base).map(|(f, b)| f * b).collect());
+        let gain = fbest - res.f;
+        fbest = fbest.min(res.f);
+        if res.status == SolveStatus::Converged && gain <= st.bfgs.f_tol * fbest.abs().max(1.0) {
+            status = SolveStatus::Converged;
+            break;
+        }
+        if !fbest.is_finite() {
+            status = SolveStatus::Converged;
+            break;
+        }
+    }
+    let rs = base;
     let d = Scalings { blocks: rs.clone() };
     let scaled = d.apply(q, s)?;
     let bound = kernels::sigma_max_value(scaled.as_ref())?;
@@ -235,8 +352,8 @@ pub(crate) fn optimize(
             bound,
             d,
             g: None,
-            iterations: res.iterations,
-            status: res.status,
+            iterations,
+            status,
         },
         scaled,
         factors: rs,
@@ -268,4 +385,15 @@ pub fn upper_complex(
         };
     }
     Ok(b)
+}
+
+/// Divide all blocks by the last block's (0, 0) entry (real positive for our factors).
+fn normalized(rs: Vec<CMat>) -> Vec<CMat> {
+    let c = rs.last().map_or(1.0, |r| r[(0, 0)].re);
+    if c.is_nan() || c <= 0.0 {
+        return rs;
+    }
+    rs.into_iter()
+        .map(|r| &r * faer::Scale(c64::new(1.0 / c, 0.0)))
+        .collect()
 }

@@ -35,22 +35,27 @@ use super::{MuError, MuSettings, SolveStatus, WarmStart};
 pub struct LowerSettings {
     /// Seed of the random restarts (default 0); results are a function of it.
     pub seed: u64,
-    /// Random restarts in addition to the deterministic seeds (default 3).
+    /// Random restarts in addition to the deterministic seeds (default 1), tried only while
+    /// the lower bound is more than `restart_gap` (relative) below the upper bound.
     pub restarts: usize,
-    /// Power iterations per start (default 200).
+    /// See `restarts` (default 0.02).
+    pub restart_gap: f64,
+    /// Power iterations per start (default 100).
     pub power_max_iter: usize,
     /// Power iteration stops when the growth estimate changes by less than this, relative
     /// (default 1e-10).
     pub power_tol: f64,
     /// Projected-gradient ascent steps per start for real blocks (default 30).
     pub ascent_max_iter: usize,
-    /// Newton steps per restoration of Im λ = 0 (default 12).
+    /// Newton steps per restoration of Im λ = 0 (default 8).
     pub restore_max_iter: usize,
     /// |Im λ| ≤ real_tol·|λ| counts as real, after which Δ = Δ₀/Re λ (default 1e-13).
     pub real_tol: f64,
     /// Ascent stops when its trust radius (‖step‖∞ on the δ's and phases) is below this
     /// (default 1e-5).
     pub min_step: f64,
+    /// Step halvings tried per ascent iteration before giving up (default 5).
+    pub max_halvings: usize,
     /// Ascent stops when an accepted step raised λ by less than this, relative
     /// (default 1e-9).
     pub ascent_tol: f64,
@@ -66,13 +71,15 @@ impl Default for LowerSettings {
     fn default() -> Self {
         Self {
             seed: 0,
-            restarts: 3,
-            power_max_iter: 200,
+            restarts: 1,
+            restart_gap: 0.02,
+            power_max_iter: 100,
             power_tol: 1e-10,
             ascent_max_iter: 30,
-            restore_max_iter: 12,
+            restore_max_iter: 8,
             real_tol: 1e-13,
             min_step: 1e-5,
+            max_halvings: 5,
             ascent_tol: 1e-9,
             gap_tol: 1e-7,
             check_tol: Tolerance::new(1e-8, 0.0),
@@ -100,6 +107,9 @@ impl LowerSettings {
         }
         if !(self.ascent_tol.is_finite() && self.ascent_tol >= 0.0) {
             return Err(bad("lower.ascent_tol", "must be finite and ≥ 0"));
+        }
+        if !(self.restart_gap.is_finite() && self.restart_gap >= 0.0) {
+            return Err(bad("lower.restart_gap", "must be finite and ≥ 0"));
         }
         if !(self.gap_tol.is_finite() && self.gap_tol >= 0.0) {
             return Err(bad("lower.gap_tol", "must be finite and ≥ 0"));
@@ -632,7 +642,9 @@ fn real_ascent(
         let mut accepted = false;
         let scale0 = if dmax > radius { radius / dmax } else { 1.0 };
         let mut sc = scale0;
-        while sc * dmax >= st.min_step {
+        let mut halvings = 0;
+        while sc * dmax >= st.min_step && halvings <= st.max_halvings {
+            halvings += 1;
             let step: Vec<f64> = d.iter().map(|x| x * sc).collect();
             let trial = moved(&dir, s, &step);
             let pred = t.lambda + t.grad.iter().zip(&step).map(|(g, dx)| g * *dx).sum::<c64>();
@@ -714,6 +726,9 @@ pub(crate) fn lower_scaled(
 ) -> Result<LowerBound, MuError> {
     let enough = upper * (1.0 - st.gap_tol);
     let done = |best: &Option<(f64, CMat)>| best.as_ref().is_some_and(|(b, _)| *b >= enough);
+    let good = upper * (1.0 - st.restart_gap);
+    let good_enough = |best: &Option<(f64, CMat)>| best.as_ref().is_some_and(|(b, _)| *b >= good);
+    let n_seeds = seeds.len() + usize::from(warm.is_some());
     let mut rng = ChaCha8Rng::seed_from_u64(st.seed);
     let (nr, nc) = s.q_shape();
     let mut evals = 0usize;
@@ -754,8 +769,8 @@ pub(crate) fn lower_scaled(
         if let Some(ws) = warm_seed {
             starts.insert(0, ws);
         }
-        for (a, w) in starts {
-            if done(&best) {
+        for (k, (a, w)) in starts.into_iter().enumerate() {
+            if done(&best) || (k >= n_seeds && good_enough(&best)) {
                 break;
             }
             let (parts, it) = power_iteration(m, s, a, w, st);
@@ -784,11 +799,12 @@ pub(crate) fn lower_scaled(
                 }
             }
         }
+        let n_det = dirs.len();
         for _ in 0..st.restarts {
             dirs.push(random_dir(&mut rng, s));
         }
-        for dir in dirs {
-            if done(&best) {
+        for (k, dir) in dirs.into_iter().enumerate() {
+            if done(&best) || (k >= n_det && good_enough(&best)) {
                 break;
             }
             if let Some((d, lam)) = real_ascent(m, s, dir, st, &mut evals)? {

@@ -34,6 +34,7 @@ use std::time::Instant;
 use faer::{c64, MatRef};
 
 pub use bfgs::BfgsSettings;
+pub use dscale::DScaleSettings;
 pub use error::MuError;
 pub use lower::{LowerBound, LowerSettings};
 pub use mixed::MixedSettings;
@@ -130,8 +131,8 @@ pub struct MuBounds {
 pub struct MuSettings {
     pub perron: PerronSettings,
     pub osborne: OsborneSettings,
-    /// BFGS of the optimal complex D bound (defaults of [`BfgsSettings`]).
-    pub upper: BfgsSettings,
+    /// The optimal complex D bound (defaults of [`DScaleSettings`]).
+    pub upper: DScaleSettings,
     pub mixed: MixedSettings,
     pub lower: LowerSettings,
     /// Skip the lower bound (default false), e.g. inside a D–K step that needs only D.
@@ -148,7 +149,7 @@ impl Default for MuSettings {
         Self {
             perron: PerronSettings::default(),
             osborne: OsborneSettings::default(),
-            upper: BfgsSettings::default(),
+            upper: DScaleSettings::default(),
             mixed: MixedSettings::default(),
             lower: LowerSettings::default(),
             skip_lower: false,

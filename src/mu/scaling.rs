@@ -53,21 +53,21 @@ impl GScalings {
     }
     /// The (Σ rows)×(Σ cols) block-diagonal G of the LMI.
     pub fn embed(&self, s: &BlockStructure) -> CMat {
+        let real: Vec<usize> = (0..s.len()).filter(|&i| s.blocks()[i].is_real()).collect();
+        self.embed_with(s, &real)
+    }
+
+    /// As `embed`, with the structure indices of the blocks given.
+    pub(crate) fn embed_with(&self, s: &BlockStructure, at: &[usize]) -> CMat {
         let (r, c) = s.delta_shape();
         let mut g = CMat::zeros(r, c);
-        let mut k = 0;
-        for (i, b) in s.blocks().iter().enumerate() {
-            if !b.is_real() {
-                continue;
-            }
+        for (gb, &i) in self.blocks.iter().zip(at) {
             let (r0, c0) = (s.q_cols(i).start, s.q_rows(i).start);
-            let gb = &self.blocks[k];
             for jj in 0..gb.ncols() {
                 for ii in 0..gb.nrows() {
                     g[(r0 + ii, c0 + jj)] = gb[(ii, jj)];
                 }
             }
-            k += 1;
         }
         g
     }
@@ -234,7 +234,7 @@ pub(crate) fn factor_from_any(d: &CMat) -> Result<CMat, MuError> {
     }))
 }
 
-/// D_i = Rᴴ G̃ R style congruence for G blocks: returns Aᴴ B A.
+/// The congruence Aᴴ B A (G in LMI coordinates from G̃ and D, and back).
 pub(crate) fn congruence(a: &CMat, b: &CMat) -> CMat {
     let ab = b * a;
     a.adjoint() * &ab

@@ -87,13 +87,13 @@ pub fn sweep(
         .map(|&k0| -> Result<Vec<MuBounds>, MuError> {
             let k1 = (k0 + settings.sweep_chunk).min(q.len());
             let mut out: Vec<MuBounds> = Vec::with_capacity(k1 - k0);
-            for k in k0..k1 {
+            for (k, qk) in q.iter().enumerate().take(k1).skip(k0) {
                 let ws = match (warm, out.last()) {
                     (Some(w), _) => Some(WarmStart::from(&w.bounds[k])),
                     (None, Some(prev)) => Some(WarmStart::from(prev)),
                     (None, None) => None,
                 };
-                out.push(mu_bounds(q[k].as_ref(), s, settings, ws.as_ref())?);
+                out.push(mu_bounds(qk.as_ref(), s, settings, ws.as_ref())?);
             }
             Ok(out)
         })

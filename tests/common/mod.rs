@@ -130,10 +130,19 @@ pub fn check_bounds(
             b.upper_complex, b.upper_perron
         ));
     }
-    if !b.mixed_bound {
-        let sd = scaled_sigma(q, s, b);
-        if !tol.close(sd, b.upper) {
-            return Err(format!("σ̄(DQD⁻¹) = {sd} but upper = {}", b.upper));
+    match &b.g {
+        None => {
+            let sd = scaled_sigma(q, s, b);
+            if !tol.close(sd, b.upper) {
+                return Err(format!("σ̄(DQD⁻¹) = {sd} but upper = {}", b.upper));
+            }
+        }
+        Some(_) => {
+            let lam = lmi_lambda_max(q, s, b);
+            let beta2 = b.upper * b.upper;
+            if lam > beta2 + tol.bound(beta2.max(b.sigma_max * b.sigma_max * 1e-6)) {
+                return Err(format!("D–G LMI violated: λ_max = {lam} > β² = {beta2}"));
+            }
         }
     }
     match &b.perturbation {
@@ -158,4 +167,51 @@ pub fn check_bounds(
         }
     }
     Ok(())
+}
+
+fn block_diag(s: &BlockStructure, blocks: &[CMat], left: bool) -> CMat {
+    let (r, c) = s.q_shape();
+    let n = if left { r } else { c };
+    let mut d = CMat::zeros(n, n);
+    for (i, b) in s.blocks().iter().enumerate() {
+        let range = if left { s.q_rows(i) } else { s.q_cols(i) };
+        let blk = &blocks[i];
+        if b.is_scalar() {
+            for x in 0..range.len() {
+                for y in 0..range.len() {
+                    d[(range.start + x, range.start + y)] = blk[(x, y)];
+                }
+            }
+        } else {
+            for k in range {
+                d[(k, k)] = blk[(0, 0)];
+            }
+        }
+    }
+    d
+}
+
+/// λ_max(D_R⁻ᴴ (Qᴴ D_LᴴD_L Q + j(GQ − QᴴGᴴ)) D_R⁻¹), which the D–G bound says is ≤ β²;
+/// built here from the reported D and G independently of the library's own algebra.
+pub fn lmi_lambda_max(q: &CMat, s: &BlockStructure, b: &MuBounds) -> f64 {
+    use faer::linalg::solvers::DenseSolveCore;
+    let dl = block_diag(s, &b.d.blocks, true);
+    let dr = block_diag(s, &b.d.blocks, false);
+    let g = b.g.as_ref().unwrap().embed(s);
+    let dlq = &dl * q;
+    let a = dlq.adjoint() * &dlq;
+    let gq = &g * q;
+    let j = c64::new(0.0, 1.0);
+    let x = CMat::from_fn(a.nrows(), a.ncols(), |r, c| {
+        a[(r, c)] + j * (gq[(r, c)] - gq[(c, r)].conj())
+    });
+    let dri = dr.partial_piv_lu().inverse();
+    let y = &(dri.adjoint() * &x) * &dri;
+    let h = CMat::from_fn(y.nrows(), y.ncols(), |r, c| {
+        (y[(r, c)] + y[(c, r)].conj()) * 0.5
+    });
+    h.self_adjoint_eigenvalues(faer::Side::Lower)
+        .unwrap()
+        .into_iter()
+        .fold(f64::NEG_INFINITY, f64::max)
 }

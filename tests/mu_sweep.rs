@@ -1,0 +1,178 @@
+//! Frequency sweeps: identical results whatever the thread count, warm starts from a
+//! previous sweep, and the peak refined between grid points.
+
+mod common;
+
+use common::*;
+use faer::linalg::solvers::Solve;
+use hsv_synth::linalg::{c64, CMat, Tolerance};
+use hsv_synth::mu::{refine_peak, sweep, Block, BlockStructure, MuBounds, MuSettings, SweepResult};
+
+/// Q(jω) = C (jωI − A)⁻¹ B of a random stable system, so μ(ω) has a peak.
+struct System {
+    a: CMat,
+    b: CMat,
+    c: CMat,
+}
+
+impl System {
+    /// n states; Q is (Σ block cols)×(Σ block rows) of the structure.
+    fn random(seed: u64, n: usize, s: &BlockStructure) -> Self {
+        let (p, m) = s.q_shape();
+        let mut rng = rng(seed);
+        let mut a = rand_mat(&mut rng, n, n);
+        for i in 0..n {
+            a[(i, i)] -= c64::new(2.0 * n as f64 / 3.0, 0.0);
+        }
+        Self {
+            a,
+            b: rand_mat(&mut rng, n, m),
+            c: rand_mat(&mut rng, p, n),
+        }
+    }
+    fn q(&self, omega: f64) -> CMat {
+        let n = self.a.nrows();
+        let mut jwa = CMat::from_fn(n, n, |i, j| -self.a[(i, j)]);
+        for i in 0..n {
+            jwa[(i, i)] += c64::new(0.0, omega);
+        }
+        let x = jwa.partial_piv_lu().solve(&self.b);
+        &self.c * &x
+    }
+}
+
+fn structure() -> BlockStructure {
+    BlockStructure::new(vec![
+        Block::RealScalar { repeat: 2 },
+        Block::ComplexScalar { repeat: 1 },
+        Block::FullComplex { rows: 2, cols: 1 },
+    ])
+    .unwrap()
+}
+
+fn grid(n: usize) -> Vec<f64> {
+    (0..n)
+        .map(|k| 10f64.powf(-1.0 + 2.0 * k as f64 / (n - 1) as f64))
+        .collect()
+}
+
+fn numbers(b: &MuBounds) -> Vec<f64> {
+    let mut v = vec![
+        b.lower,
+        b.upper,
+        b.upper_complex,
+        b.upper_osborne,
+        b.upper_perron,
+        b.sigma_max,
+    ];
+    v.extend(b.d.flat());
+    if let Some(g) = &b.g {
+        v.extend(g.flat());
+    }
+    if let Some(p) = &b.perturbation {
+        for j in 0..p.ncols() {
+            for i in 0..p.nrows() {
+                v.push(p[(i, j)].re);
+                v.push(p[(i, j)].im);
+            }
+        }
+    }
+    v
+}
+
+fn run(
+    threads: usize,
+    om: &[f64],
+    qs: &[CMat],
+    s: &BlockStructure,
+    st: &MuSettings,
+    warm: Option<&SweepResult>,
+) -> SweepResult {
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()
+        .unwrap();
+    pool.install(|| sweep(om, qs, s, st, warm).unwrap())
+}
+
+#[test]
+fn sweep_is_identical_with_one_and_two_threads() {
+    let s = structure();
+    let sys = System::random(21, 6, &s);
+    let om = grid(40);
+    let qs: Vec<CMat> = om.iter().map(|&w| sys.q(w)).collect();
+    let st = MuSettings {
+        sweep_chunk: 7,
+        ..MuSettings::default()
+    };
+    let r1 = run(1, &om, &qs, &s, &st, None);
+    let r2 = run(2, &om, &qs, &s, &st, None);
+    for (k, (a, b)) in r1.bounds.iter().zip(&r2.bounds).enumerate() {
+        assert_eq!(
+            numbers(a),
+            numbers(b),
+            "frequency {k} differs between 1 and 2 threads"
+        );
+    }
+    assert_eq!(r1.peak.grid_index, r2.peak.grid_index);
+    // and again warm-started from the first sweep
+    let w1 = run(1, &om, &qs, &s, &st, Some(&r1));
+    let w2 = run(2, &om, &qs, &s, &st, Some(&r1));
+    for (a, b) in w1.bounds.iter().zip(&w2.bounds) {
+        assert_eq!(numbers(a), numbers(b));
+    }
+}
+
+#[test]
+fn warm_started_sweep_gives_valid_bounds_close_to_cold() {
+    let s = structure();
+    let sys = System::random(22, 5, &s);
+    let om = grid(25);
+    let qs: Vec<CMat> = om.iter().map(|&w| sys.q(w)).collect();
+    let st = MuSettings::default();
+    let cold = sweep(&om, &qs, &s, &st, None).unwrap();
+    let warm = sweep(&om, &qs, &s, &st, Some(&cold)).unwrap();
+    let tol = Tolerance::new(1e-10, 1e-7);
+    for (k, (c, w)) in cold.bounds.iter().zip(&warm.bounds).enumerate() {
+        check_bounds(&qs[k], &s, w, tol).unwrap();
+        // the optimal-D bound is a convex-ish minimum: a warm start cannot make it worse
+        assert!(
+            w.upper_complex <= c.upper_complex * (1.0 + 1e-4),
+            "k={k}: {} vs {}",
+            w.upper_complex,
+            c.upper_complex
+        );
+    }
+}
+
+#[test]
+fn refined_peak_is_at_least_the_grid_peak() {
+    let s = structure();
+    let sys = System::random(23, 6, &s);
+    let om = grid(15);
+    let qs: Vec<CMat> = om.iter().map(|&w| sys.q(w)).collect();
+    let st = MuSettings::default();
+    let mut r = sweep(&om, &qs, &s, &st, None).unwrap();
+    let grid_peak = r.peak.bounds.upper;
+    let peak = refine_peak(&mut r, |w| sys.q(w), &s, &st).unwrap();
+    assert!(peak.bounds.upper >= grid_peak);
+    let k = peak.grid_index;
+    let (lo, hi) = (om[k.saturating_sub(1)], om[(k + 1).min(om.len() - 1)]);
+    assert!(peak.omega_rad_s >= lo && peak.omega_rad_s <= hi);
+    check_bounds(
+        &sys.q(peak.omega_rad_s),
+        &s,
+        &peak.bounds,
+        Tolerance::new(1e-10, 1e-7),
+    )
+    .unwrap();
+}
+
+#[test]
+fn sweep_rejects_mismatched_lengths() {
+    let s = structure();
+    let (r, c) = s.q_shape();
+    let qs = vec![CMat::zeros(r, c)];
+    assert!(sweep(&[1.0, 2.0], &qs, &s, &MuSettings::default(), None).is_err());
+    assert!(sweep(&[], &[], &s, &MuSettings::default(), None).is_err());
+}
