@@ -233,3 +233,32 @@ fn assemble_builds_the_structure_and_rejects_mismatched_parts() {
         .is_err());
     assert!(s.assemble(&[DeltaPart::Real(1.0)]).is_err());
 }
+
+#[test]
+fn standalone_bounds_agree_with_mu_bounds_and_dg_beats_complex_on_real_blocks() {
+    use hsv_synth::mu::{dscale, lower, mixed, osborne, perron};
+    let mut rng = rng(31);
+    let s = BlockStructure::new(vec![
+        Block::RealScalar { repeat: 1 },
+        Block::RealScalar { repeat: 1 },
+        Block::RealScalar { repeat: 1 },
+    ])
+    .unwrap();
+    let st = MuSettings::default();
+    for _ in 0..10 {
+        let q = rand_mat(&mut rng, 3, 3);
+        let b = mu_bounds(q.as_ref(), &s, &st, None).unwrap();
+        let p = perron::perron(q.as_ref(), &s, &st, None).unwrap();
+        let o = osborne::osborne(q.as_ref(), &s, &st, None).unwrap();
+        let c = dscale::upper_complex(q.as_ref(), &s, &st, None).unwrap();
+        let m = mixed::upper_mixed(q.as_ref(), &s, &st, None).unwrap();
+        let l = lower::lower(q.as_ref(), &s, &st, None).unwrap();
+        assert_eq!(p.bound, b.upper_perron);
+        assert_eq!(o.bound, b.upper_osborne);
+        assert!(TOL.close(c.bound, b.upper_complex));
+        assert!(TOL.close(m.bound, b.upper));
+        assert!(b.mixed_bound && m.g.is_some());
+        assert!(m.bound <= c.bound + TOL.bound(c.bound));
+        assert!(l.bound <= m.bound + TOL.bound(m.bound));
+    }
+}

@@ -373,3 +373,31 @@ pub(crate) fn upper_mixed_from(
         status: res.status,
     })
 }
+
+/// The D–G bound of Q (computing the optimal complex D first); for a structure without real
+/// blocks it is the complex bound. Same signature as the other bounds.
+pub fn upper_mixed(
+    q: MatRef<'_, c64>,
+    s: &BlockStructure,
+    settings: &MuSettings,
+    warm: Option<&WarmStart>,
+) -> Result<UpperBound, MuError> {
+    s.validate_q(q)?;
+    let o = super::osborne::osborne(q, s, settings, None)?;
+    let p = super::perron::perron(q, s, settings, None)?;
+    let mut starts = vec![&o.d, &p.d];
+    if let Some(d) = warm.and_then(|w| w.d.as_ref()) {
+        d.check(s)?;
+        starts.push(d);
+    }
+    let opt = super::dscale::optimize(q, s, &settings.upper, &starts)?;
+    if !s.has_real() {
+        return Ok(opt.bound);
+    }
+    let m = upper_mixed_from(q, s, settings, &opt, warm)?;
+    Ok(if m.bound <= opt.bound.bound {
+        m
+    } else {
+        opt.bound
+    })
+}
