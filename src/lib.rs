@@ -12,6 +12,9 @@
 //! - [`problem`]: the problem file (TOML) and its validation.
 //! - [`linalg`]: faer-based dense helpers, and the BLAS/LAPACK subset clarabel's SDP
 //!   cone needs, served by faer (no system library).
+//! - [`mu`]: block structures and bounds of the structured singular value
+//!   μ(Q) ≤ inf_D σ̄(DQD⁻¹) ≤ λ̄(|Q|) (seed Eq. (2b)), lower bounds with a destabilizing Δ,
+//!   frequency sweeps.
 //! - [`report`]: report.json, CSV, Markdown and terminal tables, SVG plots; files
 //!   written atomically.
 //! - [`uncertainty`]: additive Δa* (seed Eq. (5)), Δ_rigid, Δ_cs, the structured LFT
@@ -22,6 +25,7 @@ pub mod cli;
 pub mod error;
 pub mod linalg;
 pub mod model;
+pub mod mu;
 pub mod problem;
 pub mod report;
 pub mod uncertainty;
