@@ -36,6 +36,18 @@ pub enum Command {
         #[arg(long)]
         refine: bool,
     },
+    /// μ bounds of given complex matrices for a given block structure (JSON in, JSON out;
+    /// the contract of architecture.md).
+    Mu {
+        /// input JSON: {"blocks": [...], "matrices": [{"re": [[..]], "im": [[..]]}]}
+        input: PathBuf,
+        /// write the result here instead of standard output
+        #[arg(long, value_name = "FILE")]
+        out: Option<PathBuf>,
+        /// worker threads (default: all cores)
+        #[arg(long, value_name = "N", value_parser = clap::value_parser!(u16).range(1..))]
+        threads: Option<u16>,
+    },
 }
 
 /// Flags shared by the analysis commands.

@@ -4,6 +4,7 @@
 mod analyze;
 mod args;
 mod check;
+mod mu;
 
 pub use args::{Cli, Command, CommonArgs};
 
@@ -20,5 +21,13 @@ pub fn run() -> Result<(), Error> {
             common,
             refine,
         } => analyze::run(&problem, &common, refine),
+        Command::Mu {
+            input,
+            out,
+            threads,
+        } => {
+            analyze::set_threads(threads)?;
+            mu::run(&input, out.as_deref())
+        }
     }
 }

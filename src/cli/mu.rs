@@ -1,0 +1,284 @@
+//! `hsv-synth mu INPUT.json [--out FILE]`: μ bounds of given complex matrices for a given
+//! block structure, with the input and output contract of architecture.md, so that a
+//! matrix from MATLAB or Python can be checked against this engine.
+//!
+//! Input: `{ "blocks": [{"kind": "real"|"complex", "size": r} | {"kind": "full", "rows": m,
+//! "cols": n}], "matrices": [{"re": [[..]], "im": [[..]]}] }` (`im` may be left out).
+//! Output: `{ "results": [{ "lower", "upper", "upper_complex", "upper_osborne",
+//! "upper_perron", "sigma_max", "perturbation": {"re", "im"} | null, "d", "g",
+//! "solve_time_s", "status" }] }`.
+
+use crate::error::Error;
+use crate::linalg::{c64, CMat};
+use crate::mu::{mu_bounds, Block, BlockStructure, MuBounds, MuSettings, SolveStatus};
+use crate::problem::json_path::{locate, JsonStep};
+use crate::problem::{InputError, Source};
+use faer::Mat;
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+use std::path::Path;
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawInput {
+    blocks: Vec<RawBlock>,
+    matrices: Vec<RawMatrix>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawBlock {
+    kind: String,
+    size: Option<usize>,
+    rows: Option<usize>,
+    cols: Option<usize>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawMatrix {
+    re: Vec<Vec<f64>>,
+    im: Option<Vec<Vec<f64>>>,
+}
+
+/// A validated `mu` input.
+pub struct MuInput {
+    pub structure: BlockStructure,
+    pub matrices: Vec<CMat>,
+}
+
+#[derive(Serialize)]
+struct Complex2 {
+    re: Vec<Vec<f64>>,
+    im: Vec<Vec<f64>>,
+}
+
+#[derive(Serialize)]
+struct Status {
+    lower: &'static str,
+    upper: &'static str,
+    upper_complex: &'static str,
+    mixed_bound: bool,
+}
+
+#[derive(Serialize)]
+struct MuResult {
+    lower: f64,
+    upper: f64,
+    upper_complex: f64,
+    upper_osborne: f64,
+    upper_perron: f64,
+    sigma_max: f64,
+    perturbation: Option<Complex2>,
+    d: Vec<f64>,
+    g: Vec<f64>,
+    solve_time_s: f64,
+    status: Status,
+}
+
+#[derive(Serialize)]
+struct MuOutput {
+    results: Vec<MuResult>,
+}
+
+fn status_name(s: SolveStatus) -> &'static str {
+    match s {
+        SolveStatus::Converged => "converged",
+        SolveStatus::IterationLimit => "iteration_limit",
+        SolveStatus::Stalled => "stalled",
+        SolveStatus::NotRun => "not_run",
+    }
+}
+
+/// Parses and validates a `mu` input text; errors name the file, line, column and field.
+pub fn parse_input(path: &Path, text: &str) -> Result<MuInput, InputError> {
+    let src = Source::new(path, text);
+    let raw: RawInput = serde_json::from_str(text).map_err(|e| {
+        let (line, column) = (e.line().max(1), e.column().max(1));
+        InputError {
+            file: path.to_path_buf(),
+            line,
+            column,
+            field: String::new(),
+            message: format!(
+                "{}; expected {{\"blocks\": [...], \"matrices\": [{{\"re\": [[...]], \"im\": [[...]]}}]}}",
+                strip_position(&e.to_string())
+            ),
+        }
+    })?;
+    let at = |steps: &[JsonStep<'_>], field: String, msg: String| {
+        let o = locate(text, steps);
+        src.error(o..o, field, msg)
+    };
+    if raw.blocks.is_empty() {
+        return Err(at(
+            &[JsonStep::Key("blocks")],
+            "blocks".into(),
+            "the block structure is empty: give at least one block".into(),
+        ));
+    }
+    let mut blocks = Vec::new();
+    for (i, b) in raw.blocks.iter().enumerate() {
+        let steps = [JsonStep::Key("blocks"), JsonStep::Index(i)];
+        let field = format!("blocks[{i}]");
+        let positive = |v: Option<usize>, name: &str| -> Result<usize, InputError> {
+            match v {
+                Some(x) if x >= 1 => Ok(x),
+                Some(_) => Err(at(
+                    &steps,
+                    format!("{field}.{name}"),
+                    format!("`{name}` must be at least 1"),
+                )),
+                None => Err(at(
+                    &steps,
+                    field.clone(),
+                    format!("a \"{}\" block needs `{name}`", b.kind),
+                )),
+            }
+        };
+        let block = match b.kind.as_str() {
+            "real" | "complex" => {
+                if b.rows.is_some() || b.cols.is_some() {
+                    return Err(at(&steps, field, format!("a \"{}\" block is a repeated scalar δ·I: give `size`, not rows/cols", b.kind)));
+                }
+                let r = positive(b.size, "size")?;
+                if b.kind == "real" {
+                    Block::RealScalar { repeat: r }
+                } else {
+                    Block::ComplexScalar { repeat: r }
+                }
+            }
+            "full" => {
+                if b.size.is_some() {
+                    return Err(at(&steps, field, "a \"full\" block takes `rows` and `cols`, not `size`".into()));
+                }
+                Block::FullComplex { rows: positive(b.rows, "rows")?, cols: positive(b.cols, "cols")? }
+            }
+            other => {
+                return Err(at(&steps, format!("{field}.kind"), format!("unknown block kind \"{other}\"; valid kinds are \"real\", \"complex\" (repeated scalars δ·I_size) and \"full\" (a full complex rows×cols block)")))
+            }
+        };
+        blocks.push(block);
+    }
+    let structure = BlockStructure::new(blocks)
+        .map_err(|e| at(&[JsonStep::Key("blocks")], "blocks".into(), e.to_string()))?;
+    let (qr, qc) = structure.q_shape();
+    if raw.matrices.is_empty() {
+        return Err(at(
+            &[JsonStep::Key("matrices")],
+            "matrices".into(),
+            "give at least one matrix".into(),
+        ));
+    }
+    let mut matrices = Vec::new();
+    for (k, m) in raw.matrices.iter().enumerate() {
+        let parts: [(&str, Option<&Vec<Vec<f64>>>); 2] =
+            [("re", Some(&m.re)), ("im", m.im.as_ref())];
+        for (name, part) in parts {
+            let Some(rows) = part else { continue };
+            let steps = [
+                JsonStep::Key("matrices"),
+                JsonStep::Index(k),
+                JsonStep::Key(name),
+            ];
+            let field = format!("matrices[{k}].{name}");
+            if rows.len() != qr {
+                return Err(at(&steps, field, format!("{} rows, but this structure needs a {qr}×{qc} matrix (rows = Σ block columns, columns = Σ block rows)", rows.len())));
+            }
+            for (i, row) in rows.iter().enumerate() {
+                let rsteps = [
+                    JsonStep::Key("matrices"),
+                    JsonStep::Index(k),
+                    JsonStep::Key(name),
+                    JsonStep::Index(i),
+                ];
+                if row.len() != qc {
+                    return Err(at(
+                        &rsteps,
+                        format!("{field}[{i}]"),
+                        format!(
+                            "row {i} has {} entries; this structure needs {qc} columns",
+                            row.len()
+                        ),
+                    ));
+                }
+            }
+        }
+        let im = |i: usize, j: usize| m.im.as_ref().map_or(0.0, |x| x[i][j]);
+        matrices.push(Mat::from_fn(qr, qc, |i, j| c64::new(m.re[i][j], im(i, j))));
+    }
+    Ok(MuInput {
+        structure,
+        matrices,
+    })
+}
+
+/// serde_json appends " at line L column C"; the location is reported separately.
+fn strip_position(s: &str) -> String {
+    match s.rfind(" at line ") {
+        Some(i) => s[..i].to_string(),
+        None => s.to_string(),
+    }
+}
+
+fn to_rows(m: &CMat, f: impl Fn(c64) -> f64) -> Vec<Vec<f64>> {
+    (0..m.nrows())
+        .map(|i| (0..m.ncols()).map(|j| f(m[(i, j)])).collect())
+        .collect()
+}
+
+fn result(b: MuBounds) -> MuResult {
+    MuResult {
+        lower: b.lower,
+        upper: b.upper,
+        upper_complex: b.upper_complex,
+        upper_osborne: b.upper_osborne,
+        upper_perron: b.upper_perron,
+        sigma_max: b.sigma_max,
+        perturbation: b.perturbation.as_ref().map(|p| Complex2 {
+            re: to_rows(p, |z| z.re),
+            im: to_rows(p, |z| z.im),
+        }),
+        d: b.d.flat(),
+        g: b.g.as_ref().map(|g| g.flat()).unwrap_or_default(),
+        solve_time_s: b.solve_time_s,
+        status: Status {
+            lower: status_name(b.status.lower),
+            upper: status_name(if b.mixed_bound {
+                b.status.upper_mixed
+            } else {
+                b.status.upper_complex
+            }),
+            upper_complex: status_name(b.status.upper_complex),
+            mixed_bound: b.mixed_bound,
+        },
+    }
+}
+
+pub fn run(input: &Path, out: Option<&Path>) -> Result<(), Error> {
+    let text = std::fs::read_to_string(input).map_err(|e| InputError {
+        file: input.to_path_buf(),
+        line: 1,
+        column: 1,
+        field: String::new(),
+        message: format!("cannot read the input file: {e}"),
+    })?;
+    let parsed = parse_input(input, &text)?;
+    let settings = MuSettings::default();
+    let results = parsed
+        .matrices
+        .par_iter()
+        .map(|q| mu_bounds(q.as_ref(), &parsed.structure, &settings, None).map(result))
+        .collect::<Result<Vec<_>, _>>()
+        .map_err(|e| Error::Analysis(format!("μ bounds failed: {e}")))?;
+    let json = serde_json::to_string_pretty(&MuOutput { results })
+        .map_err(|e| Error::Analysis(e.to_string()))?;
+    match out {
+        Some(p) => std::fs::write(p, json + "\n").map_err(|source| Error::Write {
+            path: p.to_path_buf(),
+            source,
+        })?,
+        None => println!("{json}"),
+    }
+    Ok(())
+}

@@ -1,0 +1,148 @@
+//! `hsv-synth mu INPUT.json`: the contract of architecture.md, identities through the real
+//! binary, and bad input with exit code 2 and a located message.
+
+use assert_cmd::Command;
+use std::path::{Path, PathBuf};
+
+fn write(name: &str, text: &str) -> PathBuf {
+    let d = Path::new(env!("CARGO_TARGET_TMPDIR")).join("cli_mu");
+    std::fs::create_dir_all(&d).unwrap();
+    let p = d.join(name);
+    std::fs::write(&p, text).unwrap();
+    p
+}
+
+fn run(path: &Path) -> (Option<i32>, String, String) {
+    let o = Command::cargo_bin("hsv-synth")
+        .unwrap()
+        .arg("mu")
+        .arg(path)
+        .output()
+        .unwrap();
+    (
+        o.status.code(),
+        String::from_utf8_lossy(&o.stdout).into_owned(),
+        String::from_utf8_lossy(&o.stderr).into_owned(),
+    )
+}
+
+#[test]
+fn full_block_gives_sigma_max_and_the_contract_keys() {
+    // Q = [[3, 0], [0, 1j]] with one full 2×2 block: μ = σ̄ = 3
+    let p = write(
+        "full.json",
+        r#"{"blocks": [{"kind": "full", "rows": 2, "cols": 2}],
+            "matrices": [{"re": [[3, 0], [0, 0]], "im": [[0, 0], [0, 1]]},
+                         {"re": [[0, 2], [0, 0]]}]}"#,
+    );
+    let (code, out, err) = run(&p);
+    assert_eq!(code, Some(0), "{err}");
+    let v: serde_json::Value = serde_json::from_str(&out).unwrap();
+    let r = v["results"].as_array().unwrap();
+    assert_eq!(r.len(), 2);
+    for key in [
+        "lower",
+        "upper",
+        "upper_complex",
+        "upper_osborne",
+        "upper_perron",
+        "sigma_max",
+        "perturbation",
+        "d",
+        "g",
+        "solve_time_s",
+    ] {
+        assert!(r[0].get(key).is_some(), "missing {key}");
+    }
+    for (res, want) in r.iter().zip([3.0, 2.0]) {
+        for key in ["lower", "upper", "upper_complex", "sigma_max"] {
+            let x = res[key].as_f64().unwrap();
+            assert!((x - want).abs() < 1e-9 * want, "{key} = {x}, want {want}");
+        }
+        // σ̄(Δ) = 1/lower: Δ = v u^H / σ for the full block
+        let re = res["perturbation"]["re"].as_array().unwrap();
+        assert_eq!(re.len(), 2);
+    }
+}
+
+#[test]
+fn repeated_complex_scalar_gives_the_spectral_radius() {
+    // upper triangular Q: eigenvalues 2 and −1, ρ = 2
+    let p = write(
+        "scalar.json",
+        r#"{"blocks": [{"kind": "complex", "size": 2}], "matrices": [{"re": [[2, 5], [0, -1]]}]}"#,
+    );
+    let (code, out, err) = run(&p);
+    assert_eq!(code, Some(0), "{err}");
+    let v: serde_json::Value = serde_json::from_str(&out).unwrap();
+    let lower = v["results"][0]["lower"].as_f64().unwrap();
+    let upper = v["results"][0]["upper"].as_f64().unwrap();
+    assert!((lower - 2.0).abs() < 1e-9, "lower {lower}");
+    assert!(
+        upper >= lower - 1e-9 && upper < 2.0 * (1.0 + 1e-4),
+        "upper {upper}"
+    );
+}
+
+fn bad(name: &str, text: &str, line: usize, phrase: &str) {
+    let p = write(name, text);
+    let (code, out, err) = run(&p);
+    assert_eq!(code, Some(2), "{name}: {err}");
+    assert!(out.is_empty(), "{name}: wrote output on bad input");
+    let loc = format!("{}:{line}:", p.display());
+    assert!(err.contains(&loc), "{name}: expected {loc} in {err}");
+    assert!(err.contains(phrase), "{name}: expected {phrase:?} in {err}");
+    assert!(!err.contains("panicked"));
+}
+
+#[test]
+fn bad_inputs_are_located_errors() {
+    bad(
+        "empty.json",
+        "{\"blocks\": [],\n \"matrices\": [{\"re\": [[1]]}]}",
+        1,
+        "structure is empty",
+    );
+    bad(
+        "kind.json",
+        "{\"blocks\": [\n  {\"kind\": \"diagonal\", \"size\": 2}],\n \"matrices\": [{\"re\": [[1]]}]}",
+        2,
+        "unknown block kind \"diagonal\"",
+    );
+    bad(
+        "rows.json",
+        "{\"blocks\": [{\"kind\": \"complex\", \"size\": 2}],\n \"matrices\": [{\"re\": [[1, 2],\n   [3]]}]}",
+        3,
+        "row 1 has 1 entries; this structure needs 2 columns",
+    );
+    bad(
+        "shape.json",
+        "{\"blocks\": [{\"kind\": \"full\", \"rows\": 2, \"cols\": 1}],\n \"matrices\": [\n {\"re\": [[1, 2], [3, 4]]}]}",
+        3,
+        "this structure needs a 1×2 matrix",
+    );
+    bad(
+        "nan.json",
+        "{\"blocks\": [{\"kind\": \"real\", \"size\": 1}],\n \"matrices\": [{\"re\": [[NaN]]}]}",
+        2,
+        "expected",
+    );
+    bad(
+        "syntax.json",
+        "{\"blocks\": [{\"kind\": \"real\", \"size\": 1}]\n \"matrices\": []}",
+        2,
+        "expected",
+    );
+    bad(
+        "zero.json",
+        "{\"blocks\": [{\"kind\": \"real\",\n \"size\": 0}], \"matrices\": [{\"re\": [[1]]}]}",
+        1,
+        "`size` must be at least 1",
+    );
+    bad(
+        "nomat.json",
+        "{\"blocks\": [{\"kind\": \"real\", \"size\": 1}],\n \"matrices\": []}",
+        2,
+        "at least one matrix",
+    );
+}
