@@ -1,10 +1,12 @@
 #!/usr/bin/env python3
 """Dev-only timing of SLICOT AB13MD (slycot) on the structures of benches/mu_bounds.rs,
 so the README's ratios are measured side by side with our bounds in one run
-(benches/compare_ab13md.sh). Prints one JSON object: {case: median seconds}.
+(benches/compare_ab13md.sh). Prints one JSON object with, per case, the matrix, the
+AB13MD bound and its median time, for examples/compare_ab13md.rs to time ours on the
+same matrices.
 
     pip install slycot==0.7.1 numpy
-    python3 benches/ab13md_timing.py
+    python3 benches/ab13md_timing.py [SIZES...] > target/ab13md_timing.json
 """
 import json
 import statistics
@@ -36,7 +38,15 @@ def main():
             nblock = np.ones(k, dtype=np.int64)
             itype = np.full(k, itype_value, dtype=np.int64)
             t, runs = median_time(z, nblock, itype)
-            out["cases"][f"{kind}_scalars_{k}"] = {"median_s": t, "runs": runs}
+            bound = float(ab13md(z, nblock, itype)[0])
+            out["cases"][f"{kind}_scalars_{k}"] = {
+                "kind": kind,
+                "blocks": k,
+                "median_s": t,
+                "runs": runs,
+                "ab13md_bound": bound,
+                "matrix": {"re": z.real.tolist(), "im": z.imag.tolist()},
+            }
             print(f"{kind}_scalars_{k}: {t*1e3:.3f} ms ({runs} runs)", file=sys.stderr)
     json.dump(out, sys.stdout, indent=1)
     sys.stdout.write("\n")
