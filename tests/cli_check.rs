@@ -350,3 +350,46 @@ fn no_panic_on_mutated_problem_files() {
         assert!(r.is_ok(), "mutation {k} panicked");
     }
 }
+
+#[test]
+fn controller_gain_of_the_wrong_size() {
+    bad(
+        "controller_size",
+        "  [ 0.0,         0.0,         0.0,        0.0, -3.29280e-1, 0.0, 0.0, 0.0 ],",
+        "  [ 0.0,         0.0,         0.0,        0.0, -3.29280e-1, 0.0, 0.0 ],",
+        "-3.29280e-1, 0.0, 0.0 ],",
+        "controller.K1[2]",
+        "row 2 has 7 entries; expected 8 (inputs × outputs is 3×8)",
+    );
+}
+
+#[test]
+fn controller_gain_that_is_not_finite() {
+    bad(
+        "controller_nan",
+        "K1 = [\n  [ -1.37735e0,",
+        "K1 = [\n  [ inf,",
+        "[ inf,",
+        "controller.K1[1][1]",
+        "must be finite",
+    );
+}
+
+#[test]
+fn check_prints_the_stable_closed_loop() {
+    let out = Command::cargo_bin("hsv-synth")
+        .unwrap()
+        .args([
+            "check",
+            concat!(env!("CARGO_MANIFEST_DIR"), "/problems/mach8_flex.toml"),
+        ])
+        .output()
+        .unwrap();
+    let s = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        s.contains(
+            "nominal closed loop (u = −(K1 + K2) y): 0 unstable, spectral abscissa -0.10420"
+        ),
+        "{s}"
+    );
+}

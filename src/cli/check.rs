@@ -1,6 +1,7 @@
 //! `hsv-synth check P.toml`: parse and validate, then print the plant's size, its poles
 //! (value, frequency, damping, stability), the number of unstable poles, the parameters
-//! with range and the ranks of their Jacobians, and the rigid-body model.
+//! with range and the ranks of their Jacobians, the rigid-body model, and the nominal
+//! closed loop with the problem's controller, if it has one.
 
 use crate::error::Error;
 use crate::model::{Pole, Stability};
@@ -149,6 +150,27 @@ pub fn summary(problem: &Problem, unscaled: bool) -> Result<String, Error> {
             ru
         );
         pole_table(&mut out, &rp);
+    }
+    if let Some(c) = &problem.controller {
+        let cl = crate::uncertainty::closed_loop_poles(plant, &c.feedback())?;
+        let abscissa = cl
+            .poles
+            .iter()
+            .map(|p| p.re)
+            .fold(f64::NEG_INFINITY, f64::max);
+        let _ = writeln!(
+            out,
+            "\ncontroller: u = −K1 y + K2 (r − y), K1, K2 {}×{} in physical units\n  {}",
+            c.K1.nrows(),
+            c.K1.ncols(),
+            c.description
+        );
+        let _ = writeln!(
+            out,
+            "nominal closed loop (u = −(K1 + K2) y): {} unstable, spectral abscissa {:.5}",
+            cl.unstable, abscissa
+        );
+        pole_table(&mut out, &cl.poles);
     }
     let a = &problem.analysis;
     let _ = writeln!(

@@ -3,7 +3,7 @@
 //! valid. A problem declares the signals (with scales), the nominal A, B, C, D, the
 //! uncertain parameters δ_i (range as a fraction of nominal, group such as p1/p2), how
 //! matrix entries depend on the multipliers 1 + δ_i, the states to residualize for the
-//! rigid-body model, and the analysis grid.
+//! rigid-body model, the analysis grid, and optionally a constant controller.
 
 pub mod json_path;
 mod location;
@@ -12,6 +12,7 @@ mod validate;
 
 pub use location::{InputError, Source};
 
+use crate::linalg::RMat;
 use crate::model::{ParametricPlant, StateSpace};
 use serde::Serialize;
 use std::path::{Path, PathBuf};
@@ -51,6 +52,40 @@ impl Default for AnalysisSettings {
     }
 }
 
+/// A constant controller u = −K1 y + K2 e, e = r − y (seed section "Constructing the
+/// Linear Fractional Transformation and Scaling"), in the PHYSICAL units of the problem's
+/// signals. Both gains are m×p (plant inputs × plant outputs); a gain the file leaves out
+/// is zero. With r = 0 the loop is u = −(K1 + K2) y.
+#[derive(Debug, Clone)]
+#[allow(non_snake_case)]
+pub struct Controller {
+    pub K1: RMat,
+    pub K2: RMat,
+    /// where the gains come from (script and command), as the file states it
+    pub description: String,
+}
+
+impl Controller {
+    /// The feedback gain K = K1 + K2 of u = −K y (r = 0).
+    pub fn feedback(&self) -> RMat {
+        &self.K1 + &self.K2
+    }
+
+    /// K1 and K2 in scaled signals, S_in⁻¹ K S_out: u_s = S_in⁻¹ u and y = S_out y_s.
+    pub fn scaled(&self, input_scales: &[f64], output_scales: &[f64]) -> Controller {
+        let s = |k: &RMat| {
+            RMat::from_fn(k.nrows(), k.ncols(), |i, j| {
+                k[(i, j)] * output_scales[j] / input_scales[i]
+            })
+        };
+        Controller {
+            K1: s(&self.K1),
+            K2: s(&self.K2),
+            description: self.description.clone(),
+        }
+    }
+}
+
 /// A validated problem.
 #[derive(Debug, Clone)]
 pub struct Problem {
@@ -65,6 +100,8 @@ pub struct Problem {
     /// states eliminated (residualized) in the rigid-body model
     pub rigid_states: Vec<String>,
     pub analysis: AnalysisSettings,
+    /// the `[controller]` section, if any
+    pub controller: Option<Controller>,
     /// things that are allowed but probably not meant (e.g. a parameter nothing depends on)
     pub warnings: Vec<InputError>,
 }

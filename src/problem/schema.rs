@@ -23,6 +23,7 @@ pub struct RawProblem {
     pub dependence: Vec<Spanned<RawRule>>,
     pub rigid: Option<Spanned<RawRigid>>,
     pub analysis: Option<Spanned<RawAnalysis>>,
+    pub controller: Option<Spanned<RawController>>,
 }
 
 #[derive(Debug, Deserialize)]
@@ -87,4 +88,13 @@ pub struct RawAnalysis {
     pub omega_points: Option<Spanned<i64>>,
     pub samples: Option<Spanned<i64>>,
     pub control_power_uncertainty: Option<Spanned<f64>>,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+#[allow(non_snake_case)]
+pub struct RawController {
+    pub K1: Option<SpannedMatrix>,
+    pub K2: Option<SpannedMatrix>,
+    pub description: Spanned<String>,
 }

@@ -5,7 +5,7 @@
 
 use super::location::{InputError, Source};
 use super::schema::{RawProblem, RawSignal, SpannedMatrix};
-use super::{AnalysisSettings, Problem, Signal};
+use super::{AnalysisSettings, Controller, Problem, Signal};
 use crate::linalg::RMat;
 use crate::model::expr::{ExprError, SymbolTable};
 use crate::model::{EntryDependence, MatrixName, Parameter, ParametricPlant, StateSpace};
@@ -288,6 +288,39 @@ pub fn validate(src: &Source<'_>) -> R<Problem> {
 
     let analysis = analysis_settings(src, &raw)?;
 
+    let controller = match &raw.controller {
+        None => None,
+        Some(rc) => {
+            let r = rc.get_ref();
+            let gain = |which: &str, g: &Option<SpannedMatrix>| match g {
+                Some(g) => matrix(
+                    src,
+                    &format!("controller.{which}"),
+                    g,
+                    m,
+                    p,
+                    "inputs × outputs",
+                ),
+                None => Ok(Mat::zeros(m, p)),
+            };
+            let K1 = gain("K1", &r.K1)?;
+            let K2 = gain("K2", &r.K2)?;
+            let description = r.description.get_ref().trim().to_string();
+            if description.is_empty() {
+                return Err(src.error(
+                    span(&r.description),
+                    "controller.description",
+                    "say where the gains come from (script and command), so that they can be reproduced",
+                ));
+            }
+            Some(Controller {
+                K1,
+                K2,
+                description,
+            })
+        }
+    };
+
     Ok(Problem {
         path: src.path.to_path_buf(),
         name,
@@ -299,6 +332,7 @@ pub fn validate(src: &Source<'_>) -> R<Problem> {
         plant: ParametricPlant::new(nominal, parameters, entries),
         rigid_states,
         analysis,
+        controller,
         warnings,
     })
 }

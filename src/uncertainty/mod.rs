@@ -29,8 +29,8 @@ mod scaling;
 pub mod small;
 
 pub use additive::{
-    additive_bounds, additive_bounds_with_progress, additive_sample_count, AdditiveBounds, AdditiveSettings, RefineSettings, Refinement, Sample,
-    SourceBound, SourceKind,
+    additive_bounds, additive_bounds_with_progress, additive_sample_count, AdditiveBounds,
+    AdditiveSettings, RefineSettings, Refinement, Sample, SourceBound, SourceKind,
 };
 pub use assumptions::{check_assumptions, AssumptionCheck, AssumptionInputs, CheckStatus};
 pub use error::{UncertaintyError, UncertaintyWarning};
