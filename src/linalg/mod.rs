@@ -37,7 +37,7 @@ pub enum LinalgError {
 
 /// Absolute plus relative tolerance: `|a − b| ≤ abs + rel·scale`.
 /// The one tolerance type of the crate; every algorithm takes it explicitly.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
 pub struct Tolerance {
     /// absolute part (default 1e-12)
     pub abs: f64,

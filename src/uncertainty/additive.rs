@@ -286,6 +286,27 @@ fn draw(rng: &mut ChaCha8Rng, plant: &ParametricPlant, which: &[usize]) -> Vec<f
     d
 }
 
+/// The δ's of one source: `settings.samples` draws from ChaCha8(seed) on `stream`.
+fn source_deltas(
+    plant: &ParametricPlant,
+    which: &[usize],
+    settings: &AdditiveSettings,
+    stream: u64,
+) -> Vec<Vec<f64>> {
+    let mut rng = ChaCha8Rng::seed_from_u64(settings.seed);
+    rng.set_stream(stream);
+    (0..settings.samples)
+        .map(|_| draw(&mut rng, plant, which))
+        .collect()
+}
+
+/// The δ's of the total source (all parameters together) exactly as [`additive_bounds`]
+/// draws them, without the sweep: the sampled set Δa* of the closed-loop criteria.
+pub fn total_sample_deltas(plant: &ParametricPlant, settings: &AdditiveSettings) -> Vec<Vec<f64>> {
+    let all: Vec<usize> = (0..plant.parameters().len()).collect();
+    source_deltas(plant, &all, settings, 0)
+}
+
 struct Source {
     name: String,
     kind: SourceKind,
@@ -387,11 +408,7 @@ pub fn additive_bounds_with_progress(
     let mut bounds = Vec::with_capacity(sources.len());
     let mut total_sigma_matrix = Vec::new();
     for (stream, src) in sources.into_iter().enumerate() {
-        let mut rng = ChaCha8Rng::seed_from_u64(settings.seed);
-        rng.set_stream(stream as u64);
-        let deltas: Vec<Vec<f64>> = (0..settings.samples)
-            .map(|_| draw(&mut rng, plant, &src.parameters))
-            .collect();
+        let deltas = source_deltas(plant, &src.parameters, settings, stream as u64);
         let sweeps = sweep_samples(plant, scaling, &deltas, omega_rad_s, &[&g_nom], progress)?;
         let rows: Vec<&[f64]> = sweeps.iter().map(|s| s.sigma[0].as_slice()).collect();
         let (sigma, arg) = sup_over(&rows, omega_rad_s.len());

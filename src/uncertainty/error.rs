@@ -49,6 +49,17 @@ pub enum UncertaintyError {
          computed on the same grid)"
     )]
     GridMismatch { given: usize, expected: usize },
+    #[error(
+        "{what} is {rows}×{cols} but must be {expected_rows}×{expected_cols} (Δa is p×m, \
+         Q22 m×p: plant outputs × inputs and back)"
+    )]
+    ShapeMismatch {
+        what: &'static str,
+        rows: usize,
+        cols: usize,
+        expected_rows: usize,
+        expected_cols: usize,
+    },
     #[error("parameter vector has {given} values for {expected} parameters")]
     DeltaLength { given: usize, expected: usize },
     #[error(transparent)]

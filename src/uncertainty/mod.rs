@@ -11,6 +11,9 @@
 //!   factorization of each Jacobian (Fig. 4, Eq. (7)), the block structure (Eq. (8)) and
 //!   the interconnection P with P11 = Ḡ, P12, P21, P22.
 //! - [`q22`]: Q22 for a controller u = −K1 y + K2 (r − y), unstructured and structured.
+//! - [`nonsquare`]: the seed's input and output criteria for a non-square Δa (Eqs. (3a),
+//!   (3b)): inf over diagonal D of the sup over Δa* of σ̄(D Q22 Δa D⁻¹) and of
+//!   σ̄(D Δa Q22 D⁻¹), per frequency, with the D's as certificates.
 //! - [`assumptions`]: the seed's assumptions (Nyquist pole-count invariance, stability of
 //!   Δa, nominal closed-loop stability, small linearization error, independence) checked
 //!   as data, never hidden.
@@ -23,14 +26,15 @@ pub mod assumptions;
 mod error;
 pub mod factor;
 pub mod lft;
+pub mod nonsquare;
 pub mod q22;
 pub mod rigid;
 mod scaling;
 pub mod small;
 
 pub use additive::{
-    additive_bounds, additive_bounds_with_progress, additive_sample_count, AdditiveBounds,
-    AdditiveSettings, RefineSettings, Refinement, Sample, SourceBound, SourceKind,
+    additive_bounds, additive_bounds_with_progress, additive_sample_count, total_sample_deltas,
+    AdditiveBounds, AdditiveSettings, RefineSettings, Refinement, Sample, SourceBound, SourceKind,
 };
 pub use assumptions::{check_assumptions, AssumptionCheck, AssumptionInputs, CheckStatus};
 pub use error::{UncertaintyError, UncertaintyWarning};
@@ -38,6 +42,11 @@ pub use factor::{factor_equilibrated, LowRank};
 pub use lft::{
     Factorization, LftModel, LftResponse, LinearizationError, ParameterBlock, ReconstructionError,
     UncertaintyBlock,
+};
+pub use nonsquare::{
+    input_criterion, nonsquare_criteria, nonsquare_criteria_sampled, output_criterion,
+    sampled_delta_a, scaled_sigma_inf, CriterionSummary, NonsquareAssumptions, NonsquareCriteria,
+    NonsquarePoint, NonsquareSettings, ScaledBound, ScalingStatus, Verdict,
 };
 pub use q22::{closed_loop_poles, ClosedLoopPoles, ControllerResponse, Q22Structured};
 pub use rigid::{rigid_bounds, RigidBounds};
