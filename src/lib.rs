@@ -12,11 +12,14 @@
 //! - [`problem`]: the problem file (TOML) and its validation.
 //! - [`linalg`]: faer-based dense helpers, and the BLAS/LAPACK subset clarabel's SDP
 //!   cone needs, served by faer (no system library).
+//! - [`lmi`]: linear matrix inequalities F0 + Σ x_i F_i ⪰ 0 (complex Hermitian or real)
+//!   posed for and solved by clarabel.
 //! - [`cli`]: the `hsv-synth` command-line program.
 
 pub mod cli;
 pub mod error;
 pub mod linalg;
+pub mod lmi;
 pub mod model;
 pub mod problem;
 
