@@ -28,4 +28,4 @@ pub use formulate::{ClarabelData, RowBlock, RowKind};
 pub use problem::{
     LinearConstraint, Lmi, LmiProblem, SparseHermitian, VariableGroup, HERMITIAN_TOLERANCE,
 };
-pub use solve::{LmiSettings, LmiSolution, LmiStatus};
+pub use solve::{LdlSolver, LmiSettings, LmiSolution, LmiStatus};

@@ -34,6 +34,36 @@ pub struct LmiSettings {
     pub presolve: bool,
     /// Chordal decomposition of sparse PSD cones (default true).
     pub chordal_decomposition: bool,
+    /// The sparse LDLᵀ factorisation of clarabel's KKT system (default `Auto`).
+    pub ldl: LdlSolver,
+    /// Threads of the faer factorisation (default 1: μ sweeps run frequencies in
+    /// parallel instead; 0 lets rayon choose).
+    pub threads: u32,
+}
+
+/// The LDLᵀ solver of clarabel's KKT system.
+///
+/// A dense PSD cone of order m puts a dense block of order m(m + 1)/2 into the KKT
+/// matrix; the complex LMIs of μ problems are dense, so that block dominates the cost.
+/// faer's supernodal factorisation runs it as dense kernels, several times faster than
+/// QDLDL's column-by-column loop (23 complex scalars: cone order 46, block order 1081).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum LdlSolver {
+    /// clarabel's rule: faer where the estimated flops per factor nonzero are large
+    /// (dense blocks), QDLDL otherwise.
+    Auto,
+    Qdldl,
+    Faer,
+}
+
+impl LdlSolver {
+    fn name(self) -> &'static str {
+        match self {
+            LdlSolver::Auto => "auto",
+            LdlSolver::Qdldl => "qdldl",
+            LdlSolver::Faer => "faer",
+        }
+    }
 }
 
 impl Default for LmiSettings {
@@ -50,6 +80,8 @@ impl Default for LmiSettings {
             equilibrate: true,
             presolve: true,
             chordal_decomposition: true,
+            ldl: LdlSolver::Auto,
+            threads: 1,
         }
     }
 }
@@ -98,6 +130,8 @@ impl LmiSettings {
             equilibrate_enable: self.equilibrate,
             presolve_enable: self.presolve,
             chordal_decomposition_enable: self.chordal_decomposition,
+            direct_solve_method: self.ldl.name().to_string(),
+            max_threads: self.threads,
             ..Default::default()
         }
     }
