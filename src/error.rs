@@ -12,12 +12,20 @@ pub enum Error {
     /// input asks for something undefined, such as a frequency on a pole).
     #[error(transparent)]
     Model(#[from] crate::model::ModelError),
+    /// An uncertainty model that cannot be built: bad settings or controller sizes (exit
+    /// code 2), or a controller whose loop is singular or ill posed (exit code 1).
+    #[error(transparent)]
+    Uncertainty(#[from] crate::uncertainty::UncertaintyError),
     /// A file could not be written (exit code 1).
     #[error("cannot write {path}: {source}")]
     Write {
         path: std::path::PathBuf,
         source: std::io::Error,
     },
+    /// A report that could not be built or written: a non-finite value for the output,
+    /// or a file system error naming the path (exit code 1).
+    #[error(transparent)]
+    Report(#[from] crate::report::ReportError),
     /// An analysis that ran but failed (exit code 1).
     #[error("{0}")]
     Analysis(String),
@@ -27,7 +35,8 @@ impl Error {
     pub fn exit_code(&self) -> i32 {
         match self {
             Error::Input(_) | Error::Model(_) => 2,
-            Error::Write { .. } | Error::Analysis(_) => 1,
+            Error::Uncertainty(e) => e.exit_code(),
+            Error::Write { .. } | Error::Report(_) | Error::Analysis(_) => 1,
         }
     }
 }

@@ -14,6 +14,13 @@
 //!   cone needs, served by faer (no system library).
 //! - [`lmi`]: linear matrix inequalities F0 + Σ x_i F_i ⪰ 0 (complex Hermitian or real)
 //!   posed for and solved by clarabel.
+//! - [`mu`]: block structures and bounds of the structured singular value
+//!   μ(Q) ≤ inf_D σ̄(DQD⁻¹) ≤ λ̄(|Q|) (seed Eq. (2b)), lower bounds with a destabilizing Δ,
+//!   frequency sweeps.
+//! - [`report`]: report.json, CSV, Markdown and terminal tables, SVG plots; files
+//!   written atomically.
+//! - [`uncertainty`]: additive Δa* (seed Eq. (5)), Δ_rigid, Δ_cs, the structured LFT
+//!   (Eqs. (6)–(8)) with P and Q22, and the seed's assumption checks.
 //! - [`cli`]: the `hsv-synth` command-line program.
 
 pub mod cli;
@@ -21,6 +28,9 @@ pub mod error;
 pub mod linalg;
 pub mod lmi;
 pub mod model;
+pub mod mu;
 pub mod problem;
+pub mod report;
+pub mod uncertainty;
 
 pub use error::Error;
