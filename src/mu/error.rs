@@ -33,4 +33,8 @@ pub enum MuError {
     SweepLength { omegas: usize, matrices: usize },
     #[error("{what} did not converge on a problem of size {size}")]
     NoConvergence { what: &'static str, size: usize },
+    /// The LMI bounds' conic problem (`mu::lmi`) was rejected: bad settings, or a bug of
+    /// the formulation.
+    #[error(transparent)]
+    Lmi(#[from] crate::lmi::LmiError),
 }

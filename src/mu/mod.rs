@@ -13,14 +13,15 @@
 //! One file per bound, all with the same signature
 //! `fn(Q, &BlockStructure, &MuSettings, Option<&WarmStart>) -> Result<_, MuError>`:
 //! [`perron`], [`osborne`], [`dscale`] (optimal complex D), [`mixed`] (D–G),
-//! [`lower`] (power iteration / real-axis ascent). An LMI bound through clarabel will come as
-//! `lmi.rs` with the same signature. [`mu_bounds`] runs them all; [`sweep`] runs them over a
+//! [`lower`] (power iteration / real-axis ascent), and [`lmi`] (optimal D and D–G as LMIs
+//! solved by clarabel, with its own settings). [`mu_bounds`] runs them all; [`sweep`] runs them over a
 //! frequency grid in parallel with deterministic warm starts.
 
 pub mod bfgs;
 pub mod dscale;
 mod error;
 mod kernels;
+pub mod lmi;
 pub mod lower;
 pub mod mixed;
 pub mod osborne;
