@@ -235,7 +235,15 @@ fn bad_input_is_an_error() {
 // Against the engine and theory
 // ---------------------------------------------------------------------------
 
+/// The returned bound is what the returned scalings prove, to round-off, and the search
+/// ended by its stopping rule.
 fn check_certified(q: &CMat, s: &BlockStructure, b: &LmiBound, what: &str) {
+    check_valid(q, s, b, what);
+    assert_eq!(b.upper.status, SolveStatus::Converged, "{what}");
+}
+
+/// The returned bound is what the returned scalings prove, to round-off.
+fn check_valid(q: &CMat, s: &BlockStructure, b: &LmiBound, what: &str) {
     let u = &b.upper;
     let rc = recompute(q, s, u);
     assert!(
@@ -256,8 +264,22 @@ fn check_certified(q: &CMat, s: &BlockStructure, b: &LmiBound, what: &str) {
         b.certificate_residual,
         b.x_condition
     );
-    assert_ne!(b.upper.status, SolveStatus::Stalled, "{what}");
     // D is normalised and upper triangular with a positive diagonal
+    for d in &u.d.blocks {
+        for j in 0..d.ncols() {
+            assert!(
+                d[(j, j)].re > 0.0 && d[(j, j)].im == 0.0,
+                "{what}: D diagonal"
+            );
+            for i in j + 1..d.nrows() {
+                assert_eq!(
+                    d[(i, j)],
+                    c64::new(0.0, 0.0),
+                    "{what}: D not upper triangular"
+                );
+            }
+        }
+    }
     let last = u.d.blocks.last().unwrap();
     assert!((last[(0, 0)].re - 1.0).abs() < 1e-12 && last[(0, 0)].im == 0.0);
 }
@@ -474,7 +496,7 @@ fn solve_limit_is_a_status_with_a_valid_bound() {
     let b = lmi_bound(q.as_ref(), &s, LmiBoundKind::OptimalD, &st, None).unwrap();
     assert_eq!(b.upper.status, SolveStatus::IterationLimit);
     assert_eq!(b.solves, 1);
-    check_certified(&q, &s, &b, "one solve");
+    check_valid(&q, &s, &b, "one solve");
 }
 
 // ---------------------------------------------------------------------------
@@ -619,4 +641,38 @@ fn timing_23_complex_scalars() {
         b.lmi_time_s,
         t0.elapsed().as_secs_f64()
     );
+}
+
+/// Q = 0 gives 0 without a solve; a nilpotent Q with one repeated complex scalar has
+/// μ = ρ(Q) = 0, an infimum no D attains, and the bound goes to 0 geometrically.
+#[test]
+fn zero_and_nilpotent() {
+    let s = BlockStructure::new(vec![Block::ComplexScalar { repeat: 3 }]).unwrap();
+    let z = CMat::zeros(3, 3);
+    let b = lmi_bound(
+        z.as_ref(),
+        &s,
+        LmiBoundKind::OptimalD,
+        &lmi_settings(),
+        None,
+    )
+    .unwrap();
+    assert_eq!((b.upper.bound, b.solves), (0.0, 0));
+    let j = CMat::from_fn(3, 3, |i, k| {
+        c64::new(if k == i + 1 { 1.0 } else { 0.0 }, 0.0)
+    });
+    let b = lmi_bound(
+        j.as_ref(),
+        &s,
+        LmiBoundKind::OptimalD,
+        &lmi_settings(),
+        None,
+    )
+    .unwrap();
+    eprintln!(
+        "nilpotent: {} after {} solves, {:?}, cond X {:e}",
+        b.upper.bound, b.solves, b.upper.status, b.x_condition
+    );
+    check_valid(&j, &s, &b, "nilpotent");
+    assert!(b.upper.bound < 1e-2 && b.upper.status != SolveStatus::Converged);
 }

@@ -417,12 +417,11 @@ fn upper_factor(x: &CMat) -> Option<CMat> {
     let n = x.nrows();
     let llt = x.llt(faer::Side::Lower).ok()?;
     let l = llt.L();
-    let r = CMat::from_fn(n, n, |i, j| {
-        if i <= j {
-            l[(j, i)].conj()
-        } else {
-            c64::new(0.0, 0.0)
-        }
+    // the diagonal of a Hermitian Cholesky factor is real; drop round-off in Im
+    let r = CMat::from_fn(n, n, |i, j| match i.cmp(&j) {
+        std::cmp::Ordering::Less => l[(j, i)].conj(),
+        std::cmp::Ordering::Equal => c64::new(l[(i, i)].re, 0.0),
+        std::cmp::Ordering::Greater => c64::new(0.0, 0.0),
     });
     (0..n)
         .all(|k| r[(k, k)].re.is_finite() && r[(k, k)].re > 0.0)
@@ -725,11 +724,15 @@ pub fn lmi_bound(
     let lmi_time_s = t0.elapsed().as_secs_f64();
 
     // the reported scalings, and the bound recomputed from exactly them
-    let rs: Vec<CMat> = best
+    let factor_failed = MuError::NoConvergence {
+        what: "Cholesky factor of a certified X",
+        size: q.ncols(),
+    };
+    let rs = best
         .x
         .iter()
-        .map(|x| upper_factor(x).expect("certified X is positive definite"))
-        .collect();
+        .map(|x| upper_factor(x).ok_or(factor_failed.clone()))
+        .collect::<Result<Vec<CMat>, MuError>>()?;
     let d = Scalings { blocks: rs };
     let x = x_of(&d);
     let g_blocks: Vec<Option<CMat>> = if mixed {
@@ -746,9 +749,7 @@ pub fn lmi_bound(
     } else {
         no_g.clone()
     };
-    let bound = certify(q, s, &x, &g_blocks)?
-        .expect("certified X is positive definite")
-        .bound;
+    let bound = certify(q, s, &x, &g_blocks)?.ok_or(factor_failed)?.bound;
     let (xl, xr) = x_lr(s, &x);
     let gf = mixed.then(|| g_full(s, &g_blocks));
     let (lhs, scale) = lmi_lhs(q, &xl, gf.as_ref());
