@@ -6,7 +6,8 @@ use faer::{c64, Mat, Side};
 use hsv_synth::linalg::CMat;
 use hsv_synth::lmi::svec::{embed, smat, svec, svec_index, svec_len, unembed, SQRT2};
 use hsv_synth::lmi::{
-    Lmi, LmiError, LmiProblem, LmiSettings, LmiStatus, MatrixError, RowKind, SparseHermitian,
+    LdlSolver, Lmi, LmiError, LmiProblem, LmiSettings, LmiStatus, MatrixError, RowKind,
+    SparseHermitian,
 };
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -576,4 +577,36 @@ fn unbounded_and_iteration_limit_are_statuses() {
     let sol = p.solve(&s).unwrap();
     assert_eq!(sol.status, LmiStatus::IterationLimit);
     assert_eq!(sol.iterations, 1);
+}
+
+/// QDLDL and faer's supernodal LDLᵀ solve the same dense complex LMI to the same optimum.
+#[test]
+fn every_ldl_solver_gives_the_same_optimum() {
+    let mut r = ChaCha8Rng::seed_from_u64(9);
+    let n = 8;
+    let H = random_hermitian(&mut r, n);
+    let mut p = LmiProblem::with_variables(1);
+    p.set_objective(&[1.0]).unwrap();
+    let (mH, I) = (-&H, CMat::identity(n, n));
+    p.add_hermitian_lmi(mH.as_ref(), &[(0, I.as_ref())])
+        .unwrap();
+    let want = eig_h(&H)[n - 1];
+    for ldl in [LdlSolver::Auto, LdlSolver::Qdldl, LdlSolver::Faer] {
+        let s = LmiSettings {
+            ldl,
+            ..LmiSettings::default()
+        };
+        let sol = p.solve(&s).unwrap();
+        eprintln!(
+            "{ldl:?}: {:?} t = {} (faer eigenvalue {want})",
+            sol.status, sol.x[0]
+        );
+        // QDLDL ends this one at clarabel's reduced tolerances (AlmostSolved)
+        assert!(sol.status.is_solved(), "{ldl:?}: {:?}", sol.status);
+        assert!(
+            (sol.x[0] - want).abs() < 1e-7,
+            "{ldl:?}: {} vs {want}",
+            sol.x[0]
+        );
+    }
 }
