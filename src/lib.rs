@@ -12,6 +12,8 @@
 //! - [`problem`]: the problem file (TOML) and its validation.
 //! - [`linalg`]: faer-based dense helpers, and the BLAS/LAPACK subset clarabel's SDP
 //!   cone needs, served by faer (no system library).
+//! - [`lmi`]: linear matrix inequalities F0 + Σ x_i F_i ⪰ 0 (complex Hermitian or real)
+//!   posed for and solved by clarabel.
 //! - [`mu`]: block structures and bounds of the structured singular value
 //!   μ(Q) ≤ inf_D σ̄(DQD⁻¹) ≤ λ̄(|Q|) (seed Eq. (2b)), lower bounds with a destabilizing Δ,
 //!   frequency sweeps.
@@ -24,6 +26,7 @@
 pub mod cli;
 pub mod error;
 pub mod linalg;
+pub mod lmi;
 pub mod model;
 pub mod mu;
 pub mod problem;
