@@ -91,6 +91,20 @@ fn analyze_mach8_writes_the_contract_files() {
             "{line}"
         );
     }
+    // with the file's controller: nominal closed loop, non-square criteria, μ of Q22
+    let cl = &report["closed_loop"];
+    assert_eq!(cl["nominal_stable"], true);
+    assert_eq!(report["assumptions"]["nominal_closed_loop_stable"], true);
+    let mu = &cl["mu_q22"];
+    let (lo, up) = (mu["peak_lower"].as_f64().unwrap(), mu["peak_upper"].as_f64().unwrap());
+    assert!(lo <= up * (1.0 + 1e-9) && up <= mu["peak_upper_complex"].as_f64().unwrap() * (1.0 + 1e-9));
+    for p in mu["points"].as_array().unwrap() {
+        let (l, u) = (p["lower"].as_f64().unwrap(), p["upper"].as_f64().unwrap());
+        assert!(l <= u * (1.0 + 1e-9), "{p}");
+    }
+    assert!(out.join("mu_q22.svg").is_file());
+    let ns = &cl["nonsquare"];
+    assert!(ns["input"]["peak"].as_f64().unwrap() > 0.0 && ns["verdict"].is_string());
     let svg = std::fs::read_to_string(out.join("fig5.svg")).unwrap();
     assert!(svg.contains("mode 17.65 rad/s") && svg.contains("unstable pole 1.462 rad/s"));
 }

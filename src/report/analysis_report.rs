@@ -95,7 +95,71 @@ pub fn report_json(problem: &Problem, a: &Analysis) -> Value {
             "refinement_max_raise_db": a.additive.refinement.as_ref().map(|r| r.max_raise_db),
         },
         "warnings": a.warnings.iter().map(|w| w.to_string()).collect::<Vec<_>>(),
+        "closed_loop": a.closed_loop.as_ref().map(closed_loop_json),
     })
+}
+
+fn closed_loop_json(c: &crate::uncertainty::ClosedLoopAnalysis) -> Value {
+    let mu = &c.mu;
+    json!({
+        "nominal_stable": c.poles.stable,
+        "poles": c.poles.poles.iter().map(|p| json!({"re": p.re, "im": p.im})).collect::<Vec<_>>(),
+        "nonsquare": {
+            "input": c.nonsquare.input,
+            "output": c.nonsquare.output,
+            "verdict": c.nonsquare.verdict,
+            "frequencies": c.nonsquare.omega_rad_s.len(),
+            "caveat": c.nonsquare.caveat,
+        },
+        "mu_q22": {
+            "structure": c.structure.blocks().iter().map(|b| json!({"kind": "real", "size": b.rows()})).collect::<Vec<_>>(),
+            "peak_upper": mu.peak.bounds.upper,
+            "peak_lower": mu.peak.bounds.lower,
+            "peak_upper_complex": mu.peak.bounds.upper_complex,
+            "omega_peak_rad_s": mu.peak.omega_rad_s,
+            "worst_delta": c.worst_delta,
+            "worst_delta_exact_closed_loop_stable": c.worst_exact.as_ref().map(|p| p.stable),
+            "worst_delta_exact_spectral_abscissa": c.worst_exact.as_ref().map(|p| p.poles.iter().map(|q| q.re).fold(f64::NEG_INFINITY, f64::max)),
+            "points": mu.omega_rad_s.iter().zip(&mu.bounds).map(|(w, b)| json!({
+                "omega_rad_s": w, "lower": b.lower, "upper": b.upper, "upper_complex": b.upper_complex,
+                "status": format!("{:?}", b.status.upper_mixed).to_lowercase(),
+            })).collect::<Vec<_>>(),
+        },
+    })
+}
+
+/// μ of the structured Q22 over frequency (seed Eq. (2b)): D–G upper bound, the complex
+/// bound and the lower bound, linear scale.
+pub fn mu_figure(a: &Analysis) -> Option<LinePlot> {
+    let c = a.closed_loop.as_ref()?;
+    let w = c.mu.omega_rad_s.clone();
+    let pick = |f: fn(&crate::mu::MuBounds) -> f64| c.mu.bounds.iter().map(f).collect::<Vec<f64>>();
+    let mut p = LinePlot::new(
+        "μ of the structured Q22 with the Eq. (8) structure (seed Eq. (2b))",
+        "frequency ω (rad/s)",
+        "μ",
+    );
+    p.x_log = true;
+    p.series = vec![
+        Series::new(
+            "upper bound, D–G (real parameters)",
+            w.clone(),
+            pick(|b| b.upper),
+        ),
+        Series::new(
+            "upper bound, parameters taken as complex",
+            w.clone(),
+            pick(|b| b.upper_complex),
+        ),
+        Series::new(
+            "lower bound (destabilizing real δ)",
+            w.clone(),
+            pick(|b| b.lower),
+        ),
+    ];
+    p.vertical_markers = markers(&a.poles);
+    p.x_range = Some((w[0], w[w.len() - 1]));
+    Some(p)
 }
 
 fn plot(title: &str, a: &Analysis, series: Vec<(String, &[f64])>) -> LinePlot {
@@ -357,6 +421,19 @@ pub fn report_markdown(problem: &Problem, a: &Analysis) -> String {
             let _ = writeln!(s, "  - {d}");
         }
     }
+    if let Some(c) = &a.closed_loop {
+        let _ = writeln!(s, "\n## Closed loop with the problem's controller\n");
+        let _ = writeln!(
+            s,
+            "{}\n",
+            problem
+                .controller
+                .as_ref()
+                .map_or("", |k| k.description.as_str())
+        );
+        let _ = writeln!(s, "{}\n", closed_loop_text(c));
+        let _ = writeln!(s, "![μ of Q22](mu_q22.svg)\n\n{}", c.nonsquare.caveat);
+    }
     if !a.warnings.is_empty() {
         let _ = writeln!(s, "\n## Warnings\n");
         for w in &a.warnings {
@@ -376,14 +453,51 @@ pub fn write_analysis(
     for (name, plot) in figures(a) {
         out.write_svg(name, &plot)?;
     }
+    if let Some(p) = mu_figure(a) {
+        out.write_svg("mu_q22.svg", &p)?;
+    }
     out.write_str("report.md", &report_markdown(problem, a))?;
     out.write_json("report.json", &report_json(problem, a))?;
     Ok(())
 }
 
+fn closed_loop_text(c: &crate::uncertainty::ClosedLoopAnalysis) -> String {
+    let b = &c.mu.peak.bounds;
+    format!(
+        "Nominal closed loop {}. Non-square criteria (seed Eqs. (3a)/(3b), {} frequencies): input peak {:.4} at {:.3} rad/s, output peak {:.4} at {:.3} rad/s, verdict {:?}. \
+         μ(Q22) with real blocks [{}]: peak upper {:.4} (D–G), {:.4} (as complex), lower {:.4}, at {:.3} rad/s{}.",
+        if c.poles.stable { "stable" } else { "UNSTABLE" },
+        c.nonsquare.omega_rad_s.len(),
+        c.nonsquare.input.peak,
+        c.nonsquare.input.peak_omega_rad_s,
+        c.nonsquare.output.peak,
+        c.nonsquare.output.peak_omega_rad_s,
+        c.nonsquare.verdict,
+        c.structure.blocks().iter().map(|b| b.rows().to_string()).collect::<Vec<_>>().join(", "),
+        b.upper,
+        b.upper_complex,
+        b.lower,
+        c.mu.peak.omega_rad_s,
+        if b.upper < 1.0 { ": the first-order model is robustly stable on the parameter box (upper < 1)" } else if b.lower >= 1.0 { ": the first-order model has a destabilizing parameter combination inside the box (lower ≥ 1)" } else { "" },
+    ) + &match (&c.worst_delta, &c.worst_exact) {
+        (Some(d), Some(p)) => format!(
+            " The exact plant at that δ ({}) has closed-loop spectral abscissa {:.4} ({}).",
+            d.iter().map(|x| format!("{x:.4}")).collect::<Vec<_>>().join(", "),
+            p.poles.iter().map(|q| q.re).fold(f64::NEG_INFINITY, f64::max),
+            if p.stable { "stable" } else { "UNSTABLE" }
+        ),
+        _ => String::new(),
+    }
+}
+
 /// The terminal summary.
 pub fn terminal_summary(a: &Analysis) -> String {
-    format!(
+    let cl = a
+        .closed_loop
+        .as_ref()
+        .map(|c| closed_loop_text(c) + "\n")
+        .unwrap_or_default();
+    cl + &format!(
         "{}\n{}\nLFT blocks: separate {} (total {}), joint total {}; linearization error {:.4}\n",
         summary_table(a).to_terminal(Border::Box),
         assumption_table(a).to_terminal(Border::Box),

@@ -3,7 +3,10 @@
 //! dynamics Δ_rigid = Ḡ − G_rigid, the parametric+rigid bound and the control-power
 //! uncertainty Δ_cs (Figs. 6, 7); the structured LFT (Eqs. (6)–(8)) factored separately
 //! (the seed's way) and jointly, with its linearization error over the samples; and the
-//! assumption checks. `hsv-synth analyze` writes this out; tests read it directly.
+//! assumption checks; and, when the problem gives a controller u = −K1 y + K2 e, the
+//! nominal closed loop, the seed's non-square criteria (Eqs. (3a)/(3b)) and μ of the
+//! structured Q22 = P22 − P21[I + (K1+K2)P11]⁻¹(K1+K2)P12 with the Eq. (8) structure
+//! (Eq. (2b)). `hsv-synth analyze` writes this out; tests read it directly.
 
 use super::{
     additive_bounds_with_progress, check_assumptions, rigid_bounds, AdditiveBounds,
@@ -11,12 +14,21 @@ use super::{
     LinearizationError, RefineSettings, RigidBounds, SignalScaling, UncertaintyError,
     UncertaintyWarning,
 };
+use super::{closed_loop_poles, nonsquare_criteria_sampled, ClosedLoopPoles, ControllerResponse};
+use super::{NonsquareCriteria, NonsquareSettings, Q22Structured};
 use crate::model::{log_grid, Pole};
+use crate::mu::{refine_peak, sweep, Block, BlockStructure, MuSettings, SweepResult};
 use crate::problem::Problem;
 
 /// Largest acceptable relative linearization error of the LFT before the assumption
 /// check says Violated (10 %).
 pub const LINEARIZATION_LIMIT: f64 = 0.1;
+
+/// Every how many grid frequencies the non-square criteria are evaluated (each point is a
+/// convex minimization over the 200 samples).
+pub const NONSQUARE_STRIDE: usize = 5;
+/// Number of log-spaced frequencies of the μ(Q22) sweep (plus a refinement at its peak).
+pub const MU_POINTS: usize = 41;
 
 /// What to run.
 #[derive(Debug, Clone)]
@@ -44,6 +56,27 @@ pub struct Analysis {
     pub linearization: LinearizationError,
     pub assumptions: Vec<AssumptionCheck>,
     pub warnings: Vec<UncertaintyWarning>,
+    /// the parts that need the problem's controller
+    pub closed_loop: Option<ClosedLoopAnalysis>,
+}
+
+/// What the analysis finds with the problem's controller.
+#[derive(Debug, Clone)]
+pub struct ClosedLoopAnalysis {
+    /// nominal closed-loop poles
+    pub poles: ClosedLoopPoles,
+    /// seed Eqs. (3a)/(3b) on every NONSQUARE_STRIDE-th grid frequency
+    pub nonsquare: NonsquareCriteria,
+    /// the Eq. (8) structure of Q22 (joint factorization: the smallest exact one)
+    pub structure: BlockStructure,
+    /// μ bounds of Q22·R on a MU_POINTS grid, R = diag(range_i I): μ < 1 is robust
+    /// stability of the first-order model over the whole parameter box
+    pub mu: SweepResult,
+    /// the destabilizing parameter values of the lower bound at the peak (δ_i, not
+    /// normalized), when one was found
+    pub worst_delta: Option<Vec<f64>>,
+    /// the EXACT plant's nominal-controller closed loop at `worst_delta`
+    pub worst_exact: Option<ClosedLoopPoles>,
 }
 
 /// Runs the analysis; `progress(n)` is called as n more parameter samples are done.
@@ -84,6 +117,96 @@ pub fn analyze(
     let lft_separate = LftModel::build(plant, &scaling, Factorization::Separate)?;
     let lft_joint = LftModel::build(plant, &scaling, Factorization::Joint)?;
     let linearization = lft_separate.linearization_error(plant, &total_deltas, &omega_rad_s)?;
+    let closed_loop = match &problem.controller {
+        None => None,
+        Some(k) => {
+            let ks = k.scaled(&scaling.input, &scaling.output);
+            let nominal = scaling.apply(plant.nominal())?;
+            let poles = closed_loop_poles(&nominal, &ks.feedback())?;
+            let grid: Vec<f64> = omega_rad_s
+                .iter()
+                .step_by(NONSQUARE_STRIDE)
+                .copied()
+                .collect();
+            let (nonsquare, _) = nonsquare_criteria_sampled(
+                plant,
+                &scaling,
+                k,
+                &total_deltas,
+                &grid,
+                &NonsquareSettings::default(),
+            )?;
+            let lft = &lft_joint;
+            let used: Vec<_> = lft.blocks.iter().filter(|b| b.size > 0).collect();
+            let blocks: Vec<Block> = used
+                .iter()
+                .map(|b| Block::RealScalar { repeat: b.size })
+                .collect();
+            let structure =
+                BlockStructure::new(blocks).map_err(|e| UncertaintyError::Mu(e.to_string()))?;
+            // δ_i = range_i·δ̃_i with |δ̃_i| ≤ 1: det(I − Q22 Δ) = det(I − (Q22 R) Δ̃) with
+            // R = diag(range_i I_{k_i}), so μ(Q22 R) < 1 is robust stability on the box
+            let column_range: Vec<f64> = used
+                .iter()
+                .flat_map(|b| std::iter::repeat_n(plant.parameters()[b.parameter].range, b.size))
+                .collect();
+            let q22_at = |grid: &[f64]| -> Result<Vec<crate::linalg::CMat>, UncertaintyError> {
+                let mut q22 = Q22Structured::new(lft.response(grid)?)
+                    .q22(&ControllerResponse::constant(&ks.K1, &ks.K2, grid))?;
+                for q in q22.iter_mut() {
+                    for (j, r) in column_range.iter().enumerate() {
+                        for i in 0..q.nrows() {
+                            q[(i, j)] *= *r;
+                        }
+                    }
+                }
+                Ok(q22)
+            };
+            let mu_grid = log_grid(a.omega_min_rad_s, a.omega_max_rad_s, MU_POINTS);
+            let settings = MuSettings::default();
+            let mut mu = sweep(&mu_grid, &q22_at(&mu_grid)?, &structure, &settings, None)
+                .map_err(|e| UncertaintyError::Mu(e.to_string()))?;
+            // between grid points the peak is refined on the same model; a frequency that
+            // cannot be evaluated there (on a pole) leaves the grid peak in place
+            refine_peak(
+                &mut mu,
+                |w| {
+                    q22_at(&[w]).map(|mut v| v.remove(0)).unwrap_or_else(|_| {
+                        crate::linalg::CMat::zeros(structure.q_shape().0, structure.q_shape().1)
+                    })
+                },
+                &structure,
+                &settings,
+            )
+            .map_err(|e| UncertaintyError::Mu(e.to_string()))?;
+            // the lower bound's Δ̃ as parameter values δ_i = range_i·δ̃_i, and the exact
+            // plant's closed loop there: is the first-order model's worst case real?
+            let worst = mu.peak.bounds.perturbation.as_ref().map(|p| {
+                let mut delta = vec![0.0; plant.parameters().len()];
+                let mut row = 0;
+                for b in &used {
+                    delta[b.parameter] = plant.parameters()[b.parameter].range * p[(row, row)].re;
+                    row += b.size;
+                }
+                delta
+            });
+            let worst_exact = match &worst {
+                Some(d) => Some(closed_loop_poles(
+                    &scaling.apply(&plant.at(d)?)?,
+                    &ks.feedback(),
+                )?),
+                None => None,
+            };
+            Some(ClosedLoopAnalysis {
+                poles,
+                nonsquare,
+                structure,
+                mu,
+                worst_delta: worst,
+                worst_exact,
+            })
+        }
+    };
     let samples: Vec<(Vec<f64>, usize)> = additive
         .all_samples()
         .map(|s| (s.delta.clone(), s.unstable_poles))
@@ -93,7 +216,7 @@ pub fn analyze(
         scaling: &scaling,
         samples: &samples,
         nominal_unstable_poles: additive.nominal_unstable_poles,
-        closed_loop: None,
+        closed_loop: closed_loop.as_ref().map(|c| &c.poles),
         linearization: Some(&linearization),
         linearization_limit: LINEARIZATION_LIMIT,
         check_delta_a: true,
@@ -119,5 +242,6 @@ pub fn analyze(
         linearization,
         assumptions,
         warnings,
+        closed_loop,
     })
 }

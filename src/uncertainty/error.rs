@@ -19,6 +19,8 @@ pub enum UncertaintyError {
          elastic states to residualize (for Mach 8: [\"eta\", \"eta_dot\"])"
     )]
     NoRigidStates,
+    #[error("μ of the structured Q22 failed: {0}")]
+    Mu(String),
     #[error(
         "controller {which} is {rows}×{cols} at ω = {omega_rad_s} rad/s, but it must be \
          {expected_rows}×{expected_cols} (plant inputs × plant outputs, u = −K y)"
@@ -76,7 +78,9 @@ impl UncertaintyError {
     /// bad input (architecture.md).
     pub fn exit_code(&self) -> i32 {
         match self {
-            UncertaintyError::SingularReturnDifference { .. } | UncertaintyError::IllPosedLoop => 1,
+            UncertaintyError::SingularReturnDifference { .. }
+            | UncertaintyError::IllPosedLoop
+            | UncertaintyError::Mu(_) => 1,
             _ => 2,
         }
     }

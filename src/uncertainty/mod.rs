@@ -37,7 +37,7 @@ pub use additive::{
     additive_bounds, additive_bounds_with_progress, additive_sample_count, total_sample_deltas,
     AdditiveBounds, AdditiveSettings, RefineSettings, Refinement, Sample, SourceBound, SourceKind,
 };
-pub use analysis::{analyze, Analysis, AnalysisSettings};
+pub use analysis::{analyze, Analysis, AnalysisSettings, ClosedLoopAnalysis};
 pub use assumptions::{check_assumptions, AssumptionCheck, AssumptionInputs, CheckStatus};
 pub use error::{UncertaintyError, UncertaintyWarning};
 pub use factor::{factor_equilibrated, LowRank};
