@@ -96,8 +96,13 @@ fn analyze_mach8_writes_the_contract_files() {
     assert_eq!(cl["nominal_stable"], true);
     assert_eq!(report["assumptions"]["nominal_closed_loop_stable"], true);
     let mu = &cl["mu_q22"];
-    let (lo, up) = (mu["peak_lower"].as_f64().unwrap(), mu["peak_upper"].as_f64().unwrap());
-    assert!(lo <= up * (1.0 + 1e-9) && up <= mu["peak_upper_complex"].as_f64().unwrap() * (1.0 + 1e-9));
+    let (lo, up) = (
+        mu["peak_lower"].as_f64().unwrap(),
+        mu["peak_upper"].as_f64().unwrap(),
+    );
+    assert!(
+        lo <= up * (1.0 + 1e-9) && up <= mu["peak_upper_complex"].as_f64().unwrap() * (1.0 + 1e-9)
+    );
     for p in mu["points"].as_array().unwrap() {
         let (l, u) = (p["lower"].as_f64().unwrap(), p["upper"].as_f64().unwrap());
         assert!(l <= u * (1.0 + 1e-9), "{p}");

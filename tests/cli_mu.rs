@@ -146,3 +146,32 @@ fn bad_inputs_are_located_errors() {
         "at least one matrix",
     );
 }
+
+#[test]
+fn exact_lmi_bounds_are_valid_and_no_worse_than_the_fast_ones() {
+    let text = r#"{ "blocks": [ {"kind": "real", "size": 2}, {"kind": "complex", "size": 1},
+              {"kind": "full", "rows": 2, "cols": 1} ],
+  "matrices": [ {"re": [[1,2,0,1,0],[0,1,1,0,2],[1,0,1,1,0],[0,1,0,1,1]],
+                 "im": [[0,0,1,0,0],[1,0,0,0,0],[0,0,0,1,0],[0,1,0,0,0]]} ] }"#;
+    let p = write("exact.json", text);
+    let fast = Command::cargo_bin("hsv-synth")
+        .unwrap()
+        .arg("mu")
+        .arg(&p)
+        .output()
+        .unwrap();
+    let exact = Command::cargo_bin("hsv-synth")
+        .unwrap()
+        .args(["mu", "--exact"])
+        .arg(&p)
+        .output()
+        .unwrap();
+    assert_eq!(exact.status.code(), Some(0));
+    let f: serde_json::Value = serde_json::from_slice(&fast.stdout).unwrap();
+    let e: serde_json::Value = serde_json::from_slice(&exact.stdout).unwrap();
+    let g = |v: &serde_json::Value, k: &str| v["results"][0][k].as_f64().unwrap();
+    assert!(g(&e, "upper") <= g(&f, "upper") * (1.0 + 1e-12));
+    assert!(g(&e, "upper_complex") <= g(&f, "upper_complex") * (1.0 + 1e-12));
+    assert!(g(&e, "lower") <= g(&e, "upper") * (1.0 + 1e-9));
+    assert!(g(&e, "upper") <= g(&e, "upper_complex") * (1.0 + 1e-9));
+}

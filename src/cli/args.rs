@@ -44,6 +44,10 @@ pub enum Command {
         /// write the result here instead of standard output
         #[arg(long, value_name = "FILE")]
         out: Option<PathBuf>,
+        /// also solve the optimal-D and D–G bounds to optimality as LMIs in clarabel
+        /// (the exact reference; seconds per matrix at 20+ blocks)
+        #[arg(long)]
+        exact: bool,
         /// worker threads (default: all cores)
         #[arg(long, value_name = "N", value_parser = clap::value_parser!(u16).range(1..))]
         threads: Option<u16>,

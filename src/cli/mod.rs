@@ -24,10 +24,11 @@ pub fn run() -> Result<(), Error> {
         Command::Mu {
             input,
             out,
+            exact,
             threads,
         } => {
             analyze::set_threads(threads)?;
-            mu::run(&input, out.as_deref())
+            mu::run(&input, out.as_deref(), exact)
         }
     }
 }

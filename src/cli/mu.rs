@@ -10,7 +10,10 @@
 
 use crate::error::Error;
 use crate::linalg::{c64, CMat};
-use crate::mu::{mu_bounds, Block, BlockStructure, MuBounds, MuSettings, SolveStatus};
+use crate::mu::lmi::{upper_lmi, upper_mixed_lmi, LmiMuSettings};
+use crate::mu::{
+    mu_bounds, Block, BlockStructure, MuBounds, MuError, MuSettings, SolveStatus, WarmStart,
+};
 use crate::problem::json_path::{locate, JsonStep};
 use crate::problem::{InputError, Source};
 use faer::Mat;
@@ -255,7 +258,38 @@ fn result(b: MuBounds) -> MuResult {
     }
 }
 
-pub fn run(input: &Path, out: Option<&Path>) -> Result<(), Error> {
+/// With `--exact`: the optimal-D and D–G bounds solved to optimality as LMIs in clarabel
+/// (warm-started from the fast bounds); each replaces the fast one where it is lower, as
+/// any D (and G) gives a valid bound.
+fn exact(
+    q: faer::MatRef<'_, c64>,
+    s: &BlockStructure,
+    mut b: MuBounds,
+) -> Result<MuBounds, MuError> {
+    let settings = LmiMuSettings::default();
+    let warm = WarmStart::from(&b);
+    let c = upper_lmi(q, s, &settings, Some(&warm))?;
+    if c.bound < b.upper_complex {
+        b.upper_complex = c.bound;
+        b.status.upper_complex = c.status;
+        if !b.mixed_bound {
+            b.upper = c.bound;
+            b.d = c.d.clone();
+        }
+    }
+    if b.mixed_bound {
+        let m = upper_mixed_lmi(q, s, &settings, Some(&warm))?;
+        if m.bound < b.upper {
+            b.upper = m.bound;
+            b.d = m.d;
+            b.g = m.g;
+            b.status.upper_mixed = m.status;
+        }
+    }
+    Ok(b)
+}
+
+pub fn run(input: &Path, out: Option<&Path>, exact_lmi: bool) -> Result<(), Error> {
     let text = std::fs::read_to_string(input).map_err(|e| InputError {
         file: input.to_path_buf(),
         line: 1,
@@ -268,7 +302,17 @@ pub fn run(input: &Path, out: Option<&Path>) -> Result<(), Error> {
     let results = parsed
         .matrices
         .par_iter()
-        .map(|q| mu_bounds(q.as_ref(), &parsed.structure, &settings, None).map(result))
+        .map(|q| {
+            let t0 = std::time::Instant::now();
+            let b = mu_bounds(q.as_ref(), &parsed.structure, &settings, None)?;
+            let mut b = if exact_lmi {
+                exact(q.as_ref(), &parsed.structure, b)?
+            } else {
+                b
+            };
+            b.solve_time_s = t0.elapsed().as_secs_f64();
+            Ok::<_, MuError>(result(b))
+        })
         .collect::<Result<Vec<_>, _>>()
         .map_err(|e| Error::Analysis(format!("μ bounds failed: {e}")))?;
     let json = serde_json::to_string_pretty(&MuOutput { results })
