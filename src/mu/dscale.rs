@@ -18,6 +18,7 @@
 use faer::{c64, MatRef};
 
 use super::bfgs::{self, BfgsSettings};
+use super::centers::{self, CentersSettings, Gevp};
 use super::kernels;
 use super::scaling::{self, Scalings};
 use super::structure::BlockStructure;
@@ -360,6 +361,92 @@ pub(crate) fn optimize(
     })
 }
 
+/// The optimal-D search by the method chosen in the settings (see [`super::UpperMethod`]).
+pub(crate) fn optimize_with(
+    q: MatRef<'_, c64>,
+    s: &BlockStructure,
+    settings: &MuSettings,
+    starts: &[&Scalings],
+) -> Result<DOptimum, MuError> {
+    match settings.upper_method {
+        super::UpperMethod::Bfgs => optimize(q, s, &settings.upper, starts),
+        super::UpperMethod::Centers => match optimize_centers(q, s, &settings.centers, starts) {
+            Ok(Some(o)) => Ok(o),
+            // degenerate (σ̄ = 0) or numerically failed: the BFGS search
+            _ => optimize(q, s, &settings.upper, starts),
+        },
+    }
+}
+
+/// The optimal D by the method of centers on the GEVP inf λ_max(QᴴXQ, X) (see `centers`),
+/// from the best of `starts`. None when Q scales to 0 (nothing to optimise).
+fn optimize_centers(
+    q: MatRef<'_, c64>,
+    s: &BlockStructure,
+    st: &CentersSettings,
+    starts: &[&Scalings],
+) -> Result<Option<DOptimum>, MuError> {
+    let mut best: Option<(f64, Vec<CMat>)> = None;
+    for d in starts {
+        let rs: Result<Vec<CMat>, MuError> =
+            d.blocks.iter().map(scaling::factor_from_any).collect();
+        let Ok(rs) = rs else { continue };
+        let rs = normalized(rs);
+        if rs.iter().any(|r| !r.norm_max().is_finite()) {
+            continue;
+        }
+        let ri: Vec<CMat> = rs.iter().map(upper_inverse).collect();
+        let b = kernels::sigma_max_value(scaling::scale(q, s, &rs, &ri).as_ref())?;
+        if b.is_finite() && best.as_ref().is_none_or(|(bb, _)| b < *bb) {
+            best = Some((b, rs));
+        }
+    }
+    let (b0, r0) = match best {
+        Some(b) => b,
+        None => {
+            let id = Scalings::identity(s).blocks;
+            (kernels::sigma_max_value(q)?, id)
+        }
+    };
+    if !(b0 > 0.0 && b0.is_finite()) {
+        return Ok(None);
+    }
+    let qs = q.to_owned() * faer::Scale(c64::new(1.0 / b0, 0.0));
+    let gevp = Gevp::new(qs.as_ref(), s, false, st.g_bound);
+    let x0: Vec<CMat> = r0.iter().map(|r| r.adjoint() * r).collect();
+    let (v, _, iterations, status) = match gevp.solve(gevp.pack(&x0, None), st, f64::NEG_INFINITY) {
+        Ok(r) => r,
+        Err(_) => return Ok(None),
+    };
+    let (x, _) = gevp.unpack(&v);
+    let rs: Option<Vec<CMat>> = x.iter().map(centers::factor_of_gram).collect();
+    let Some(rs) = rs else { return Ok(None) };
+    let mut rs = normalized(rs);
+    let mut d = Scalings { blocks: rs.clone() };
+    let mut scaled = d.apply(q, s)?;
+    let mut bound = kernels::sigma_max_value(scaled.as_ref())?;
+    let mut status = status;
+    if !(bound <= b0) {
+        // never worse than the start
+        rs = r0;
+        d = Scalings { blocks: rs.clone() };
+        scaled = d.apply(q, s)?;
+        bound = kernels::sigma_max_value(scaled.as_ref())?;
+        status = SolveStatus::Stalled;
+    }
+    Ok(Some(DOptimum {
+        bound: UpperBound {
+            bound,
+            d,
+            g: None,
+            iterations,
+            status,
+        },
+        scaled,
+        factors: rs,
+    }))
+}
+
 /// inf_D σ̄(DQD⁻¹) over the commutant (real blocks treated as complex).
 pub fn upper_complex(
     q: MatRef<'_, c64>,
@@ -375,7 +462,7 @@ pub fn upper_complex(
         d.check(s)?;
         starts.push(d);
     }
-    let r = optimize(q, s, &settings.upper, &starts)?;
+    let r = optimize_with(q, s, settings, &starts)?;
     let mut b = r.bound;
     // Osborne's D is in the search set too: never report worse than it
     if o.bound < b.bound {

@@ -21,6 +21,7 @@
 use faer::{c64, MatRef};
 
 use super::bfgs::{self, BfgsSettings};
+use super::centers::Gevp;
 use super::dscale::{upper_inverse, DOptimum, DParam};
 use super::kernels;
 use super::scaling::{self, GScalings, Scalings};
@@ -262,6 +263,126 @@ pub(crate) fn upper_mixed_from(
     opt: &DOptimum,
     warm: Option<&WarmStart>,
 ) -> Result<UpperBound, MuError> {
+    if settings.upper_method == super::UpperMethod::Centers {
+        if let Some(b) = upper_mixed_centers(q, s, settings, opt, warm)? {
+            return Ok(b);
+        }
+    }
+    upper_mixed_bfgs(q, s, settings, opt, warm)
+}
+
+/// The D–G bound by the method of centers (see `centers`) on Q/β_c, started from the
+/// better of (X = DᴴD of `opt`, G = 0) and the warm (D, G). None when it fails numerically
+/// (the caller then runs the BFGS search).
+fn upper_mixed_centers(
+    q: MatRef<'_, c64>,
+    s: &BlockStructure,
+    settings: &MuSettings,
+    opt: &DOptimum,
+    warm: Option<&WarmStart>,
+) -> Result<Option<UpperBound>, MuError> {
+    let beta_c = opt.bound.bound;
+    if beta_c <= 0.0 || !beta_c.is_finite() {
+        return Ok(None);
+    }
+    let st = &settings.centers;
+    let m0 = q.to_owned() * faer::Scale(c64::new(1.0 / beta_c, 0.0));
+    let gevp = Gevp::new(m0.as_ref(), s, true, st.g_bound);
+    let x0: Vec<CMat> = opt.factors.iter().map(|r| r.adjoint() * r).collect();
+    let mut v0 = gevp.pack(&x0, None);
+    let mut l0 = gevp.lambda_max(&v0)?;
+    if let Some(w) = warm {
+        if let (Some(wd), Some(wg)) = (w.d.as_ref(), w.g.as_ref()) {
+            let gp = GParam::new(s);
+            let fits = wd.check(s).is_ok()
+                && wg.blocks.len() == gp.blocks.len()
+                && wg
+                    .blocks
+                    .iter()
+                    .zip(&gp.blocks)
+                    .all(|(m, &(_, r, _))| m.nrows() == r && m.ncols() == r);
+            if fits {
+                let xw: Vec<CMat> = wd.blocks.iter().map(|d| d.adjoint() * d).collect();
+                let gw: Vec<CMat> = wg
+                    .blocks
+                    .iter()
+                    .map(|m| m * faer::Scale(c64::new(1.0 / beta_c, 0.0)))
+                    .collect();
+                let vw = gevp.pack(&xw, Some(&gw));
+                if vw.iter().all(|x| x.is_finite()) {
+                    let lw = gevp.lambda_max(&vw)?;
+                    if lw < l0 {
+                        v0 = vw;
+                        l0 = lw;
+                    }
+                }
+            }
+        }
+    }
+    let _ = l0;
+    let (v, _, iterations, status) = match gevp.solve(v0, st, -settings.mixed.zero_margin) {
+        Ok(r) => r,
+        Err(_) => return Ok(None),
+    };
+    let (x, g) = gevp.unpack(&v);
+    let rs: Option<Vec<CMat>> = x.iter().map(super::centers::factor_of_gram).collect();
+    let Some(rs) = rs else { return Ok(None) };
+    let gp = GParam::new(s);
+    // G̃ = R⁻ᴴ G R⁻¹ (invariant under the common scaling of X and G), in Q's units
+    let gprime: Vec<CMat> = g
+        .iter()
+        .zip(&gp.blocks)
+        .map(|(gi, &(bi, _, _))| {
+            let ri = upper_inverse(&rs[bi]);
+            &scaling::congruence(&ri, gi) * faer::Scale(c64::new(beta_c, 0.0))
+        })
+        .collect();
+    let c = rs.last().map_or(1.0, |r| r[(0, 0)].re);
+    let d: Vec<CMat> = rs
+        .iter()
+        .map(|r| r * faer::Scale(c64::new(1.0 / c, 0.0)))
+        .collect();
+    Ok(Some(certificate(q, s, &gp, d, gprime, iterations, status)?))
+}
+
+/// The bound proven by D and G̃ (in Q's coordinates), recomputed on Q itself, with G
+/// reported in the LMI coordinates of D.
+fn certificate(
+    q: MatRef<'_, c64>,
+    s: &BlockStructure,
+    gp: &GParam,
+    d: Vec<CMat>,
+    gprime: Vec<CMat>,
+    iterations: usize,
+    status: SolveStatus,
+) -> Result<UpperBound, MuError> {
+    let dsc = Scalings { blocks: d };
+    let nq = dsc.apply(q, s)?;
+    let xq = lmi_matrix(&nq, &embed(s, gp, &gprime));
+    let (lam, _) = kernels::herm_max(xq.as_ref())?;
+    let bound = lam.max(0.0).sqrt();
+    let g_lmi: Vec<CMat> = gprime
+        .iter()
+        .zip(&gp.blocks)
+        .map(|(m, &(bi, _, _))| scaling::congruence(&dsc.blocks[bi], m))
+        .collect();
+    Ok(UpperBound {
+        bound,
+        d: dsc,
+        g: Some(GScalings { blocks: g_lmi }),
+        iterations,
+        status,
+    })
+}
+
+/// The D–G bound by nonsmooth BFGS (see the module doc).
+fn upper_mixed_bfgs(
+    q: MatRef<'_, c64>,
+    s: &BlockStructure,
+    settings: &MuSettings,
+    opt: &DOptimum,
+    warm: Option<&WarmStart>,
+) -> Result<UpperBound, MuError> {
     let st = &settings.mixed;
     let beta_c = opt.bound.bound;
     if beta_c <= 0.0 || !beta_c.is_finite() {
@@ -351,27 +472,11 @@ pub(crate) fn upper_mixed_from(
     let (fs, _) = pr.dp.factors(&res.x[..nd]);
     let d: Vec<CMat> = fs.iter().zip(&pr.base).map(|(f, b)| f * b).collect();
     let gt = pr.gp.matrices(&res.x[nd..]);
-    let dsc = Scalings { blocks: d };
-    let nq = dsc.apply(q, s)?;
     let gprime: Vec<CMat> = gt
         .iter()
         .map(|m| m * faer::Scale(c64::new(beta_c, 0.0)))
         .collect();
-    let xq = lmi_matrix(&nq, &embed(s, &pr.gp, &gprime));
-    let (lam, _) = kernels::herm_max(xq.as_ref())?;
-    let bound = lam.max(0.0).sqrt();
-    let g_lmi: Vec<CMat> = gprime
-        .iter()
-        .zip(&pr.gp.blocks)
-        .map(|(m, &(bi, _, _))| scaling::congruence(&dsc.blocks[bi], m))
-        .collect();
-    Ok(UpperBound {
-        bound,
-        d: dsc,
-        g: Some(GScalings { blocks: g_lmi }),
-        iterations: res.iterations,
-        status: res.status,
-    })
+    certificate(q, s, &pr.gp, d, gprime, res.iterations, res.status)
 }
 
 /// The D–G bound of Q (computing the optimal complex D first); for a structure without real
@@ -390,7 +495,7 @@ pub fn upper_mixed(
         d.check(s)?;
         starts.push(d);
     }
-    let opt = super::dscale::optimize(q, s, &settings.upper, &starts)?;
+    let opt = super::dscale::optimize_with(q, s, settings, &starts)?;
     if !s.has_real() {
         return Ok(opt.bound);
     }

@@ -18,6 +18,7 @@
 //! frequency grid in parallel with deterministic warm starts.
 
 pub mod bfgs;
+pub mod centers;
 pub mod dscale;
 mod error;
 mod kernels;
@@ -34,6 +35,7 @@ use std::time::Instant;
 use faer::{c64, MatRef};
 
 pub use bfgs::BfgsSettings;
+pub use centers::CentersSettings;
 pub use dscale::DScaleSettings;
 pub use error::MuError;
 pub use lower::{LowerBound, LowerSettings};
@@ -126,6 +128,28 @@ pub struct MuBounds {
     pub solve_time_s: f64,
 }
 
+/// How the optimal-D and D–G upper bounds are searched.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum UpperMethod {
+    /// Nonsmooth BFGS on ln σ̄ and λ_max over D's triangular factors and G̃ (`dscale`,
+    /// `mixed`).
+    Bfgs,
+    /// The method of centers on the generalized eigenvalue problem in X = DᴴD and G
+    /// (`centers`).
+    Centers,
+}
+
+impl std::str::FromStr for UpperMethod {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        match s {
+            "bfgs" => Ok(Self::Bfgs),
+            "centers" => Ok(Self::Centers),
+            _ => Err(format!("unknown upper-bound method {s:?} (bfgs, centers)")),
+        }
+    }
+}
+
 /// Settings of all bounds, with documented defaults.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct MuSettings {
@@ -134,6 +158,10 @@ pub struct MuSettings {
     /// The optimal complex D bound (defaults of [`DScaleSettings`]).
     pub upper: DScaleSettings,
     pub mixed: MixedSettings,
+    /// The search of the optimal-D and D–G bounds (default `Bfgs`).
+    pub upper_method: UpperMethod,
+    /// Settings of [`UpperMethod::Centers`].
+    pub centers: CentersSettings,
     pub lower: LowerSettings,
     /// Skip the lower bound (default false), e.g. inside a D–K step that needs only D.
     pub skip_lower: bool,
@@ -151,6 +179,8 @@ impl Default for MuSettings {
             osborne: OsborneSettings::default(),
             upper: DScaleSettings::default(),
             mixed: MixedSettings::default(),
+            upper_method: UpperMethod::Bfgs,
+            centers: CentersSettings::default(),
             lower: LowerSettings::default(),
             skip_lower: false,
             sweep_chunk: 16,
@@ -165,6 +195,7 @@ impl MuSettings {
         self.osborne.validate()?;
         self.upper.validate("upper")?;
         self.mixed.validate()?;
+        self.centers.validate()?;
         self.lower.validate()?;
         if self.sweep_chunk == 0 {
             return Err(MuError::Settings {
@@ -198,7 +229,7 @@ pub fn mu_bounds(
     if let Some(d) = warm.and_then(|w| w.d.as_ref()) {
         starts.push(d);
     }
-    let opt = dscale::optimize(q, s, &settings.upper, &starts)?;
+    let opt = dscale::optimize_with(q, s, settings, &starts)?;
     let mut cplx = opt.bound.clone();
     if osb.bound < cplx.bound {
         cplx = UpperBound {

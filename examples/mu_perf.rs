@@ -1,0 +1,145 @@
+//! Timing of the μ bounds on repeated real scalar structures (not a test; numbers go to
+//! stderr). `cargo run --release --example mu_perf -- [random|sweep|both] [N_FREQ]`.
+//! Environment: `MU_UPPER=bfgs|centers` picks the upper-bound method (default: the
+//! crate's default), `RAYON_NUM_THREADS` the pool size.
+//!
+//! (1) a random 23×23 complex Q with real blocks [11, 1, 1, 5, 5]: all bounds, cold;
+//! (2) Q(jω) = C (jωI − A)⁻¹ B + D, random stable A (n = 10), N_FREQ (default 1000)
+//!     log-spaced frequencies, warm-started sweep of the D–G and lower bounds.
+
+use std::time::Instant;
+
+use faer::linalg::solvers::Solve;
+use hsv_synth::linalg::{c64, CMat};
+use hsv_synth::mu::{mu_bounds, sweep, Block, BlockStructure, MuSettings};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+
+fn rand_mat(rng: &mut ChaCha8Rng, r: usize, c: usize) -> CMat {
+    CMat::from_fn(r, c, |_, _| {
+        c64::new(rng.gen::<f64>() * 2.0 - 1.0, rng.gen::<f64>() * 2.0 - 1.0)
+    })
+}
+
+fn structure() -> BlockStructure {
+    BlockStructure::new(
+        [11, 1, 1, 5, 5]
+            .iter()
+            .map(|&r| Block::RealScalar { repeat: r })
+            .collect(),
+    )
+    .unwrap()
+}
+
+fn settings() -> MuSettings {
+    let mut st = MuSettings::default();
+
+    if let Ok(m) = std::env::var("MU_UPPER") {
+        st.upper_method = m.parse().expect("MU_UPPER: bfgs or centers");
+    }
+    let env = |k: &str| std::env::var(k).ok().map(|v| v.parse::<f64>().unwrap());
+    if let Some(v) = env("MU_WEIGHT") {
+        st.centers.weight = v;
+    }
+    if let Some(v) = env("MU_THETA") {
+        st.centers.theta = v;
+    }
+    if let Some(v) = env("MU_NTOL") {
+        st.centers.newton_tol = v;
+    }
+    if let Some(v) = env("MU_GAP") {
+        st.centers.start_gap = v;
+    }
+    st
+}
+
+fn random_case(st: &MuSettings) {
+    let s = structure();
+    for seed in 0..3u64 {
+        let mut rng = ChaCha8Rng::seed_from_u64(100 + seed);
+        let q = rand_mat(&mut rng, 23, 23);
+        let t = Instant::now();
+        let b = mu_bounds(q.as_ref(), &s, st, None).unwrap();
+        eprintln!(
+            "random seed {seed}: {:.3} s  lower {:.9} upper {:.9} complex {:.9} status {:?}",
+            t.elapsed().as_secs_f64(),
+            b.lower,
+            b.upper,
+            b.upper_complex,
+            b.status
+        );
+    }
+}
+
+fn sweep_case(st: &MuSettings, nf: usize) {
+    let s = structure();
+    let (p, m) = s.q_shape();
+    let n = 10;
+    let mut rng = ChaCha8Rng::seed_from_u64(7);
+    let mut a = rand_mat(&mut rng, n, n);
+    for i in 0..n {
+        a[(i, i)] -= c64::new(2.0 * n as f64 / 3.0, 0.0);
+    }
+    let b = rand_mat(&mut rng, n, m);
+    let c = rand_mat(&mut rng, p, n);
+    let d = rand_mat(&mut rng, p, m) * faer::Scale(c64::new(0.1, 0.0));
+    let om: Vec<f64> = (0..nf)
+        .map(|k| 10f64.powf(-1.0 + 3.0 * k as f64 / (nf.max(2) - 1) as f64))
+        .collect();
+    let qs: Vec<CMat> = om
+        .iter()
+        .map(|&w| {
+            let mut jwa = CMat::from_fn(n, n, |i, j| -a[(i, j)]);
+            for i in 0..n {
+                jwa[(i, i)] += c64::new(0.0, w);
+            }
+            let x = jwa.partial_piv_lu().solve(&b);
+            &(&c * &x) + &d
+        })
+        .collect();
+    let t = Instant::now();
+    let r = sweep(&om, &qs, &s, st, None).unwrap();
+    let el = t.elapsed().as_secs_f64();
+    let threads = rayon::current_num_threads();
+    eprintln!(
+        "sweep {nf} freq, {threads} threads: {el:.3} s total, {:.2} ms/freq/core; peak upper {:.9} at ω={:.4}",
+        1e3 * el * threads as f64 / nf as f64,
+        r.peak.bounds.upper,
+        r.peak.omega_rad_s
+    );
+    let (mut gap, mut gsum) = (0.0f64, 0.0);
+    for bb in &r.bounds {
+        let g = (bb.upper - bb.lower) / bb.upper.max(1e-300);
+        gap = gap.max(g);
+        gsum += g;
+    }
+    eprintln!(
+        "  (upper−lower)/upper: max {gap:.3e}, mean {:.3e}",
+        gsum / r.bounds.len() as f64
+    );
+    if let Ok(path) = std::env::var("MU_DUMP") {
+        let mut out = String::new();
+        for (w, bb) in om.iter().zip(&r.bounds) {
+            out += &format!(
+                "{w:.12e} {:.15e} {:.15e} {:.15e}\n",
+                bb.lower, bb.upper, bb.upper_complex
+            );
+        }
+        std::fs::write(path, out).unwrap();
+    }
+}
+
+fn main() {
+    let mode = std::env::args().nth(1).unwrap_or_else(|| "both".into());
+    let nf: usize = std::env::args()
+        .nth(2)
+        .map(|s| s.parse().unwrap())
+        .unwrap_or(1000);
+    let st = settings();
+    if mode == "random" || mode == "both" {
+        random_case(&st);
+    }
+    if mode == "sweep" || mode == "both" {
+        sweep_case(&st, nf);
+    }
+}

@@ -1,0 +1,815 @@
+//! The optimal-D and D–G upper bounds as a generalized eigenvalue problem (GEVP), solved by
+//! the method of centers (Boyd & El Ghaoui 1993) with Newton steps on a log-det barrier.
+//!
+//! With X = DᴴD in the commutant (X_L, X_R its embeddings on Q's rows and columns, see
+//! `structure`) and G Hermitian on the real blocks (G^♮ its transposed embedding, equal to
+//! Gᴴ), the D–G condition Qᴴ X_L Q + j(G Q − Qᴴ G^♮) ⪯ λ X_R with λ = β² is linear in
+//! v = (X, G) for fixed λ, and
+//!
+//! β² = min over v of λ_max(A(v), X_R(v)),  A(v) = Qᴴ X_L Q + j(G Q − Qᴴ G^♮)
+//!
+//! is a quasi-convex GEVP (G = 0 gives the optimal-D bound inf_D σ̄(DQD⁻¹)²). Method: for a
+//! level λ_k above the optimum, compute (approximately) the analytic center v_k of
+//!
+//! S(v) = λ_k X_R − A(v) ≻ 0 (barrier weight w),  X_i ≻ 0 on complex blocks,
+//! γ X_i ± G_i ≻ 0 on real blocks,  tr X_R = n (normalisation),
+//!
+//! by damped Newton with the equality constraint, then set
+//! λ_{k+1} = λ_max(v_k) + θ (λ_k − λ_max(v_k)). v_k stays strictly feasible for λ_{k+1}, so
+//! each centering is warm-started by the previous one, and λ_max(v_k) decreases to the
+//! optimum of the restricted problem (linearly; weight w ≈ the other barriers' parameter
+//! makes the rate a constant factor). The bound |G̃| ≤ γ (in D-scaled coordinates) keeps
+//! the set bounded; with the default γ it is almost never active, and when it is the bound
+//! is merely less tight, never invalid.
+//!
+//! The barrier's Hessian is assembled without forming the constraint matrices per unknown:
+//! every ∂S/∂v_p is a sum of terms c·U e_xy V with U ∈ {I, Qᴴ}, V ∈ {I, Q} and e_xy an
+//! elementary matrix, so tr(W ∂S_p W ∂S_q) = Σ c c' (V W U')[y, x'] (V' W U)[y', x] reads
+//! entries of W = S⁻¹, W Qᴴ, Q W and Q W Qᴴ: O(m²) for m unknowns after O(n³).
+//!
+//! Only the returned X and G matter: the callers recompute the bound from them
+//! (σ̄(D Q D⁻¹) by SVD, or λ_max of the congruent D–G matrix), never use λ_k.
+
+use faer::dyn_stack::{MemBuffer, MemStack};
+use faer::{c64, Mat, MatRef, Par};
+
+use super::kernels;
+use super::structure::BlockStructure;
+use super::{MuError, SolveStatus};
+use crate::linalg::CMat;
+
+/// Settings of the method of centers (used when `MuSettings::upper_method` is
+/// [`super::UpperMethod::Centers`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct CentersSettings {
+    /// Outer iterations (level updates) per bound (default 100).
+    pub max_outer: usize,
+    /// Newton steps per bound over all outer iterations (default 400).
+    pub max_newton: usize,
+    /// Newton steps per centering (default 12).
+    pub max_newton_per_center: usize,
+    /// Converged when λ_k − λ_max(v_k) ≤ rel_tol·λ_max(v_k) (default 1e-10; λ = β²).
+    pub rel_tol: f64,
+    /// Level update factor θ ∈ (0, 1) (default 0.1).
+    pub theta: f64,
+    /// Barrier weight of the level constraint relative to the other barriers' parameter
+    /// (default 1).
+    pub weight: f64,
+    /// γ of |G̃| ≤ γ on the real blocks, relative to the starting bound (default 1e3).
+    pub g_bound: f64,
+    /// A centering stops when the squared Newton decrement is below this (default 0.1).
+    pub newton_tol: f64,
+    /// First level: λ₀ = λ_max(v₀)(1 + start_gap) (default 0.05).
+    pub start_gap: f64,
+}
+
+impl Default for CentersSettings {
+    fn default() -> Self {
+        Self {
+            max_outer: 100,
+            max_newton: 400,
+            max_newton_per_center: 12,
+            rel_tol: 1e-10,
+            theta: 0.1,
+            weight: 1.0,
+            g_bound: 1e3,
+            newton_tol: 0.1,
+            start_gap: 0.05,
+        }
+    }
+}
+
+impl CentersSettings {
+    pub fn validate(&self) -> Result<(), MuError> {
+        let bad = |reason: &str| MuError::Settings {
+            field: "centers",
+            reason: reason.to_string(),
+        };
+        if self.max_outer == 0 || self.max_newton == 0 || self.max_newton_per_center == 0 {
+            return Err(bad("iteration limits must be at least 1"));
+        }
+        if !(self.theta > 0.0 && self.theta < 1.0) {
+            return Err(bad("theta must lie in (0, 1)"));
+        }
+        for (v, what) in [
+            (self.rel_tol, "rel_tol"),
+            (self.weight, "weight"),
+            (self.g_bound, "g_bound"),
+            (self.newton_tol, "newton_tol"),
+            (self.start_gap, "start_gap"),
+        ] {
+            if !(v.is_finite() && v > 0.0) {
+                return Err(bad(&format!("{what} must be finite and > 0")));
+            }
+        }
+        Ok(())
+    }
+}
+
+/// One term c·U e_xy V of ∂S/∂v (U = Qᴴ when `u`, V = Q when `v`; scaled by λ when `lam`).
+#[derive(Clone, Copy)]
+struct Term {
+    coef: c64,
+    lam: bool,
+    u: bool,
+    v: bool,
+    x: usize,
+    y: usize,
+}
+
+/// A small Hermitian constraint matrix C(v) ≻ 0 (block-local), C = Σ coef·z_el e_ab.
+struct Local {
+    dim: usize,
+    /// (elementary index, a, b, coef)
+    entries: Vec<(usize, usize, usize, f64)>,
+}
+
+/// The GEVP of one Q and structure.
+pub(crate) struct Gevp<'a> {
+    q: MatRef<'a, c64>,
+    s: &'a BlockStructure,
+    /// per structure block: offset of X_i's unknowns
+    x_off: Vec<usize>,
+    /// (structure block, r, offset) of the G blocks
+    g_blocks: Vec<(usize, usize, usize)>,
+    /// number of real unknowns (= elementary entries)
+    m: usize,
+    terms: Vec<Vec<Term>>,
+    locals: Vec<Local>,
+    /// real unknown → up to two (elementary index, coefficient)
+    pmap: Vec<[(usize, c64); 2]>,
+    /// the normalisation tr X_R = aᵀv
+    norm_a: Vec<f64>,
+}
+
+const Z: c64 = c64 { re: 0.0, im: 0.0 };
+
+fn block_dim(s: &BlockStructure, i: usize) -> usize {
+    let b = s.blocks()[i];
+    if b.is_scalar() {
+        b.scaling_dim()
+    } else {
+        1
+    }
+}
+
+impl<'a> Gevp<'a> {
+    /// `with_g`: the D–G problem (G on the real blocks), else the optimal-D problem (real
+    /// blocks treated as complex). `gamma` bounds |G̃|.
+    pub fn new(q: MatRef<'a, c64>, s: &'a BlockStructure, with_g: bool, gamma: f64) -> Self {
+        let mut x_off = Vec::new();
+        let mut o = 0;
+        for i in 0..s.len() {
+            x_off.push(o);
+            let r = block_dim(s, i);
+            o += r * r;
+        }
+        let mut g_blocks = Vec::new();
+        if with_g {
+            for (i, b) in s.blocks().iter().enumerate() {
+                if b.is_real() {
+                    let r = b.rows();
+                    g_blocks.push((i, r, o));
+                    o += r * r;
+                }
+            }
+        }
+        let m = o;
+        let mut terms: Vec<Vec<Term>> = vec![Vec::new(); m];
+        let mut locals = Vec::new();
+        let mut pmap = vec![[(0usize, Z); 2]; m];
+        let mut norm_a = vec![0.0; m];
+        let one = c64::new(1.0, 0.0);
+        // the Hermitian parametrisation of an r×r block at offset o: r diagonal entries,
+        // then (re, im) of each strictly upper entry; elementary (a, b) ↦ o + a r + b
+        let herm_map = |pmap: &mut Vec<[(usize, c64); 2]>, o: usize, r: usize| {
+            for k in 0..r {
+                pmap[o + k] = [(o + k * r + k, one), (o + k * r + k, Z)];
+            }
+            let mut idx = o + r;
+            for k in 0..r {
+                for l in k + 1..r {
+                    pmap[idx] = [(o + k * r + l, one), (o + l * r + k, one)];
+                    pmap[idx + 1] = [
+                        (o + k * r + l, c64::new(0.0, 1.0)),
+                        (o + l * r + k, c64::new(0.0, -1.0)),
+                    ];
+                    idx += 2;
+                }
+            }
+        };
+        for (i, b) in s.blocks().iter().enumerate() {
+            let (rr, cc) = (s.q_rows(i), s.q_cols(i));
+            let o = x_off[i];
+            if b.is_scalar() {
+                let r = b.scaling_dim();
+                for a in 0..r {
+                    for bb in 0..r {
+                        terms[o + a * r + bb] = vec![
+                            Term {
+                                coef: one,
+                                lam: true,
+                                u: false,
+                                v: false,
+                                x: cc.start + a,
+                                y: cc.start + bb,
+                            },
+                            Term {
+                                coef: -one,
+                                lam: false,
+                                u: true,
+                                v: true,
+                                x: rr.start + a,
+                                y: rr.start + bb,
+                            },
+                        ];
+                    }
+                }
+                herm_map(&mut pmap, o, r);
+                for k in 0..r {
+                    norm_a[o + k] = 1.0;
+                }
+                let g = g_blocks.iter().find(|gb| gb.0 == i).copied();
+                let entries_x = |c: f64| -> Vec<(usize, usize, usize, f64)> {
+                    (0..r)
+                        .flat_map(|a| (0..r).map(move |bb| (o + a * r + bb, a, bb, c)))
+                        .collect()
+                };
+                match g {
+                    None => locals.push(Local {
+                        dim: r,
+                        entries: entries_x(1.0),
+                    }),
+                    Some((_, _, og)) => {
+                        for sign in [-1.0, 1.0] {
+                            let mut e = entries_x(gamma);
+                            e.extend((0..r).flat_map(|a| {
+                                (0..r).map(move |bb| (og + a * r + bb, a, bb, sign))
+                            }));
+                            locals.push(Local { dim: r, entries: e });
+                        }
+                    }
+                }
+            } else {
+                let mut t: Vec<Term> = cc
+                    .clone()
+                    .map(|k| Term {
+                        coef: one,
+                        lam: true,
+                        u: false,
+                        v: false,
+                        x: k,
+                        y: k,
+                    })
+                    .collect();
+                t.extend(rr.clone().map(|k| Term {
+                    coef: -one,
+                    lam: false,
+                    u: true,
+                    v: true,
+                    x: k,
+                    y: k,
+                }));
+                terms[o] = t;
+                pmap[o] = [(o, one), (o, Z)];
+                norm_a[o] = cc.len() as f64;
+                locals.push(Local {
+                    dim: 1,
+                    entries: vec![(o, 0, 0, 1.0)],
+                });
+            }
+        }
+        let j = c64::new(0.0, 1.0);
+        for &(i, r, o) in &g_blocks {
+            let (r0, c0) = (s.q_rows(i).start, s.q_cols(i).start);
+            for a in 0..r {
+                for bb in 0..r {
+                    terms[o + a * r + bb] = vec![
+                        Term {
+                            coef: -j,
+                            lam: false,
+                            u: false,
+                            v: true,
+                            x: c0 + a,
+                            y: r0 + bb,
+                        },
+                        Term {
+                            coef: j,
+                            lam: false,
+                            u: true,
+                            v: false,
+                            x: r0 + a,
+                            y: c0 + bb,
+                        },
+                    ];
+                }
+            }
+            herm_map(&mut pmap, o, r);
+        }
+        Self {
+            q,
+            s,
+            x_off,
+            g_blocks,
+            m,
+            terms,
+            locals,
+            pmap,
+            norm_a,
+        }
+    }
+
+    /// Elementary values z (the complex entries of the X and G blocks) of real unknowns v.
+    fn elementary(&self, v: &[f64]) -> Vec<c64> {
+        let mut z = vec![Z; self.m];
+        for (p, pm) in self.pmap.iter().enumerate() {
+            for &(e, c) in pm {
+                z[e] += c * v[p];
+            }
+        }
+        z
+    }
+
+    /// S(v) = Σ_uv U B_uv V at level λ.
+    fn s_matrix(&self, z: &[c64], lam: f64) -> CMat {
+        let (nr, nc) = (self.q.nrows(), self.q.ncols());
+        let mut b_ii = CMat::zeros(nc, nc);
+        let mut b_iq = CMat::zeros(nc, nr);
+        let mut b_qi = CMat::zeros(nr, nc);
+        let mut b_qq = CMat::zeros(nr, nr);
+        for (e, ts) in self.terms.iter().enumerate() {
+            if z[e] == Z {
+                continue;
+            }
+            for t in ts {
+                let c = if t.lam { t.coef * lam } else { t.coef } * z[e];
+                match (t.u, t.v) {
+                    (false, false) => b_ii[(t.x, t.y)] += c,
+                    (false, true) => b_iq[(t.x, t.y)] += c,
+                    (true, false) => b_qi[(t.x, t.y)] += c,
+                    (true, true) => b_qq[(t.x, t.y)] += c,
+                }
+            }
+        }
+        let qh = self.q.adjoint();
+        let mut s = b_ii;
+        s += &b_iq * self.q;
+        s += qh * &b_qi;
+        s += qh * (&b_qq * self.q);
+        // exact Hermitian symmetry
+        let n = s.nrows();
+        CMat::from_fn(n, n, |a, b| (s[(a, b)] + s[(b, a)].conj()) * 0.5)
+    }
+
+    fn local_matrix(&self, l: &Local, z: &[c64]) -> CMat {
+        let mut c = CMat::zeros(l.dim, l.dim);
+        for &(e, a, b, k) in &l.entries {
+            c[(a, b)] += z[e] * k;
+        }
+        c
+    }
+
+    /// λ_max(A(v), X_R(v)) (+∞ when X_R is not positive definite).
+    pub fn lambda_max(&self, v: &[f64]) -> Result<f64, MuError> {
+        let z = self.elementary(v);
+        let xr = self.s_matrix_xr(&z);
+        let Some(l) = chol(xr) else {
+            return Ok(f64::INFINITY);
+        };
+        let a = -self.s_matrix(&z, 0.0);
+        // L⁻¹ A L⁻ᴴ
+        let n = a.nrows();
+        let mut li = CMat::from_fn(n, n, |i, j| if i == j { c64::new(1.0, 0.0) } else { Z });
+        chol_lower_solve(&l, &mut li);
+        let t = &li * &a * li.adjoint();
+        let t = CMat::from_fn(n, n, |a, b| (t[(a, b)] + t[(b, a)].conj()) * 0.5);
+        let (vals, _) = kernels::herm_eig(t.as_ref())?;
+        Ok(vals[n - 1])
+    }
+
+    fn s_matrix_xr(&self, z: &[c64]) -> CMat {
+        let nc = self.q.ncols();
+        let mut xr = CMat::zeros(nc, nc);
+        for (e, ts) in self.terms.iter().enumerate() {
+            for t in ts {
+                if t.lam {
+                    xr[(t.x, t.y)] += t.coef * z[e];
+                }
+            }
+        }
+        CMat::from_fn(nc, nc, |a, b| (xr[(a, b)] + xr[(b, a)].conj()) * 0.5)
+    }
+
+    /// Barrier Φ = −w ln det S − Σ ln det C (+∞ outside the domain).
+    fn barrier(&self, v: &[f64], lam: f64, w: f64) -> f64 {
+        let z = self.elementary(v);
+        let Some(ls) = chol(self.s_matrix(&z, lam)) else {
+            return f64::INFINITY;
+        };
+        let mut phi = -w * logdet(&ls);
+        for l in &self.locals {
+            match chol(self.local_matrix(l, &z)) {
+                Some(lc) => phi -= logdet(&lc),
+                None => return f64::INFINITY,
+            }
+        }
+        phi
+    }
+
+    /// Gradient and Hessian (dense row-major m×m) of Φ at v, or None outside the domain.
+    fn derivatives(&self, v: &[f64], lam: f64, w: f64) -> Option<(Vec<f64>, Vec<f64>)> {
+        let m = self.m;
+        let z = self.elementary(v);
+        let ls = chol(self.s_matrix(&z, lam))?;
+        let n = ls.nrows();
+        let mut wm = CMat::from_fn(n, n, |i, j| if i == j { c64::new(1.0, 0.0) } else { Z });
+        chol_solve(&ls, &mut wm);
+        let wqh = &wm * self.q.adjoint();
+        let qw = self.q * &wm;
+        let qwqh = self.q * &wqh;
+        // M(v, u) = V W U
+        let mats = [&wm, &wqh, &qw, &qwqh];
+        let mat = |v: bool, u: bool| mats[(v as usize) * 2 + u as usize];
+        let mut gh = vec![Z; m];
+        let mut hh = vec![Z; m * m];
+        // effective coefficients with λ folded in
+        let eff: Vec<Vec<(c64, bool, bool, usize, usize)>> = self
+            .terms
+            .iter()
+            .map(|ts| {
+                ts.iter()
+                    .map(|t| {
+                        (
+                            if t.lam { t.coef * lam } else { t.coef },
+                            t.u,
+                            t.v,
+                            t.x,
+                            t.y,
+                        )
+                    })
+                    .collect()
+            })
+            .collect();
+        for e in 0..m {
+            let mut acc = Z;
+            for &(c, u, vv, x, y) in &eff[e] {
+                acc += c * mat(vv, u)[(y, x)];
+            }
+            gh[e] = -acc * w;
+            for f in e..m {
+                let mut acc = Z;
+                for &(c, u, vv, x, y) in &eff[e] {
+                    for &(c2, u2, v2, x2, y2) in &eff[f] {
+                        acc += c * c2 * mat(vv, u2)[(y, x2)] * mat(v2, u)[(y2, x)];
+                    }
+                }
+                hh[e * m + f] = acc * w;
+            }
+        }
+        for l in &self.locals {
+            let lc = chol(self.local_matrix(l, &z))?;
+            let d = l.dim;
+            let mut y = CMat::from_fn(d, d, |i, j| if i == j { c64::new(1.0, 0.0) } else { Z });
+            chol_solve(&lc, &mut y);
+            for &(e, a, b, k) in &l.entries {
+                gh[e] -= y[(b, a)] * k;
+                for &(f, c, dd, k2) in &l.entries {
+                    if f >= e {
+                        hh[e * m + f] += y[(b, c)] * y[(dd, a)] * (k * k2);
+                    }
+                }
+            }
+        }
+        for e in 0..m {
+            for f in 0..e {
+                hh[e * m + f] = hh[f * m + e];
+            }
+        }
+        let mut g = vec![0.0; m];
+        let mut h = vec![0.0; m * m];
+        for p in 0..m {
+            g[p] = self.pmap[p].iter().map(|&(e, c)| (c * gh[e]).re).sum();
+            for q in p..m {
+                let mut acc = Z;
+                for &(e, c) in &self.pmap[p] {
+                    if c == Z {
+                        continue;
+                    }
+                    for &(f, c2) in &self.pmap[q] {
+                        if c2 == Z {
+                            continue;
+                        }
+                        acc += c * c2 * hh[e * m + f];
+                    }
+                }
+                h[p * m + q] = acc.re;
+                h[q * m + p] = acc.re;
+            }
+        }
+        Some((g, h))
+    }
+
+    /// Real unknowns of X blocks (one per structure block; 1×1 for a full block) and G
+    /// blocks (one per real block when `with_g`).
+    pub fn pack(&self, x: &[CMat], g: Option<&[CMat]>) -> Vec<f64> {
+        let mut v = vec![0.0; self.m];
+        let mut put = |o: usize, mm: &CMat| {
+            let r = mm.nrows();
+            for k in 0..r {
+                v[o + k] = mm[(k, k)].re;
+            }
+            let mut idx = o + r;
+            for k in 0..r {
+                for l in k + 1..r {
+                    let zz = (mm[(k, l)] + mm[(l, k)].conj()) * 0.5;
+                    v[idx] = zz.re;
+                    v[idx + 1] = zz.im;
+                    idx += 2;
+                }
+            }
+        };
+        for (i, xi) in x.iter().enumerate() {
+            put(self.x_off[i], xi);
+        }
+        if let Some(g) = g {
+            for (&(_, _, o), gi) in self.g_blocks.iter().zip(g) {
+                put(o, gi);
+            }
+        }
+        v
+    }
+
+    /// X blocks and G blocks of v.
+    pub fn unpack(&self, v: &[f64]) -> (Vec<CMat>, Vec<CMat>) {
+        let z = self.elementary(v);
+        let get = |o: usize, r: usize| CMat::from_fn(r, r, |a, b| z[o + a * r + b]);
+        let x = (0..self.s.len())
+            .map(|i| get(self.x_off[i], block_dim(self.s, i)))
+            .collect();
+        let g = self.g_blocks.iter().map(|&(_, r, o)| get(o, r)).collect();
+        (x, g)
+    }
+
+    fn normalize(&self, v: &mut [f64]) {
+        let t: f64 = self.norm_a.iter().zip(v.iter()).map(|(a, b)| a * b).sum();
+        let c = self.q.ncols() as f64 / t;
+        if c.is_finite() && c > 0.0 {
+            v.iter_mut().for_each(|x| *x *= c);
+        }
+    }
+
+    /// Whether the local constraints hold at v.
+    fn locals_ok(&self, v: &[f64]) -> bool {
+        let z = self.elementary(v);
+        self.locals
+            .iter()
+            .all(|l| chol(self.local_matrix(l, &z)).is_some())
+    }
+
+    /// The method of centers from v0 (must satisfy the local constraints; G is shrunk
+    /// otherwise). Returns the best v found, λ_max there, Newton steps and status.
+    pub fn solve(
+        &self,
+        v0: Vec<f64>,
+        st: &CentersSettings,
+        stop_below: f64,
+    ) -> Result<(Vec<f64>, f64, usize, SolveStatus), MuError> {
+        let t_start = std::time::Instant::now();
+        let (mut t_der, mut t_chol) = (0.0, 0.0);
+        let mut v = v0;
+        self.normalize(&mut v);
+        // shrink G until |G̃| ≤ γ holds strictly
+        let gidx: Vec<usize> = self
+            .g_blocks
+            .iter()
+            .flat_map(|&(_, r, o)| o..o + r * r)
+            .collect();
+        let mut tries = 0;
+        while !self.locals_ok(&v) {
+            tries += 1;
+            if tries > 60 {
+                return Err(MuError::NoConvergence {
+                    what: "centers start",
+                    size: self.m,
+                });
+            }
+            for &i in &gidx {
+                v[i] *= 0.5;
+            }
+            if tries > 50 {
+                gidx.iter().for_each(|&i| v[i] = 0.0);
+            }
+        }
+        let mut lm = self.lambda_max(&v)?;
+        if !lm.is_finite() {
+            return Err(MuError::NoConvergence {
+                what: "centers start",
+                size: self.m,
+            });
+        }
+        let mut best = (v.clone(), lm);
+        let nu_local: f64 = self.locals.iter().map(|l| l.dim as f64).sum();
+        let w = st.weight * nu_local.max(1.0) / self.q.ncols().max(1) as f64;
+        let mut lam = lm + st.start_gap * lm.abs().max(1e-12);
+        let mut newton = 0;
+        let mut status = SolveStatus::IterationLimit;
+        let m = self.m;
+        let mut outer_n = 0;
+        'outer: for _ in 0..st.max_outer {
+            outer_n += 1;
+            for _ in 0..st.max_newton_per_center {
+                if newton >= st.max_newton {
+                    break 'outer;
+                }
+                newton += 1;
+                let t0 = std::time::Instant::now();
+                let Some((g, h)) = self.derivatives(&v, lam, w) else {
+                    break;
+                };
+                let t1 = std::time::Instant::now();
+                let Some(lh) = chol_real(h, m) else { break };
+                t_der += (t1 - t0).as_secs_f64();
+                t_chol += t1.elapsed().as_secs_f64();
+                // d = −H⁻¹g + H⁻¹a (aᵀH⁻¹g)/(aᵀH⁻¹a)
+                let mut hg = g.clone();
+                chol_real_solve(&lh, m, &mut hg);
+                let mut ha = self.norm_a.clone();
+                chol_real_solve(&lh, m, &mut ha);
+                let aha: f64 = self.norm_a.iter().zip(&ha).map(|(a, b)| a * b).sum();
+                let ahg: f64 = self.norm_a.iter().zip(&hg).map(|(a, b)| a * b).sum();
+                let d: Vec<f64> = hg
+                    .iter()
+                    .zip(&ha)
+                    .map(|(x, y)| -x + y * ahg / aha)
+                    .collect();
+                let dec2: f64 = -g.iter().zip(&d).map(|(a, b)| a * b).sum::<f64>();
+                if !(dec2.is_finite()) {
+                    break;
+                }
+                if dec2 <= st.newton_tol {
+                    break;
+                }
+                let phi0 = self.barrier(&v, lam, w);
+                let mut t = 1.0;
+                let mut moved = false;
+                for _ in 0..40 {
+                    let vt: Vec<f64> = v.iter().zip(&d).map(|(a, b)| a + t * b).collect();
+                    let phi = self.barrier(&vt, lam, w);
+                    if phi <= phi0 - 0.25 * t * dec2 {
+                        v = vt;
+                        moved = true;
+                        break;
+                    }
+                    t *= 0.5;
+                }
+                if !moved {
+                    break;
+                }
+            }
+            self.normalize(&mut v);
+            let l_new = self.lambda_max(&v)?;
+            if l_new < best.1 {
+                best = (v.clone(), l_new);
+            }
+            if l_new < stop_below {
+                status = SolveStatus::Converged;
+                break;
+            }
+            let gap = lam - l_new;
+            if std::env::var_os("HSV_CENTERS_TRACE").is_some() {
+                eprintln!("  outer {outer_n}: lam {lam:.15e} lmax {l_new:.15e} gap {gap:.3e} newton {newton}");
+            }
+            if gap <= st.rel_tol * l_new.abs().max(1e-300) {
+                status = SolveStatus::Converged;
+                break;
+            }
+            if !(gap > 0.0) {
+                // the centering left the level set (round-off): restart just above
+                lam = best.1 + st.rel_tol * best.1.abs();
+                v = best.0.clone();
+                status = SolveStatus::Stalled;
+                if lam <= best.1 {
+                    break;
+                }
+                continue;
+            }
+            lm = l_new;
+            lam = lm + st.theta * gap;
+        }
+        let _ = lm;
+        if std::env::var_os("HSV_CENTERS_DEBUG").is_some() {
+            eprintln!(
+                "centers m={} outer={outer_n} newton={newton} status={status:?} lmax={:.12e} time={:.1} ms (deriv {:.1} chol {:.1})",
+                self.m,
+                best.1,
+                t_start.elapsed().as_secs_f64() * 1e3,
+                t_der * 1e3,
+                t_chol * 1e3
+            );
+        }
+        Ok((best.0, best.1, newton, status))
+    }
+}
+
+fn logdet(l: &CMat) -> f64 {
+    (0..l.nrows()).map(|k| 2.0 * l[(k, k)].re.ln()).sum()
+}
+
+/// Lower Cholesky factor (sequential), None unless positive definite.
+fn chol(mut a: CMat) -> Option<CMat> {
+    let n = a.nrows();
+    let par = Par::Seq;
+    let mut mem = MemBuffer::new(
+        faer::linalg::cholesky::llt::factor::cholesky_in_place_scratch::<c64>(
+            n,
+            par,
+            Default::default(),
+        ),
+    );
+    faer::linalg::cholesky::llt::factor::cholesky_in_place(
+        a.as_mut(),
+        Default::default(),
+        par,
+        MemStack::new(&mut mem),
+        Default::default(),
+    )
+    .ok()?;
+    for j in 0..n {
+        if !(a[(j, j)].re > 0.0 && a[(j, j)].re.is_finite()) {
+            return None;
+        }
+        for i in 0..j {
+            a[(i, j)] = Z;
+        }
+    }
+    Some(a)
+}
+
+/// rhs ← (L Lᴴ)⁻¹ rhs.
+fn chol_solve(l: &CMat, rhs: &mut CMat) {
+    let mut mem = MemBuffer::new(faer::dyn_stack::StackReq::EMPTY);
+    faer::linalg::cholesky::llt::solve::solve_in_place(
+        l.as_ref(),
+        rhs.as_mut(),
+        Par::Seq,
+        MemStack::new(&mut mem),
+    );
+}
+
+/// rhs ← L⁻¹ rhs.
+fn chol_lower_solve(l: &CMat, rhs: &mut CMat) {
+    faer::linalg::triangular_solve::solve_lower_triangular_in_place(
+        l.as_ref(),
+        rhs.as_mut(),
+        Par::Seq,
+    );
+}
+
+fn chol_real(h: Vec<f64>, m: usize) -> Option<Mat<f64>> {
+    let mut a = Mat::<f64>::from_fn(m, m, |i, j| h[i * m + j]);
+    let par = Par::Seq;
+    let mut mem = MemBuffer::new(
+        faer::linalg::cholesky::llt::factor::cholesky_in_place_scratch::<f64>(
+            m,
+            par,
+            Default::default(),
+        ),
+    );
+    faer::linalg::cholesky::llt::factor::cholesky_in_place(
+        a.as_mut(),
+        Default::default(),
+        par,
+        MemStack::new(&mut mem),
+        Default::default(),
+    )
+    .ok()?;
+    Some(a)
+}
+
+fn chol_real_solve(l: &Mat<f64>, m: usize, x: &mut [f64]) {
+    let mut r = Mat::<f64>::from_fn(m, 1, |i, _| x[i]);
+    let mut mem = MemBuffer::new(faer::dyn_stack::StackReq::EMPTY);
+    faer::linalg::cholesky::llt::solve::solve_in_place(
+        l.as_ref(),
+        r.as_mut(),
+        Par::Seq,
+        MemStack::new(&mut mem),
+    );
+    for i in 0..m {
+        x[i] = r[(i, 0)];
+    }
+}
+
+/// An upper-triangular R with RᴴR = X (X Hermitian positive definite), or None.
+pub(crate) fn factor_of_gram(x: &CMat) -> Option<CMat> {
+    let n = x.nrows();
+    let h = CMat::from_fn(n, n, |a, b| (x[(a, b)] + x[(b, a)].conj()) * 0.5);
+    let l = chol(h)?;
+    Some(CMat::from_fn(n, n, |i, j| {
+        if i <= j {
+            l[(j, i)].conj()
+        } else {
+            Z
+        }
+    }))
+}
