@@ -5,7 +5,8 @@ mod common;
 use common::*;
 use hsv_synth::linalg::{c64, CMat, Tolerance};
 use hsv_synth::mu::{
-    mu_bounds, Block, BlockStructure, DeltaPart, MuError, MuSettings, SolveStatus, WarmStart,
+    mu_bounds, Block, BlockStructure, DeltaPart, MuError, MuSettings, SolveStatus, UpperMethod,
+    WarmStart,
 };
 use rand::Rng;
 
@@ -70,11 +71,18 @@ fn iteration_limit_is_a_status_with_a_valid_bound() {
     let s =
         BlockStructure::new((0..8).map(|_| Block::ComplexScalar { repeat: 1 }).collect()).unwrap();
     let q = rand_mat(&mut rng, 8, 8);
-    let mut settings = MuSettings::default();
-    settings.upper.bfgs.max_iter = 1;
-    let b = mu_bounds(q.as_ref(), &s, &settings, None).unwrap();
-    assert_eq!(b.status.upper_complex, SolveStatus::IterationLimit);
-    check_bounds(&q, &s, &b, TOL).unwrap();
+    // each search method with its own iteration budget cut to one step
+    let mut bfgs = MuSettings::default();
+    bfgs.upper_method = UpperMethod::Bfgs;
+    bfgs.upper.bfgs.max_iter = 1;
+    let mut centers = MuSettings::default();
+    centers.upper_method = UpperMethod::Centers;
+    centers.centers.max_newton = 1;
+    for settings in [bfgs, centers] {
+        let b = mu_bounds(q.as_ref(), &s, &settings, None).unwrap();
+        assert_eq!(b.status.upper_complex, SolveStatus::IterationLimit);
+        check_bounds(&q, &s, &b, TOL).unwrap();
+    }
 }
 
 #[test]

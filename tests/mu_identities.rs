@@ -183,10 +183,9 @@ fn assert_same(a: &MuBounds, b: &MuBounds, what: &str, lower_too: bool, fixed_d_
         a.upper_complex,
         b.upper_complex
     );
-    // the D–G search (nonsmooth BFGS with a smoothing continuation) currently reaches its
-    // optimum only to about 1e-3 relative on repeated real blocks: the measured accuracy,
-    // not a target
-    let tm = Tolerance::new(1e-9, 1e-3);
+    // the D–G search (method of centers on the GEVP, `mu::centers`) reaches its optimum to
+    // about 1e-8 relative in λ = β²; the nonsmooth BFGS search it replaced managed ~1e-3
+    let tm = Tolerance::new(1e-9, 1e-6);
     assert!(
         tm.close(a.upper, b.upper),
         "{what}: upper {} vs {}",

@@ -48,7 +48,7 @@ pub struct CentersSettings {
     pub max_newton: usize,
     /// Newton steps per centering (default 12).
     pub max_newton_per_center: usize,
-    /// Converged when λ_k − λ_max(v_k) ≤ rel_tol·λ_max(v_k) (default 1e-10; λ = β²).
+    /// Converged when λ_k − λ_max(v_k) ≤ rel_tol·λ_max(v_k) (default 1e-9; λ = β²).
     pub rel_tol: f64,
     /// Level update factor θ ∈ (0, 1) (default 0.1).
     pub theta: f64,
@@ -69,7 +69,7 @@ impl Default for CentersSettings {
             max_outer: 100,
             max_newton: 400,
             max_newton_per_center: 12,
-            rel_tol: 1e-10,
+            rel_tol: 1e-9,
             theta: 0.1,
             weight: 1.0,
             g_bound: 1e3,
@@ -117,6 +117,25 @@ struct Term {
     y: usize,
 }
 
+/// The terms of a whole r×r block of unknowns: entry (a, b) has terms
+/// c·U e_{xo+a, yo+b} V (a full block's single unknown is kept generic: `full`).
+struct Group {
+    off: usize,
+    r: usize,
+    full: bool,
+    terms: Vec<BTerm>,
+}
+
+#[derive(Clone, Copy)]
+struct BTerm {
+    coef: c64,
+    lam: bool,
+    u: bool,
+    v: bool,
+    xo: usize,
+    yo: usize,
+}
+
 /// A small Hermitian constraint matrix C(v) ≻ 0 (block-local), C = Σ coef·z_el e_ab.
 struct Local {
     dim: usize,
@@ -135,6 +154,7 @@ pub(crate) struct Gevp<'a> {
     /// number of real unknowns (= elementary entries)
     m: usize,
     terms: Vec<Vec<Term>>,
+    groups: Vec<Group>,
     locals: Vec<Local>,
     /// real unknown → up to two (elementary index, coefficient)
     pmap: Vec<[(usize, c64); 2]>,
@@ -306,6 +326,69 @@ impl<'a> Gevp<'a> {
             }
             herm_map(&mut pmap, o, r);
         }
+        // groups: the blocks of unknowns with their block-level terms
+        let mut groups = Vec::new();
+        for (i, b) in s.blocks().iter().enumerate() {
+            let (rr, cc) = (s.q_rows(i), s.q_cols(i));
+            if b.is_scalar() {
+                groups.push(Group {
+                    off: x_off[i],
+                    r: b.scaling_dim(),
+                    full: false,
+                    terms: vec![
+                        BTerm {
+                            coef: one,
+                            lam: true,
+                            u: false,
+                            v: false,
+                            xo: cc.start,
+                            yo: cc.start,
+                        },
+                        BTerm {
+                            coef: -one,
+                            lam: false,
+                            u: true,
+                            v: true,
+                            xo: rr.start,
+                            yo: rr.start,
+                        },
+                    ],
+                });
+            } else {
+                groups.push(Group {
+                    off: x_off[i],
+                    r: 1,
+                    full: true,
+                    terms: Vec::new(),
+                });
+            }
+        }
+        for &(i, r, o) in &g_blocks {
+            let (r0, c0) = (s.q_rows(i).start, s.q_cols(i).start);
+            groups.push(Group {
+                off: o,
+                r,
+                full: false,
+                terms: vec![
+                    BTerm {
+                        coef: -j,
+                        lam: false,
+                        u: false,
+                        v: true,
+                        xo: c0,
+                        yo: r0,
+                    },
+                    BTerm {
+                        coef: j,
+                        lam: false,
+                        u: true,
+                        v: false,
+                        xo: r0,
+                        yo: c0,
+                    },
+                ],
+            });
+        }
         Self {
             q,
             s,
@@ -313,6 +396,7 @@ impl<'a> Gevp<'a> {
             g_blocks,
             m,
             terms,
+            groups,
             locals,
             pmap,
             norm_a,
@@ -456,14 +540,63 @@ impl<'a> Gevp<'a> {
                 acc += c * mat(vv, u)[(y, x)];
             }
             gh[e] = -acc * w;
-            for f in e..m {
-                let mut acc = Z;
-                for &(c, u, vv, x, y) in &eff[e] {
-                    for &(c2, u2, v2, x2, y2) in &eff[f] {
-                        acc += c * c2 * mat(vv, u2)[(y, x2)] * mat(v2, u)[(y2, x)];
+        }
+        // the S part group pair by group pair: on two scalar groups the terms are
+        // Kronecker products of sub-blocks of M(v, u)
+        let ng = self.groups.len();
+        for gi in 0..ng {
+            for gj in gi..ng {
+                let (ga, gb) = (&self.groups[gi], &self.groups[gj]);
+                if ga.full || gb.full {
+                    for e in ga.off..ga.off + ga.r * ga.r {
+                        for f in gb.off..gb.off + gb.r * gb.r {
+                            let mut acc = Z;
+                            for &(c, u, vv, x, y) in &eff[e] {
+                                for &(c2, u2, v2, x2, y2) in &eff[f] {
+                                    acc += c * c2 * mat(vv, u2)[(y, x2)] * mat(v2, u)[(y2, x)];
+                                }
+                            }
+                            hh[e * m + f] = acc * w;
+                        }
+                    }
+                    continue;
+                }
+                let (ri, rj) = (ga.r, gb.r);
+                for t in &ga.terms {
+                    for t2 in &gb.terms {
+                        let c1 = if t.lam { t.coef * lam } else { t.coef };
+                        let c2 = if t2.lam { t2.coef * lam } else { t2.coef };
+                        let cc = c1 * c2 * w;
+                        let m1 = mat(t.v, t2.u);
+                        let m2 = mat(t2.v, t.u);
+                        for a in 0..ri {
+                            let col = m2.col(t.xo + a);
+                            let col =
+                                &col.try_as_col_major().unwrap().as_slice()[t2.yo..t2.yo + rj];
+                            for b in 0..ri {
+                                let e = ga.off + a * ri + b;
+                                let row = &mut hh[e * m..(e + 1) * m];
+                                for c in 0..rj {
+                                    let s1 = cc * m1[(t.yo + b, t2.xo + c)];
+                                    let base = gb.off + c * rj;
+                                    for (hd, &cd) in row[base..base + rj].iter_mut().zip(col) {
+                                        *hd += s1 * cd;
+                                    }
+                                }
+                            }
+                        }
                     }
                 }
-                hh[e * m + f] = acc * w;
+            }
+        }
+        for gi in 0..ng {
+            for gj in gi + 1..ng {
+                let (ga, gb) = (&self.groups[gi], &self.groups[gj]);
+                for e in ga.off..ga.off + ga.r * ga.r {
+                    for f in gb.off..gb.off + gb.r * gb.r {
+                        hh[f * m + e] = hh[e * m + f];
+                    }
+                }
             }
         }
         for l in &self.locals {
@@ -474,15 +607,8 @@ impl<'a> Gevp<'a> {
             for &(e, a, b, k) in &l.entries {
                 gh[e] -= y[(b, a)] * k;
                 for &(f, c, dd, k2) in &l.entries {
-                    if f >= e {
-                        hh[e * m + f] += y[(b, c)] * y[(dd, a)] * (k * k2);
-                    }
+                    hh[e * m + f] += y[(b, c)] * y[(dd, a)] * (k * k2);
                 }
-            }
-        }
-        for e in 0..m {
-            for f in 0..e {
-                hh[e * m + f] = hh[f * m + e];
             }
         }
         let mut g = vec![0.0; m];
@@ -574,8 +700,6 @@ impl<'a> Gevp<'a> {
         st: &CentersSettings,
         stop_below: f64,
     ) -> Result<(Vec<f64>, f64, usize, SolveStatus), MuError> {
-        let t_start = std::time::Instant::now();
-        let (mut t_der, mut t_chol) = (0.0, 0.0);
         let mut v = v0;
         self.normalize(&mut v);
         // shrink G until |G̃| ≤ γ holds strictly
@@ -614,22 +738,17 @@ impl<'a> Gevp<'a> {
         let mut newton = 0;
         let mut status = SolveStatus::IterationLimit;
         let m = self.m;
-        let mut outer_n = 0;
+        let mut prev: Option<(Vec<f64>, f64)> = None;
         'outer: for _ in 0..st.max_outer {
-            outer_n += 1;
             for _ in 0..st.max_newton_per_center {
                 if newton >= st.max_newton {
                     break 'outer;
                 }
                 newton += 1;
-                let t0 = std::time::Instant::now();
                 let Some((g, h)) = self.derivatives(&v, lam, w) else {
                     break;
                 };
-                let t1 = std::time::Instant::now();
                 let Some(lh) = chol_real(h, m) else { break };
-                t_der += (t1 - t0).as_secs_f64();
-                t_chol += t1.elapsed().as_secs_f64();
                 // d = −H⁻¹g + H⁻¹a (aᵀH⁻¹g)/(aᵀH⁻¹a)
                 let mut hg = g.clone();
                 chol_real_solve(&lh, m, &mut hg);
@@ -676,9 +795,6 @@ impl<'a> Gevp<'a> {
                 break;
             }
             let gap = lam - l_new;
-            if std::env::var_os("HSV_CENTERS_TRACE").is_some() {
-                eprintln!("  outer {outer_n}: lam {lam:.15e} lmax {l_new:.15e} gap {gap:.3e} newton {newton}");
-            }
             if gap <= st.rel_tol * l_new.abs().max(1e-300) {
                 status = SolveStatus::Converged;
                 break;
@@ -694,19 +810,32 @@ impl<'a> Gevp<'a> {
                 continue;
             }
             lm = l_new;
-            lam = lm + st.theta * gap;
+            let lam_next = lm + st.theta * gap;
+            // secant predictor of the next center along λ ↦ v_c(λ), halved until it is
+            // strictly feasible at the new level (else the current point)
+            if let Some((vp, lp)) = prev.take() {
+                let r = (lam_next - lam) / (lam - lp);
+                let mut r = if r.is_finite() {
+                    r.clamp(0.0, 4.0)
+                } else {
+                    0.0
+                };
+                for _ in 0..4 {
+                    let vt: Vec<f64> = v.iter().zip(&vp).map(|(a, b)| a + r * (a - b)).collect();
+                    if self.barrier(&vt, lam_next, w).is_finite() {
+                        prev = Some((v.clone(), lam));
+                        v = vt;
+                        break;
+                    }
+                    r *= 0.5;
+                }
+            }
+            if prev.is_none() {
+                prev = Some((v.clone(), lam));
+            }
+            lam = lam_next;
         }
         let _ = lm;
-        if std::env::var_os("HSV_CENTERS_DEBUG").is_some() {
-            eprintln!(
-                "centers m={} outer={outer_n} newton={newton} status={status:?} lmax={:.12e} time={:.1} ms (deriv {:.1} chol {:.1})",
-                self.m,
-                best.1,
-                t_start.elapsed().as_secs_f64() * 1e3,
-                t_der * 1e3,
-                t_chol * 1e3
-            );
-        }
         Ok((best.0, best.1, newton, status))
     }
 }

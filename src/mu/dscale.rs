@@ -432,7 +432,9 @@ fn optimize_centers(
         d = Scalings { blocks: rs.clone() };
         scaled = d.apply(q, s)?;
         bound = kernels::sigma_max_value(scaled.as_ref())?;
-        status = SolveStatus::Stalled;
+        if status != SolveStatus::IterationLimit {
+            status = SolveStatus::Stalled;
+        }
     }
     Ok(Some(DOptimum {
         bound: UpperBound {
@@ -467,11 +469,21 @@ pub fn upper_complex(
     // Osborne's D is in the search set too: never report worse than it
     if o.bound < b.bound {
         b = UpperBound {
-            status: SolveStatus::Stalled,
+            status: osborne_status(b.status),
             ..o
         };
     }
     Ok(b)
+}
+
+/// The status reported when Osborne's D beats the search: `Stalled`, unless the search ran
+/// out of iterations (then it is still `IterationLimit`).
+pub(crate) fn osborne_status(search: SolveStatus) -> SolveStatus {
+    if search == SolveStatus::IterationLimit {
+        SolveStatus::IterationLimit
+    } else {
+        SolveStatus::Stalled
+    }
 }
 
 /// Divide all blocks by the last block's (0, 0) entry (real positive for our factors).

@@ -158,7 +158,7 @@ pub struct MuSettings {
     /// The optimal complex D bound (defaults of [`DScaleSettings`]).
     pub upper: DScaleSettings,
     pub mixed: MixedSettings,
-    /// The search of the optimal-D and D–G bounds (default `Bfgs`).
+    /// The search of the optimal-D and D–G bounds (default `Centers`).
     pub upper_method: UpperMethod,
     /// Settings of [`UpperMethod::Centers`].
     pub centers: CentersSettings,
@@ -179,7 +179,7 @@ impl Default for MuSettings {
             osborne: OsborneSettings::default(),
             upper: DScaleSettings::default(),
             mixed: MixedSettings::default(),
-            upper_method: UpperMethod::Bfgs,
+            upper_method: UpperMethod::Centers,
             centers: CentersSettings::default(),
             lower: LowerSettings::default(),
             skip_lower: false,
@@ -233,7 +233,7 @@ pub fn mu_bounds(
     let mut cplx = opt.bound.clone();
     if osb.bound < cplx.bound {
         cplx = UpperBound {
-            status: SolveStatus::Stalled,
+            status: dscale::osborne_status(cplx.status),
             ..osb.clone()
         };
     }
