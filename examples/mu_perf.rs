@@ -1,5 +1,6 @@
 //! Timing of the μ bounds on repeated real scalar structures (not a test; numbers go to
 //! stderr). `cargo run --release --example mu_perf -- [random|sweep|both] [N_FREQ]`.
+//! `lmi` compares the D–G bound of each method with the clarabel LMI optimum on (1).
 //! Environment: `MU_UPPER=bfgs|centers` picks the upper-bound method (default: the
 //! crate's default), `RAYON_NUM_THREADS` the pool size.
 //!
@@ -46,6 +47,9 @@ fn settings() -> MuSettings {
     }
     if let Some(v) = env("MU_NTOL") {
         st.centers.newton_tol = v;
+    }
+    if let Some(v) = env("MU_GBOUND") {
+        st.centers.g_bound = v;
     }
     if let Some(v) = env("MU_GAP") {
         st.centers.start_gap = v;
@@ -129,6 +133,39 @@ fn sweep_case(st: &MuSettings, nf: usize) {
     }
 }
 
+/// D–G by each method against the clarabel LMI optimum on the random case.
+fn lmi_case() {
+    use hsv_synth::mu::lmi::{upper_mixed_lmi, LmiMuSettings};
+    use hsv_synth::mu::{mixed, UpperMethod};
+    let s = structure();
+    for seed in 0..3u64 {
+        let mut rng = ChaCha8Rng::seed_from_u64(100 + seed);
+        let q = rand_mat(&mut rng, 23, 23);
+        let t = Instant::now();
+        let l = upper_mixed_lmi(q.as_ref(), &s, &LmiMuSettings::default(), None).unwrap();
+        let tl = t.elapsed().as_secs_f64();
+        let mut line = format!("seed {seed}: LMI {:.10} ({tl:.2} s)", l.bound);
+        for (name, m) in [
+            ("centers", UpperMethod::Centers),
+            ("bfgs", UpperMethod::Bfgs),
+        ] {
+            let st = MuSettings {
+                upper_method: m,
+                ..settings()
+            };
+            let t = Instant::now();
+            let e = mixed::upper_mixed(q.as_ref(), &s, &st, None).unwrap();
+            line += &format!(
+                "  {name} {:.10} (rel {:+.2e}, {:.2} s)",
+                e.bound,
+                (e.bound - l.bound) / l.bound,
+                t.elapsed().as_secs_f64()
+            );
+        }
+        eprintln!("{line}");
+    }
+}
+
 fn main() {
     let mode = std::env::args().nth(1).unwrap_or_else(|| "both".into());
     let nf: usize = std::env::args()
@@ -138,6 +175,9 @@ fn main() {
     let st = settings();
     if mode == "random" || mode == "both" {
         random_case(&st);
+    }
+    if mode == "lmi" {
+        lmi_case();
     }
     if mode == "sweep" || mode == "both" {
         sweep_case(&st, nf);

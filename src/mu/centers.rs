@@ -42,7 +42,7 @@ use crate::linalg::CMat;
 /// [`super::UpperMethod::Centers`]).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct CentersSettings {
-    /// Outer iterations (level updates) per bound (default 100).
+    /// Outer iterations (level updates) per bound (default 200).
     pub max_outer: usize,
     /// Newton steps per bound over all outer iterations (default 400).
     pub max_newton: usize,
@@ -55,7 +55,7 @@ pub struct CentersSettings {
     /// Barrier weight of the level constraint relative to the other barriers' parameter
     /// (default 1).
     pub weight: f64,
-    /// γ of |G̃| ≤ γ on the real blocks, relative to the starting bound (default 1e3).
+    /// γ of |G̃| ≤ γ on the real blocks, relative to the starting bound (default 1e5; 1e3 was active on 23×23 repeated real cases, costing ~4e-6).
     pub g_bound: f64,
     /// A centering stops when the squared Newton decrement is below this (default 0.1).
     pub newton_tol: f64,
@@ -66,13 +66,13 @@ pub struct CentersSettings {
 impl Default for CentersSettings {
     fn default() -> Self {
         Self {
-            max_outer: 100,
+            max_outer: 200,
             max_newton: 400,
             max_newton_per_center: 12,
             rel_tol: 1e-9,
             theta: 0.1,
             weight: 1.0,
-            g_bound: 1e3,
+            g_bound: 1e5,
             newton_tol: 0.1,
             start_gap: 0.05,
         }
