@@ -72,11 +72,15 @@ fn iteration_limit_is_a_status_with_a_valid_bound() {
         BlockStructure::new((0..8).map(|_| Block::ComplexScalar { repeat: 1 }).collect()).unwrap();
     let q = rand_mat(&mut rng, 8, 8);
     // each search method with its own iteration budget cut to one step
-    let mut bfgs = MuSettings::default();
-    bfgs.upper_method = UpperMethod::Bfgs;
+    let mut bfgs = MuSettings {
+        upper_method: UpperMethod::Bfgs,
+        ..Default::default()
+    };
     bfgs.upper.bfgs.max_iter = 1;
-    let mut centers = MuSettings::default();
-    centers.upper_method = UpperMethod::Centers;
+    let mut centers = MuSettings {
+        upper_method: UpperMethod::Centers,
+        ..Default::default()
+    };
     centers.centers.max_newton = 1;
     for settings in [bfgs, centers] {
         let b = mu_bounds(q.as_ref(), &s, &settings, None).unwrap();

@@ -30,6 +30,9 @@
 //! Only the returned X and G matter: the callers recompute the bound from them
 //! (σ̄(D Q D⁻¹) by SVD, or λ_max of the congruent D–G matrix), never use λ_k.
 
+/// A constraint term with λ folded in: (coefficient, which left/right factor, row, col).
+type EffectiveTerm = (c64, bool, bool, usize, usize);
+
 use faer::dyn_stack::{MemBuffer, MemStack};
 use faer::{c64, Mat, MatRef, Par};
 
@@ -517,7 +520,7 @@ impl<'a> Gevp<'a> {
         let mut gh = vec![Z; m];
         let mut hh = vec![Z; m * m];
         // effective coefficients with λ folded in
-        let eff: Vec<Vec<(c64, bool, bool, usize, usize)>> = self
+        let eff: Vec<Vec<EffectiveTerm>> = self
             .terms
             .iter()
             .map(|ts| {
@@ -799,7 +802,7 @@ impl<'a> Gevp<'a> {
                 status = SolveStatus::Converged;
                 break;
             }
-            if !(gap > 0.0) {
+            if gap.is_nan() || gap <= 0.0 {
                 // the centering left the level set (round-off): restart just above
                 lam = best.1 + st.rel_tol * best.1.abs();
                 v = best.0.clone();

@@ -426,7 +426,7 @@ fn optimize_centers(
     let mut scaled = d.apply(q, s)?;
     let mut bound = kernels::sigma_max_value(scaled.as_ref())?;
     let mut status = status;
-    if !(bound <= b0) {
+    if bound.is_nan() || bound > b0 {
         // never worse than the start
         rs = r0;
         d = Scalings { blocks: rs.clone() };
