@@ -174,24 +174,31 @@ pub(crate) fn upper_inverse(r: &CMat) -> CMat {
     inv
 }
 
-/// Adds w·(u_i u_iᴴ − v_i v_iᴴ) per block to `k` (u on Q's row ranges, v on its column
-/// ranges; a full block takes the trace).
-pub(crate) fn add_outer_diff(s: &BlockStructure, u: &[c64], v: &[c64], w: f64, k: &mut [CMat]) {
-    for (i, b) in s.blocks().iter().enumerate() {
+/// Adds w·(a_i b_iᴴ − c_i d_iᴴ) per block to `k` (a, b on Q's row ranges, c, d on its
+/// column ranges; a full block takes the trace). The gradient of σ̄ with respect to D is
+/// the case a = b = u, c = d = v; the D–G gradient uses distinct vectors.
+pub(crate) fn add_outer_diff(
+    s: &BlockStructure,
+    (a, b): (&[c64], &[c64]),
+    (c, d): (&[c64], &[c64]),
+    w: f64,
+    k: &mut [CMat],
+) {
+    for (i, blk) in s.blocks().iter().enumerate() {
         let (rr, cc) = (s.q_rows(i), s.q_cols(i));
-        if b.is_scalar() {
-            let r = b.scaling_dim();
+        if blk.is_scalar() {
+            let r = blk.scaling_dim();
             for bb in 0..r {
-                for a in 0..r {
-                    k[i][(a, bb)] += (u[rr.start + a] * u[rr.start + bb].conj()
-                        - v[cc.start + a] * v[cc.start + bb].conj())
+                for aa in 0..r {
+                    k[i][(aa, bb)] += (a[rr.start + aa] * b[rr.start + bb].conj()
+                        - c[cc.start + aa] * d[cc.start + bb].conj())
                         * w;
                 }
             }
         } else {
-            let nu: f64 = u[rr].iter().map(|z| z.norm_sqr()).sum();
-            let nv: f64 = v[cc].iter().map(|z| z.norm_sqr()).sum();
-            k[i][(0, 0)] += c64::new(w * (nu - nv), 0.0);
+            let t1: c64 = rr.map(|q| a[q] * b[q].conj()).sum();
+            let t2: c64 = cc.map(|q| c[q] * d[q].conj()).sum();
+            k[i][(0, 0)] += (t1 - t2) * w;
         }
     }
 }
@@ -280,7 +287,7 @@ fn objective(
                 .collect();
             (x, v)
         };
-        add_outer_diff(s, &u, &v, w / wsum, &mut k);
+        add_outer_diff(s, (&u, &u), (&v, &v), w / wsum, &mut k);
     }
     dp.gradient(&rs, &ris, &k, g);
     Ok(lsmax + tau * wsum.ln())

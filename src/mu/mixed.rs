@@ -22,7 +22,7 @@ use faer::{c64, MatRef};
 
 use super::bfgs::{self, BfgsSettings};
 use super::centers::Gevp;
-use super::dscale::{upper_inverse, DOptimum, DParam};
+use super::dscale::{add_outer_diff, upper_inverse, DOptimum, DParam};
 use super::kernels;
 use super::scaling::{self, GScalings, Scalings};
 use super::structure::BlockStructure;
@@ -215,23 +215,7 @@ impl Problem<'_> {
             let z: Vec<c64> = y.iter().zip(&gx).map(|(a, b)| a - j * b).collect();
             let wv = kernels::matvec_adj(n.as_ref(), &z);
             // D part: K_i += 2 (y_i z_iᴴ − x_i w_iᴴ) (trace on full blocks)
-            for (i, b) in s.blocks().iter().enumerate() {
-                let (rr, cc) = (s.q_rows(i), s.q_cols(i));
-                if b.is_scalar() {
-                    let r = b.scaling_dim();
-                    for bb in 0..r {
-                        for a in 0..r {
-                            k[i][(a, bb)] += (y[rr.start + a] * z[rr.start + bb].conj()
-                                - x[cc.start + a] * wv[cc.start + bb].conj())
-                                * (2.0 * wt);
-                        }
-                    }
-                } else {
-                    let t1: c64 = rr.clone().map(|q| y[q] * z[q].conj()).sum();
-                    let t2: c64 = cc.clone().map(|q| x[q] * wv[q].conj()).sum();
-                    k[i][(0, 0)] += (t1 - t2) * (2.0 * wt);
-                }
-            }
+            add_outer_diff(s, (&y, &z), (&x, &wv), 2.0 * wt, &mut k);
             // G part: C = y_i x_iᴴ on each real block
             for &(bi, r, o) in &self.gp.blocks {
                 let (r0, c0) = (s.q_rows(bi).start, s.q_cols(bi).start);
