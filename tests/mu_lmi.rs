@@ -676,3 +676,53 @@ fn zero_and_nilpotent() {
     check_valid(&j, &s, &b, "nilpotent");
     assert!(b.upper.bound < 1e-2 && b.upper.status != SolveStatus::Converged);
 }
+
+/// The Mach 8 closed loop's Q22 at its μ peak (tests/data/mach8_q22_peak.json, 19×19, real
+/// blocks 8,1,1,3,3,1,1,1): its Newton Hessians are so badly scaled that an unscaled
+/// Cholesky failed, after which the method of centers pinched its level onto the current
+/// value and reported `Converged` 2.4e-4 above the optimum. The fast D–G bound must match
+/// the clarabel LMI here to 1e-6 and prove what it reports.
+#[test]
+fn dg_bound_on_the_mach8_q22_peak_matches_the_lmi() {
+    let text = std::fs::read_to_string(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/tests/data/mach8_q22_peak.json"
+    ))
+    .unwrap();
+    let v: serde_json::Value = serde_json::from_str(&text).unwrap();
+    let s = BlockStructure::new(
+        v["blocks"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|b| Block::RealScalar {
+                repeat: b["size"].as_u64().unwrap() as usize,
+            })
+            .collect(),
+    )
+    .unwrap();
+    let m = &v["matrices"][0];
+    let n = m["re"].as_array().unwrap().len();
+    let q = CMat::from_fn(n, n, |i, j| {
+        c64::new(
+            m["re"][i][j].as_f64().unwrap(),
+            m["im"][i][j].as_f64().unwrap(),
+        )
+    });
+    let fast = mixed::upper_mixed(q.as_ref(), &s, &MuSettings::default(), None).unwrap();
+    let exact = upper_mixed_lmi(q.as_ref(), &s, &lmi_settings(), None).unwrap();
+    let rel = (fast.bound - exact.bound) / exact.bound;
+    assert!(
+        rel.abs() <= 1e-6,
+        "fast {} vs LMI {} (rel {rel:e}, status {:?})",
+        fast.bound,
+        exact.bound,
+        fast.status
+    );
+    let proven = recompute(&q, &s, &fast);
+    assert!(
+        (proven - fast.bound).abs() <= 1e-9 * fast.bound,
+        "reported {} but the scalings prove {proven}",
+        fast.bound
+    );
+}

@@ -743,20 +743,27 @@ impl<'a> Gevp<'a> {
         let m = self.m;
         let mut prev: Option<(Vec<f64>, f64)> = None;
         'outer: for _ in 0..st.max_outer {
+            // a centering that cannot take a Newton step leaves v where it is; the level
+            // update would then pinch λ onto λ_max(v) and fake convergence
+            let mut centering_failed = false;
             for _ in 0..st.max_newton_per_center {
                 if newton >= st.max_newton {
                     break 'outer;
                 }
                 newton += 1;
                 let Some((g, h)) = self.derivatives(&v, lam, w) else {
+                    centering_failed = true;
                     break;
                 };
-                let Some(lh) = chol_real(h, m) else { break };
+                let Some(hs) = ScaledCholesky::new(h, m) else {
+                    centering_failed = true;
+                    break;
+                };
                 // d = −H⁻¹g + H⁻¹a (aᵀH⁻¹g)/(aᵀH⁻¹a)
                 let mut hg = g.clone();
-                chol_real_solve(&lh, m, &mut hg);
+                hs.solve(&mut hg);
                 let mut ha = self.norm_a.clone();
-                chol_real_solve(&lh, m, &mut ha);
+                hs.solve(&mut ha);
                 let aha: f64 = self.norm_a.iter().zip(&ha).map(|(a, b)| a * b).sum();
                 let ahg: f64 = self.norm_a.iter().zip(&hg).map(|(a, b)| a * b).sum();
                 let d: Vec<f64> = hg
@@ -795,6 +802,10 @@ impl<'a> Gevp<'a> {
             }
             if l_new < stop_below {
                 status = SolveStatus::Converged;
+                break;
+            }
+            if centering_failed {
+                status = SolveStatus::Stalled;
                 break;
             }
             let gap = lam - l_new;
@@ -897,38 +908,71 @@ fn chol_lower_solve(l: &CMat, rhs: &mut CMat) {
     );
 }
 
-fn chol_real(h: Vec<f64>, m: usize) -> Option<Mat<f64>> {
-    let mut a = Mat::<f64>::from_fn(m, m, |i, j| h[i * m + j]);
-    let par = Par::Seq;
-    let mut mem = MemBuffer::new(
-        faer::linalg::cholesky::llt::factor::cholesky_in_place_scratch::<f64>(
-            m,
-            par,
-            Default::default(),
-        ),
-    );
-    faer::linalg::cholesky::llt::factor::cholesky_in_place(
-        a.as_mut(),
-        Default::default(),
-        par,
-        MemStack::new(&mut mem),
-        Default::default(),
-    )
-    .ok()?;
-    Some(a)
+/// The Newton system's Hessian, factored as H = S L Lᵀ S with S = diag(H)^{-1/2} (Jacobi
+/// scaling: the D and G unknowns span many orders of magnitude, and an unscaled Cholesky
+/// fails on round-off long before H stops being positive definite) and, if even the scaled
+/// matrix is not numerically positive definite, the smallest ridge ε·I (ε = 1e-14, 1e-12,
+/// …, 1e-6) that makes it so: the step stays a descent direction.
+struct ScaledCholesky {
+    l: Mat<f64>,
+    scale: Vec<f64>,
 }
 
-fn chol_real_solve(l: &Mat<f64>, m: usize, x: &mut [f64]) {
-    let mut r = Mat::<f64>::from_fn(m, 1, |i, _| x[i]);
-    let mut mem = MemBuffer::new(faer::dyn_stack::StackReq::EMPTY);
-    faer::linalg::cholesky::llt::solve::solve_in_place(
-        l.as_ref(),
-        r.as_mut(),
-        Par::Seq,
-        MemStack::new(&mut mem),
-    );
-    for i in 0..m {
-        x[i] = r[(i, 0)];
+impl ScaledCholesky {
+    fn new(h: Vec<f64>, m: usize) -> Option<Self> {
+        let scale: Vec<f64> = (0..m)
+            .map(|i| {
+                let d = h[i * m + i];
+                if d > 0.0 && d.is_finite() {
+                    Some(1.0 / d.sqrt())
+                } else {
+                    None
+                }
+            })
+            .collect::<Option<_>>()?;
+        let scaled = Mat::<f64>::from_fn(m, m, |i, j| h[i * m + j] * scale[i] * scale[j]);
+        let par = Par::Seq;
+        let mut mem = MemBuffer::new(
+            faer::linalg::cholesky::llt::factor::cholesky_in_place_scratch::<f64>(
+                m,
+                par,
+                Default::default(),
+            ),
+        );
+        for ridge in [0.0, 1e-14, 1e-12, 1e-10, 1e-8, 1e-6] {
+            let mut a = scaled.clone();
+            for i in 0..m {
+                a[(i, i)] += ridge;
+            }
+            if faer::linalg::cholesky::llt::factor::cholesky_in_place(
+                a.as_mut(),
+                Default::default(),
+                par,
+                MemStack::new(&mut mem),
+                Default::default(),
+            )
+            .is_ok()
+            {
+                return Some(Self { l: a, scale });
+            }
+        }
+        None
+    }
+
+    /// x ← H⁻¹ x.
+    fn solve(&self, x: &mut [f64]) {
+        let m = self.scale.len();
+        let mut r = Mat::<f64>::from_fn(m, 1, |i, _| x[i] * self.scale[i]);
+        let mut mem = MemBuffer::new(faer::dyn_stack::StackReq::EMPTY);
+        faer::linalg::cholesky::llt::solve::solve_in_place(
+            self.l.as_ref(),
+            r.as_mut(),
+            Par::Seq,
+            MemStack::new(&mut mem),
+        );
+        for i in 0..m {
+            x[i] = r[(i, 0)] * self.scale[i];
+        }
     }
 }
 
