@@ -15,6 +15,7 @@ import time
 
 import numpy as np
 import slycot
+import slycot.exceptions
 from slycot import ab13md
 
 
@@ -37,17 +38,17 @@ def main():
             z = rng.standard_normal((k, k)) + 1j * rng.standard_normal((k, k))
             nblock = np.ones(k, dtype=np.int64)
             itype = np.full(k, itype_value, dtype=np.int64)
-            t, runs = median_time(z, nblock, itype)
-            bound = float(ab13md(z, nblock, itype)[0])
-            out["cases"][f"{kind}_scalars_{k}"] = {
-                "kind": kind,
-                "blocks": k,
-                "median_s": t,
-                "runs": runs,
-                "ab13md_bound": bound,
-                "matrix": {"re": z.real.tolist(), "im": z.imag.tolist()},
-            }
-            print(f"{kind}_scalars_{k}: {t*1e3:.3f} ms ({runs} runs)", file=sys.stderr)
+            case = {"kind": kind, "blocks": k, "matrix": {"re": z.real.tolist(), "im": z.imag.tolist()}}
+            try:
+                t, runs = median_time(z, nblock, itype)
+                case.update(median_s=t, runs=runs, ab13md_bound=float(ab13md(z, nblock, itype)[0]))
+                print(f"{kind}_scalars_{k}: {t*1e3:.3f} ms ({runs} runs)", file=sys.stderr)
+            except slycot.exceptions.SlycotError as e:
+                # AB13MD refuses some matrices (e.g. INFO = 5 at 100 real blocks): record
+                # that instead of a time, so ours is still timed on the same matrix
+                case.update(median_s=None, runs=0, ab13md_bound=None, ab13md_error=" ".join(str(e).split()))
+                print(f"{kind}_scalars_{k}: AB13MD failed: {case['ab13md_error']}", file=sys.stderr)
+            out["cases"][f"{kind}_scalars_{k}"] = case
     json.dump(out, sys.stdout, indent=1)
     sys.stdout.write("\n")
 

@@ -55,8 +55,19 @@ fn main() {
         }
         times.sort_by(f64::total_cmp);
         let ours = times[times.len() / 2];
-        let theirs = c["median_s"].as_f64().unwrap();
-        let ab = c["ab13md_bound"].as_f64().unwrap();
+        let (Some(theirs), Some(ab)) = (c["median_s"].as_f64(), c["ab13md_bound"].as_f64()) else {
+            println!(
+                "{:<22} {:>12} {:>12.3} {:>9} {:>12} {:>12.6}   AB13MD failed: {}",
+                name,
+                "—",
+                ours * 1e3,
+                "—",
+                "—",
+                bound,
+                c["ab13md_error"].as_str().unwrap_or("no time recorded")
+            );
+            continue;
+        };
         println!(
             "{:<22} {:>12.3} {:>12.3} {:>8.1}× {:>12.6} {:>12.6} {:>10.6}",
             name,
