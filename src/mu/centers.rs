@@ -64,6 +64,10 @@ pub struct CentersSettings {
     pub newton_tol: f64,
     /// First level: λ₀ = λ_max(v₀)(1 + start_gap) (default 0.05).
     pub start_gap: f64,
+    /// The same when v₀ is a warm start (the neighbouring frequency's optimum) and beats
+    /// the cold starts (default 1e-3): a warm start near the optimum is wasted if the
+    /// first level is put 5 % above it, since the levels then converge linearly from there.
+    pub warm_start_gap: f64,
 }
 
 impl Default for CentersSettings {
@@ -78,6 +82,7 @@ impl Default for CentersSettings {
             g_bound: 1e5,
             newton_tol: 0.1,
             start_gap: 0.05,
+            warm_start_gap: 1e-3,
         }
     }
 }
@@ -100,6 +105,7 @@ impl CentersSettings {
             (self.g_bound, "g_bound"),
             (self.newton_tol, "newton_tol"),
             (self.start_gap, "start_gap"),
+            (self.warm_start_gap, "warm_start_gap"),
         ] {
             if !(v.is_finite() && v > 0.0) {
                 return Err(bad(&format!("{what} must be finite and > 0")));
@@ -696,11 +702,13 @@ impl<'a> Gevp<'a> {
     }
 
     /// The method of centers from v0 (must satisfy the local constraints; G is shrunk
-    /// otherwise). Returns the best v found, λ_max there, Newton steps and status.
+    /// otherwise), with the first level `start_gap` (relative) above λ_max(v0). Returns the
+    /// best v found, λ_max there, Newton steps and status.
     pub fn solve(
         &self,
         v0: Vec<f64>,
         st: &CentersSettings,
+        start_gap: f64,
         stop_below: f64,
     ) -> Result<(Vec<f64>, f64, usize, SolveStatus), MuError> {
         let mut v = v0;
@@ -737,7 +745,7 @@ impl<'a> Gevp<'a> {
         let mut best = (v.clone(), lm);
         let nu_local: f64 = self.locals.iter().map(|l| l.dim as f64).sum();
         let w = st.weight * nu_local.max(1.0) / self.q.ncols().max(1) as f64;
-        let mut lam = lm + st.start_gap * lm.abs().max(1e-12);
+        let mut lam = lm + start_gap * lm.abs().max(1e-12);
         let mut newton = 0;
         let mut status = SolveStatus::IterationLimit;
         let m = self.m;

@@ -368,20 +368,25 @@ pub(crate) fn optimize(
     })
 }
 
-/// The optimal-D search by the method chosen in the settings (see [`super::UpperMethod`]).
+/// The optimal-D search by the method chosen in the settings (see [`super::UpperMethod`]),
+/// from the best of `starts`, of which the first `n_cold` are computed from Q itself
+/// (Osborne, Perron) and the rest are warm starts.
 pub(crate) fn optimize_with(
     q: MatRef<'_, c64>,
     s: &BlockStructure,
     settings: &MuSettings,
     starts: &[&Scalings],
+    n_cold: usize,
 ) -> Result<DOptimum, MuError> {
     match settings.upper_method {
         super::UpperMethod::Bfgs => optimize(q, s, &settings.upper, starts),
-        super::UpperMethod::Centers => match optimize_centers(q, s, &settings.centers, starts) {
-            Ok(Some(o)) => Ok(o),
-            // degenerate (σ̄ = 0) or numerically failed: the BFGS search
-            _ => optimize(q, s, &settings.upper, starts),
-        },
+        super::UpperMethod::Centers => {
+            match optimize_centers(q, s, &settings.centers, starts, n_cold) {
+                Ok(Some(o)) => Ok(o),
+                // degenerate (σ̄ = 0) or numerically failed: the BFGS search
+                _ => optimize(q, s, &settings.upper, starts),
+            }
+        }
     }
 }
 
@@ -392,9 +397,11 @@ fn optimize_centers(
     s: &BlockStructure,
     st: &CentersSettings,
     starts: &[&Scalings],
+    n_cold: usize,
 ) -> Result<Option<DOptimum>, MuError> {
     let mut best: Option<(f64, Vec<CMat>)> = None;
-    for d in starts {
+    let mut gap = st.start_gap;
+    for (k, d) in starts.iter().enumerate() {
         let rs: Result<Vec<CMat>, MuError> =
             d.blocks.iter().map(scaling::factor_from_any).collect();
         let Ok(rs) = rs else { continue };
@@ -406,6 +413,11 @@ fn optimize_centers(
         let b = kernels::sigma_max_value(scaling::scale(q, s, &rs, &ri).as_ref())?;
         if b.is_finite() && best.as_ref().is_none_or(|(bb, _)| b < *bb) {
             best = Some((b, rs));
+            gap = if k < n_cold {
+                st.start_gap
+            } else {
+                st.warm_start_gap
+            };
         }
     }
     let (b0, r0) = match best {
@@ -421,10 +433,11 @@ fn optimize_centers(
     let qs = q.to_owned() * faer::Scale(c64::new(1.0 / b0, 0.0));
     let gevp = Gevp::new(qs.as_ref(), s, false, st.g_bound);
     let x0: Vec<CMat> = r0.iter().map(|r| r.adjoint() * r).collect();
-    let (v, _, iterations, status) = match gevp.solve(gevp.pack(&x0, None), st, f64::NEG_INFINITY) {
-        Ok(r) => r,
-        Err(_) => return Ok(None),
-    };
+    let (v, _, iterations, status) =
+        match gevp.solve(gevp.pack(&x0, None), st, gap, f64::NEG_INFINITY) {
+            Ok(r) => r,
+            Err(_) => return Ok(None),
+        };
     let (x, _) = gevp.unpack(&v);
     let rs: Option<Vec<CMat>> = x.iter().map(centers::factor_of_gram).collect();
     let Some(rs) = rs else { return Ok(None) };
@@ -471,7 +484,7 @@ pub fn upper_complex(
         d.check(s)?;
         starts.push(d);
     }
-    let r = optimize_with(q, s, settings, &starts)?;
+    let r = optimize_with(q, s, settings, &starts, 2)?;
     let mut b = r.bound;
     // Osborne's D is in the search set too: never report worse than it
     if o.bound < b.bound {

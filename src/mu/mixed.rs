@@ -275,6 +275,7 @@ fn upper_mixed_centers(
     let x0: Vec<CMat> = opt.factors.iter().map(|r| r.adjoint() * r).collect();
     let mut v0 = gevp.pack(&x0, None);
     let mut l0 = gevp.lambda_max(&v0)?;
+    let mut gap = st.start_gap;
     if let Some(w) = warm {
         if let (Some(wd), Some(wg)) = (w.d.as_ref(), w.g.as_ref()) {
             let gp = GParam::new(s);
@@ -298,13 +299,14 @@ fn upper_mixed_centers(
                     if lw < l0 {
                         v0 = vw;
                         l0 = lw;
+                        gap = st.warm_start_gap;
                     }
                 }
             }
         }
     }
     let _ = l0;
-    let (v, _, iterations, status) = match gevp.solve(v0, st, -settings.mixed.zero_margin) {
+    let (v, _, iterations, status) = match gevp.solve(v0, st, gap, -settings.mixed.zero_margin) {
         Ok(r) => r,
         Err(_) => return Ok(None),
     };
@@ -479,7 +481,7 @@ pub fn upper_mixed(
         d.check(s)?;
         starts.push(d);
     }
-    let opt = super::dscale::optimize_with(q, s, settings, &starts)?;
+    let opt = super::dscale::optimize_with(q, s, settings, &starts, 2)?;
     if !s.has_real() {
         return Ok(opt.bound);
     }

@@ -76,7 +76,11 @@ pub struct UpperBound {
 /// Everything a caller may pass from a previous solve (e.g. the neighbouring frequency).
 #[derive(Debug, Clone, Default)]
 pub struct WarmStart {
+    /// D of the previous upper bound (of the D–G bound when it was mixed).
     pub d: Option<Scalings>,
+    /// D of the previous optimal complex-D bound: the better start for that search when
+    /// the previous `d` belongs to a D–G bound.
+    pub d_complex: Option<Scalings>,
     pub g: Option<GScalings>,
     pub perturbation: Option<CMat>,
 }
@@ -85,6 +89,7 @@ impl From<&MuBounds> for WarmStart {
     fn from(b: &MuBounds) -> Self {
         Self {
             d: Some(b.d.clone()),
+            d_complex: Some(b.d_complex.clone()),
             g: b.g.clone(),
             perturbation: b.perturbation.clone(),
         }
@@ -122,6 +127,8 @@ pub struct MuBounds {
     pub d: Scalings,
     /// The G of the D–G bound (present only when `mixed_bound`).
     pub g: Option<GScalings>,
+    /// The scalings of `upper_complex`.
+    pub d_complex: Scalings,
     /// Whether `upper` is a genuine D–G bound (true only for structures with real blocks
     /// and the mixed bound enabled).
     pub mixed_bound: bool,
@@ -169,8 +176,12 @@ pub struct MuSettings {
     /// Frequencies per warm-start chain in a sweep (default 16). Results depend on it, not
     /// on the number of threads.
     pub sweep_chunk: usize,
-    /// Golden-section steps of the peak refinement (default 40).
+    /// Golden-section steps of the peak refinement at most (default 40).
     pub peak_refine_iter: usize,
+    /// The peak refinement stops once the upper bound varies by less than this, relative,
+    /// over the whole remaining bracket, ends included (default 1e-6): a smooth peak inside
+    /// cannot then be higher than the best point found by more than about that.
+    pub peak_refine_tol: f64,
 }
 
 impl Default for MuSettings {
@@ -186,6 +197,7 @@ impl Default for MuSettings {
             skip_lower: false,
             sweep_chunk: 16,
             peak_refine_iter: 40,
+            peak_refine_tol: 1e-6,
         }
     }
 }
@@ -198,6 +210,12 @@ impl MuSettings {
         self.mixed.validate()?;
         self.centers.validate()?;
         self.lower.validate()?;
+        if !(self.peak_refine_tol.is_finite() && self.peak_refine_tol >= 0.0) {
+            return Err(MuError::Settings {
+                field: "peak_refine_tol",
+                reason: "must be finite and ≥ 0".into(),
+            });
+        }
         if self.sweep_chunk == 0 {
             return Err(MuError::Settings {
                 field: "sweep_chunk",
@@ -226,11 +244,14 @@ pub fn mu_bounds(
     let sigma_max = kernels::sigma_max_value(q)?;
     let per = perron::perron(q, s, settings, None)?;
     let osb = osborne::osborne(q, s, settings, None)?;
-    let mut starts = vec![&osb.d, &per.d];
-    if let Some(d) = warm.and_then(|w| w.d.as_ref()) {
-        starts.push(d);
+    if let Some(d) = warm.and_then(|w| w.d_complex.as_ref()) {
+        d.check(s)?;
     }
-    let opt = dscale::optimize_with(q, s, settings, &starts)?;
+    let mut starts = vec![&osb.d, &per.d];
+    if let Some(w) = warm {
+        starts.extend(w.d.iter().chain(&w.d_complex));
+    }
+    let opt = dscale::optimize_with(q, s, settings, &starts, 2)?;
     let mut cplx = opt.bound.clone();
     if osb.bound < cplx.bound {
         cplx = UpperBound {
@@ -275,6 +296,7 @@ pub fn mu_bounds(
         perturbation,
         d,
         g,
+        d_complex: cplx.d.clone(),
         mixed_bound,
         status: MuStatus {
             lower: lower_status,
