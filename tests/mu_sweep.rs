@@ -176,3 +176,38 @@ fn sweep_rejects_mismatched_lengths() {
     assert!(sweep(&[1.0, 2.0], &qs, &s, &MuSettings::default(), None).is_err());
     assert!(sweep(&[], &[], &s, &MuSettings::default(), None).is_err());
 }
+
+/// A lightly damped second-order resonance with one full complex block, where μ = |Q|:
+/// Q(jω) = ωn² / (ωn² − ω² + 2jζωnω) peaks at ω_r = ωn√(1 − 2ζ²) with
+/// |Q| = 1 / (2ζ√(1 − ζ²)). A coarse grid misses it; the refinement must find both.
+#[test]
+fn refined_peak_of_a_resonance_is_the_closed_form_one() {
+    let (wn, zeta) = (2.0f64, 0.05f64);
+    let q_of = |w: f64| {
+        CMat::from_fn(1, 1, |_, _| {
+            c64::new(wn * wn, 0.0) / c64::new(wn * wn - w * w, 2.0 * zeta * wn * w)
+        })
+    };
+    let s = BlockStructure::new(vec![Block::FullComplex { rows: 1, cols: 1 }]).unwrap();
+    let om: Vec<f64> = (0..15)
+        .map(|k| 10f64.powf(-1.0 + 2.0 * k as f64 / 14.0))
+        .collect();
+    let qs: Vec<CMat> = om.iter().map(|&w| q_of(w)).collect();
+    let st = MuSettings::default();
+    let mut r = sweep(&om, &qs, &s, &st, None).unwrap();
+    let peak = refine_peak(&mut r, q_of, &s, &st).unwrap();
+    let w_r = wn * (1.0 - 2.0 * zeta * zeta).sqrt();
+    let mu_r = 1.0 / (2.0 * zeta * (1.0 - zeta * zeta).sqrt());
+    assert!(peak.refined);
+    assert!(
+        (peak.omega_rad_s - w_r).abs() <= 1e-3 * w_r,
+        "ω {} vs {w_r}",
+        peak.omega_rad_s
+    );
+    assert!(
+        (peak.bounds.upper - mu_r).abs() <= 1e-5 * mu_r,
+        "μ {} vs {mu_r}",
+        peak.bounds.upper
+    );
+    assert!((peak.bounds.lower - mu_r).abs() <= 1e-5 * mu_r);
+}

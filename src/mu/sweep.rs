@@ -107,10 +107,14 @@ pub fn sweep(
     })
 }
 
-/// Refine the peak of `result` between the grid neighbours of its largest upper bound by a
-/// golden-section search on the upper bound (in ln ω when the bracket is positive),
-/// evaluating `q_of(ω)` = Q(jω), warm-started from the grid peak. The peak is replaced only
-/// if the refined upper bound is larger; its lower bound is then recomputed there.
+/// Refine the peak of `result` between the grid neighbours of its largest upper bound (in
+/// ln ω when the bracket is positive) by bisection about the best point: each step
+/// evaluates the midpoints of the best point's two half-brackets at once (two threads),
+/// each warm-started from the best point, and keeps the half-width bracket around the best
+/// of the three, until the upper bound varies by less than `peak_refine_tol` (relative)
+/// over the bracket, ends included, or after `peak_refine_iter` steps. `q_of(ω)` = Q(jω).
+/// The peak is replaced only if the refined upper bound is larger; its lower bound is then
+/// recomputed there.
 pub fn refine_peak<F>(
     result: &mut SweepResult,
     q_of: F,
@@ -118,12 +122,12 @@ pub fn refine_peak<F>(
     settings: &MuSettings,
 ) -> Result<PeakInfo, MuError>
 where
-    F: Fn(f64) -> CMat,
+    F: Fn(f64) -> CMat + Sync,
 {
     let n = result.omega_rad_s.len();
     let k = result.peak.grid_index;
-    let lo = result.omega_rad_s[k.saturating_sub(1)];
-    let hi = result.omega_rad_s[(k + 1).min(n - 1)];
+    let (k_lo, k_hi) = (k.saturating_sub(1), (k + 1).min(n - 1));
+    let (lo, hi) = (result.omega_rad_s[k_lo], result.omega_rad_s[k_hi]);
     if lo == hi {
         return Ok(result.peak.clone());
     }
@@ -135,47 +139,47 @@ where
     };
     let mut upper_only = *settings;
     upper_only.skip_lower = true;
-    let warm = WarmStart::from(&result.bounds[k]);
-    let eval = |x: f64| -> Result<MuBounds, MuError> {
+    let eval = |x: f64, warm: &MuBounds| -> Result<MuBounds, MuError> {
         let qm = q_of(from(x));
-        mu_bounds(qm.as_ref(), s, &upper_only, Some(&warm))
+        mu_bounds(qm.as_ref(), s, &upper_only, Some(&WarmStart::from(warm)))
     };
+    // (x, bounds) at the bracket's ends and at its midpoint, the best point so far
     let (mut a, mut b) = (to(lo), to(hi));
-    let r = 0.5 * (5f64.sqrt() - 1.0);
-    let mut x1 = b - r * (b - a);
-    let mut x2 = a + r * (b - a);
-    let mut f1 = eval(x1)?;
-    let mut f2 = eval(x2)?;
-    let mut best: (f64, f64) = (result.peak.bounds.upper, to(result.peak.omega_rad_s));
-    for _ in 0..settings.peak_refine_iter {
-        for (x, f) in [(x1, &f1), (x2, &f2)] {
-            if f.upper > best.0 {
-                best = (f.upper, x);
-            }
-        }
-        if f1.upper >= f2.upper {
-            b = x2;
-            x2 = x1;
-            f2 = f1;
-            x1 = b - r * (b - a);
-            f1 = eval(x1)?;
+    let (mut fa, mut fb) = (result.bounds[k_lo].upper, result.bounds[k_hi].upper);
+    let mut x_mid = 0.5 * (a + b);
+    let mut mid =
+        if k_lo < k && k < k_hi && (to(result.omega_rad_s[k]) - x_mid).abs() <= 1e-9 * (b - a) {
+            result.bounds[k].clone()
         } else {
-            a = x1;
-            x1 = x2;
-            f1 = f2;
-            x2 = a + r * (b - a);
-            f2 = eval(x2)?;
+            eval(x_mid, &result.bounds[k])?
+        };
+    for _ in 0..settings.peak_refine_iter {
+        let (hi_v, lo_v) = [fa, fb, mid.upper]
+            .iter()
+            .fold((f64::NEG_INFINITY, f64::INFINITY), |(h, l), &v| {
+                (h.max(v), l.min(v))
+            });
+        if hi_v - lo_v <= settings.peak_refine_tol * hi_v.abs() {
+            break;
+        }
+        let (xl, xr) = (0.5 * (a + x_mid), 0.5 * (x_mid + b));
+        let (left, right) = rayon::join(|| eval(xl, &mid), || eval(xr, &mid));
+        let (left, right) = (left?, right?);
+        if left.upper > mid.upper && left.upper >= right.upper {
+            (b, fb) = (x_mid, mid.upper);
+            (x_mid, mid) = (xl, left);
+        } else if right.upper > mid.upper {
+            (a, fa) = (x_mid, mid.upper);
+            (x_mid, mid) = (xr, right);
+        } else {
+            (a, fa) = (xl, left.upper);
+            (b, fb) = (xr, right.upper);
         }
     }
-    for (x, f) in [(x1, &f1), (x2, &f2)] {
-        if f.upper > best.0 {
-            best = (f.upper, x);
-        }
-    }
-    if best.0 > result.peak.bounds.upper {
-        let omega = from(best.1);
+    if mid.upper > result.peak.bounds.upper {
+        let omega = from(x_mid);
         let qm = q_of(omega);
-        let full = mu_bounds(qm.as_ref(), s, settings, Some(&warm))?;
+        let full = mu_bounds(qm.as_ref(), s, settings, Some(&WarmStart::from(&mid)))?;
         result.peak = PeakInfo {
             grid_index: k,
             omega_rad_s: omega,
