@@ -163,7 +163,12 @@ pub fn analyze(
                 Ok(q22)
             };
             let mu_grid = log_grid(a.omega_min_rad_s, a.omega_max_rad_s, MU_POINTS);
-            let settings = MuSettings::default();
+            // two warm-start chains over the grid: the fewest cold starts that still keep
+            // two cores busy (the result depends on the chain length, not on the threads)
+            let settings = MuSettings {
+                sweep_chunk: MU_POINTS.div_ceil(2),
+                ..MuSettings::default()
+            };
             let mut mu = sweep(&mu_grid, &q22_at(&mu_grid)?, &structure, &settings, None)
                 .map_err(|e| UncertaintyError::Mu(e.to_string()))?;
             // between grid points the peak is refined on the same model; a frequency that
