@@ -167,6 +167,9 @@ fn lmi_case() {
 }
 
 fn main() {
+    if std::env::var("FAER_SEQ").is_ok() {
+        faer::set_global_parallelism(faer::Par::Seq);
+    }
     let mode = std::env::args().nth(1).unwrap_or_else(|| "both".into());
     let nf: usize = std::env::args()
         .nth(2)

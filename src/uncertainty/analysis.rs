@@ -163,10 +163,11 @@ pub fn analyze(
                 Ok(q22)
             };
             let mu_grid = log_grid(a.omega_min_rad_s, a.omega_max_rad_s, MU_POINTS);
-            // two warm-start chains over the grid: the fewest cold starts that still keep
-            // two cores busy (the result depends on the chain length, not on the threads)
+            // six warm-start chains over the grid: the cost per frequency varies by 2× and
+            // more along ω, so two long chains left one core idle for a third of the sweep
+            // (the result depends on the chain length, not on the threads)
             let settings = MuSettings {
-                sweep_chunk: MU_POINTS.div_ceil(2),
+                sweep_chunk: MU_POINTS.div_ceil(6),
                 ..MuSettings::default()
             };
             let mut mu = sweep(&mu_grid, &q22_at(&mu_grid)?, &structure, &settings, None)
