@@ -509,8 +509,9 @@ impl<'a> Gevp<'a> {
         phi
     }
 
-    /// Gradient and Hessian (dense row-major m×m) of Φ at v, or None outside the domain.
-    fn derivatives(&self, v: &[f64], lam: f64, w: f64) -> Option<(Vec<f64>, Vec<f64>)> {
+    /// Gradient of Φ at v, and its Hessian into `work.h` (dense row-major m×m, upper
+    /// triangle only), or None outside the domain.
+    fn derivatives(&self, v: &[f64], lam: f64, w: f64, work: &mut NewtonWork) -> Option<Vec<f64>> {
         let m = self.m;
         let z = self.elementary(v);
         let ls = chol(self.s_matrix(&z, lam))?;
@@ -524,7 +525,9 @@ impl<'a> Gevp<'a> {
         let mats = [&wm, &wqh, &qw, &qwqh];
         let mat = |v: bool, u: bool| mats[(v as usize) * 2 + u as usize];
         let mut gh = vec![Z; m];
-        let mut hh = vec![Z; m * m];
+        let hh = &mut work.hh;
+        hh.clear();
+        hh.resize(m * m, Z);
         // effective coefficients with λ folded in
         let eff: Vec<Vec<EffectiveTerm>> = self
             .terms
@@ -621,27 +624,36 @@ impl<'a> Gevp<'a> {
             }
         }
         let mut g = vec![0.0; m];
-        let mut h = vec![0.0; m * m];
+        let h = &mut work.h;
+        h.clear();
+        h.resize(m * m, 0.0);
         for p in 0..m {
             g[p] = self.pmap[p].iter().map(|&(e, c)| (c * gh[e]).re).sum();
-            for q in p..m {
-                let mut acc = Z;
-                for &(e, c) in &self.pmap[p] {
-                    if c == Z {
-                        continue;
-                    }
-                    for &(f, c2) in &self.pmap[q] {
-                        if c2 == Z {
-                            continue;
-                        }
-                        acc += c * c2 * hh[e * m + f];
-                    }
+        }
+        // H = Re(Pᴴ hh P) with P the ≤ 2-term map from real unknowns to elementary entries,
+        // in two streaming passes: each row of hh ← (row · P) in place, then H's rows
+        // from the rows of that
+        let mut row = vec![Z; m];
+        for e in 0..m {
+            let hrow = &mut hh[e * m..(e + 1) * m];
+            for (q, pm) in self.pmap.iter().enumerate() {
+                row[q] = pm.iter().map(|&(f, c2)| c2 * hrow[f]).sum();
+            }
+            hrow.copy_from_slice(&row);
+        }
+        for p in 0..m {
+            for &(e, c) in &self.pmap[p] {
+                if c == Z {
+                    continue;
                 }
-                h[p * m + q] = acc.re;
-                h[q * m + p] = acc.re;
+                let trow = &hh[e * m..(e + 1) * m];
+                let hp = &mut h[p * m..(p + 1) * m];
+                for (hq, t) in hp[p..].iter_mut().zip(&trow[p..]) {
+                    *hq += (c * t).re;
+                }
             }
         }
-        Some((g, h))
+        Some(g)
     }
 
     /// Real unknowns of X blocks (one per structure block; 1×1 for a full block) and G
@@ -750,6 +762,7 @@ impl<'a> Gevp<'a> {
         let mut status = SolveStatus::IterationLimit;
         let m = self.m;
         let mut prev: Option<(Vec<f64>, f64)> = None;
+        let mut work = NewtonWork::new();
         'outer: for _ in 0..st.max_outer {
             // a centering that cannot take a Newton step leaves v where it is; the level
             // update would then pinch λ onto λ_max(v) and fake convergence
@@ -759,11 +772,11 @@ impl<'a> Gevp<'a> {
                     break 'outer;
                 }
                 newton += 1;
-                let Some((g, h)) = self.derivatives(&v, lam, w) else {
+                let Some(g) = self.derivatives(&v, lam, w, &mut work) else {
                     centering_failed = true;
                     break;
                 };
-                let Some(hs) = ScaledCholesky::new(h, m) else {
+                let Some(hs) = ScaledCholesky::new(&work.h, m, &mut work.chol) else {
                     centering_failed = true;
                     break;
                 };
@@ -921,13 +934,33 @@ fn chol_lower_solve(l: &CMat, rhs: &mut CMat) {
 /// fails on round-off long before H stops being positive definite) and, if even the scaled
 /// matrix is not numerically positive definite, the smallest ridge ε·I (ε = 1e-14, 1e-12,
 /// …, 1e-6) that makes it so: the step stays a descent direction.
-struct ScaledCholesky {
-    l: Mat<f64>,
+struct ScaledCholesky<'w> {
+    l: &'w Mat<f64>,
     scale: Vec<f64>,
 }
 
-impl ScaledCholesky {
-    fn new(h: Vec<f64>, m: usize) -> Option<Self> {
+/// The Newton step's large buffers, kept across steps: allocating them afresh (m² complex
+/// entries, 1.9 MB at m = 346) cost page faults and zeroing on every step.
+struct NewtonWork {
+    hh: Vec<c64>,
+    h: Vec<f64>,
+    chol: Mat<f64>,
+}
+
+impl NewtonWork {
+    fn new() -> Self {
+        Self {
+            hh: Vec::new(),
+            h: Vec::new(),
+            chol: Mat::new(),
+        }
+    }
+}
+
+impl<'w> ScaledCholesky<'w> {
+    /// Factors the m×m row-major symmetric `h`, of which only the upper triangle is read,
+    /// into `l` (reused storage; faer's factorization reads the lower triangle).
+    fn new(h: &[f64], m: usize, l: &'w mut Mat<f64>) -> Option<Self> {
         let scale: Vec<f64> = (0..m)
             .map(|i| {
                 let d = h[i * m + i];
@@ -938,7 +971,6 @@ impl ScaledCholesky {
                 }
             })
             .collect::<Option<_>>()?;
-        let scaled = Mat::<f64>::from_fn(m, m, |i, j| h[i * m + j] * scale[i] * scale[j]);
         let par = Par::Seq;
         let mut mem = MemBuffer::new(
             faer::linalg::cholesky::llt::factor::cholesky_in_place_scratch::<f64>(
@@ -948,12 +980,16 @@ impl ScaledCholesky {
             ),
         );
         for ridge in [0.0, 1e-14, 1e-12, 1e-10, 1e-8, 1e-6] {
-            let mut a = scaled.clone();
-            for i in 0..m {
-                a[(i, i)] += ridge;
+            l.resize_with(m, m, |_, _| 0.0);
+            // column j of the lower triangle is row j of h's upper triangle
+            for j in 0..m {
+                for i in j..m {
+                    l[(i, j)] = h[j * m + i] * scale[i] * scale[j];
+                }
+                l[(j, j)] += ridge;
             }
             if faer::linalg::cholesky::llt::factor::cholesky_in_place(
-                a.as_mut(),
+                l.as_mut(),
                 Default::default(),
                 par,
                 MemStack::new(&mut mem),
@@ -961,7 +997,7 @@ impl ScaledCholesky {
             )
             .is_ok()
             {
-                return Some(Self { l: a, scale });
+                return Some(Self { l, scale });
             }
         }
         None
