@@ -623,13 +623,14 @@ impl<'a> Gevp<'a> {
                 }
             }
         }
-        let mut g = vec![0.0; m];
+        let g: Vec<f64> = self
+            .pmap
+            .iter()
+            .map(|pm| pm.iter().map(|&(e, c)| (c * gh[e]).re).sum())
+            .collect();
         let h = &mut work.h;
         h.clear();
         h.resize(m * m, 0.0);
-        for p in 0..m {
-            g[p] = self.pmap[p].iter().map(|&(e, c)| (c * gh[e]).re).sum();
-        }
         // H = Re(Pᴴ hh P) with P the ≤ 2-term map from real unknowns to elementary entries,
         // in two streaming passes: each row of hh ← (row · P) in place, then H's rows
         // from the rows of that
@@ -776,7 +777,8 @@ impl<'a> Gevp<'a> {
                     centering_failed = true;
                     break;
                 };
-                let Some(hs) = ScaledCholesky::new(&work.h, m, &mut work.chol) else {
+                let Some(hs) = ScaledCholesky::new(&work.h, m, &mut work.chol, &mut work.ridge)
+                else {
                     centering_failed = true;
                     break;
                 };
@@ -934,6 +936,9 @@ fn chol_lower_solve(l: &CMat, rhs: &mut CMat) {
 /// fails on round-off long before H stops being positive definite) and, if even the scaled
 /// matrix is not numerically positive definite, the smallest ridge ε·I (ε = 1e-14, 1e-12,
 /// …, 1e-6) that makes it so: the step stays a descent direction.
+/// The ridges tried, in order, on the unit-diagonal scaled Hessian.
+const RIDGES: [f64; 6] = [0.0, 1e-14, 1e-12, 1e-10, 1e-8, 1e-6];
+
 struct ScaledCholesky<'w> {
     l: &'w Mat<f64>,
     scale: Vec<f64>,
@@ -945,6 +950,9 @@ struct NewtonWork {
     hh: Vec<c64>,
     h: Vec<f64>,
     chol: Mat<f64>,
+    /// Index into RIDGES of the last ridge that worked: the next factorization starts one
+    /// below it, since consecutive Hessians are alike (saves most retries).
+    ridge: usize,
 }
 
 impl NewtonWork {
@@ -953,6 +961,7 @@ impl NewtonWork {
             hh: Vec::new(),
             h: Vec::new(),
             chol: Mat::new(),
+            ridge: 0,
         }
     }
 }
@@ -960,7 +969,7 @@ impl NewtonWork {
 impl<'w> ScaledCholesky<'w> {
     /// Factors the m×m row-major symmetric `h`, of which only the upper triangle is read,
     /// into `l` (reused storage; faer's factorization reads the lower triangle).
-    fn new(h: &[f64], m: usize, l: &'w mut Mat<f64>) -> Option<Self> {
+    fn new(h: &[f64], m: usize, l: &'w mut Mat<f64>, ridge_from: &mut usize) -> Option<Self> {
         let scale: Vec<f64> = (0..m)
             .map(|i| {
                 let d = h[i * m + i];
@@ -979,7 +988,8 @@ impl<'w> ScaledCholesky<'w> {
                 Default::default(),
             ),
         );
-        for ridge in [0.0, 1e-14, 1e-12, 1e-10, 1e-8, 1e-6] {
+        let first = ridge_from.saturating_sub(1);
+        for (k, &ridge) in RIDGES.iter().enumerate().skip(first) {
             l.resize_with(m, m, |_, _| 0.0);
             // column j of the lower triangle is row j of h's upper triangle
             for j in 0..m {
@@ -997,6 +1007,7 @@ impl<'w> ScaledCholesky<'w> {
             )
             .is_ok()
             {
+                *ridge_from = k;
                 return Some(Self { l, scale });
             }
         }
