@@ -423,13 +423,15 @@ impl<'a> Gevp<'a> {
         z
     }
 
-    /// S(v) = Σ_uv U B_uv V at level λ.
+    /// S(v) = Σ_uv U B_uv V at level λ. The B's are block diagonal with at most Σ r_i²
+    /// nonzeros, so B Q and Qᴴ B are accumulated entry by entry (O(nnz·n)) and only
+    /// Qᴴ (B_qq Q) is a dense product.
     fn s_matrix(&self, z: &[c64], lam: f64) -> CMat {
         let (nr, nc) = (self.q.nrows(), self.q.ncols());
-        let mut b_ii = CMat::zeros(nc, nc);
-        let mut b_iq = CMat::zeros(nc, nr);
-        let mut b_qi = CMat::zeros(nr, nc);
-        let mut b_qq = CMat::zeros(nr, nr);
+        let q = self.q;
+        let mut s = CMat::zeros(nc, nc);
+        let mut bqq_q = CMat::zeros(nr, nc);
+        let mut any_qq = false;
         for (e, ts) in self.terms.iter().enumerate() {
             if z[e] == Z {
                 continue;
@@ -437,21 +439,33 @@ impl<'a> Gevp<'a> {
             for t in ts {
                 let c = if t.lam { t.coef * lam } else { t.coef } * z[e];
                 match (t.u, t.v) {
-                    (false, false) => b_ii[(t.x, t.y)] += c,
-                    (false, true) => b_iq[(t.x, t.y)] += c,
-                    (true, false) => b_qi[(t.x, t.y)] += c,
-                    (true, true) => b_qq[(t.x, t.y)] += c,
+                    (false, false) => s[(t.x, t.y)] += c,
+                    // (B_iq Q)[x, :] += c Q[y, :]
+                    (false, true) => {
+                        for k in 0..nc {
+                            s[(t.x, k)] += c * q[(t.y, k)];
+                        }
+                    }
+                    // (Qᴴ B_qi)[:, y] += c Qᴴ[:, x]
+                    (true, false) => {
+                        for k in 0..nc {
+                            s[(k, t.y)] += c * q[(t.x, k)].conj();
+                        }
+                    }
+                    (true, true) => {
+                        any_qq = true;
+                        for k in 0..nc {
+                            bqq_q[(t.x, k)] += c * q[(t.y, k)];
+                        }
+                    }
                 }
             }
         }
-        let qh = self.q.adjoint();
-        let mut s = b_ii;
-        s += &b_iq * self.q;
-        s += qh * &b_qi;
-        s += qh * (&b_qq * self.q);
+        if any_qq {
+            s += q.adjoint() * &bqq_q;
+        }
         // exact Hermitian symmetry
-        let n = s.nrows();
-        CMat::from_fn(n, n, |a, b| (s[(a, b)] + s[(b, a)].conj()) * 0.5)
+        CMat::from_fn(nc, nc, |a, b| (s[(a, b)] + s[(b, a)].conj()) * 0.5)
     }
 
     fn local_matrix(&self, l: &Local, z: &[c64]) -> CMat {
