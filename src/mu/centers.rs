@@ -533,7 +533,8 @@ impl<'a> Gevp<'a> {
         let mut wm = CMat::from_fn(n, n, |i, j| if i == j { c64::new(1.0, 0.0) } else { Z });
         chol_solve(&ls, &mut wm);
         let wqh = &wm * self.q.adjoint();
-        let qw = self.q * &wm;
+        // W is Hermitian: Q W = (W Qᴴ)ᴴ
+        let qw = wqh.adjoint().to_owned();
         let qwqh = self.q * &wqh;
         // M(v, u) = V W U
         let mats = [&wm, &wqh, &qw, &qwqh];
