@@ -946,14 +946,15 @@ fn chol_lower_solve(l: &CMat, rhs: &mut CMat) {
     );
 }
 
-/// The Newton system's Hessian, factored as H = S L Lᵀ S with S = diag(H)^{-1/2} (Jacobi
-/// scaling: the D and G unknowns span many orders of magnitude, and an unscaled Cholesky
-/// fails on round-off long before H stops being positive definite) and, if even the scaled
-/// matrix is not numerically positive definite, the smallest ridge ε·I (ε = 1e-14, 1e-12,
-/// …, 1e-6) that makes it so: the step stays a descent direction.
 /// The ridges tried, in order, on the unit-diagonal scaled Hessian.
 const RIDGES: [f64; 6] = [0.0, 1e-14, 1e-12, 1e-10, 1e-8, 1e-6];
 
+/// The Newton system's Hessian, factored as H = S L Lᵀ S with S = diag(H)^{-1/2} (Jacobi
+/// scaling: the D and G unknowns span many orders of magnitude, and an unscaled Cholesky
+/// fails on round-off long before H stops being positive definite) and, if even the scaled
+/// matrix is not numerically positive definite, the smallest of [`RIDGES`] that makes it
+/// so, searched from just below the last one that worked: the step stays a descent
+/// direction.
 struct ScaledCholesky<'w> {
     l: &'w Mat<f64>,
     scale: Vec<f64>,

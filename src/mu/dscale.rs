@@ -368,23 +368,40 @@ pub(crate) fn optimize(
     })
 }
 
+/// The D's a warm start offers (the previous upper bound's and the previous optimal
+/// complex D), each checked against the structure.
+pub(crate) fn warm_ds<'a>(
+    warm: Option<&'a WarmStart>,
+    s: &BlockStructure,
+) -> Result<Vec<&'a Scalings>, MuError> {
+    let ds: Vec<&Scalings> = warm
+        .iter()
+        .flat_map(|w| w.d.iter().chain(&w.d_complex))
+        .collect();
+    for d in &ds {
+        d.check(s)?;
+    }
+    Ok(ds)
+}
+
 /// The optimal-D search by the method chosen in the settings (see [`super::UpperMethod`]),
-/// from the best of `starts`, of which the first `n_cold` are computed from Q itself
-/// (Osborne, Perron) and the rest are warm starts.
+/// from the best of the `cold` starts (computed from Q itself: Osborne, Perron) and the
+/// `warm` ones.
 pub(crate) fn optimize_with(
     q: MatRef<'_, c64>,
     s: &BlockStructure,
     settings: &MuSettings,
-    starts: &[&Scalings],
-    n_cold: usize,
+    cold: &[&Scalings],
+    warm: &[&Scalings],
 ) -> Result<DOptimum, MuError> {
+    let starts: Vec<&Scalings> = cold.iter().chain(warm).copied().collect();
     match settings.upper_method {
-        super::UpperMethod::Bfgs => optimize(q, s, &settings.upper, starts),
+        super::UpperMethod::Bfgs => optimize(q, s, &settings.upper, &starts),
         super::UpperMethod::Centers => {
-            match optimize_centers(q, s, &settings.centers, starts, n_cold) {
+            match optimize_centers(q, s, &settings.centers, &starts, cold.len()) {
                 Ok(Some(o)) => Ok(o),
                 // degenerate (σ̄ = 0) or numerically failed: the BFGS search
-                _ => optimize(q, s, &settings.upper, starts),
+                _ => optimize(q, s, &settings.upper, &starts),
             }
         }
     }
@@ -479,12 +496,7 @@ pub fn upper_complex(
     s.validate_q(q)?;
     let o = osborne::osborne(q, s, settings, None)?;
     let p = perron::perron(q, s, settings, None)?;
-    let mut starts = vec![&o.d, &p.d];
-    if let Some(d) = warm.and_then(|w| w.d.as_ref()) {
-        d.check(s)?;
-        starts.push(d);
-    }
-    let r = optimize_with(q, s, settings, &starts, 2)?;
+    let r = optimize_with(q, s, settings, &[&o.d, &p.d], &warm_ds(warm, s)?)?;
     let mut b = r.bound;
     // Osborne's D is in the search set too: never report worse than it
     if o.bound < b.bound {

@@ -476,12 +476,8 @@ pub fn upper_mixed(
     s.validate_q(q)?;
     let o = super::osborne::osborne(q, s, settings, None)?;
     let p = super::perron::perron(q, s, settings, None)?;
-    let mut starts = vec![&o.d, &p.d];
-    if let Some(d) = warm.and_then(|w| w.d.as_ref()) {
-        d.check(s)?;
-        starts.push(d);
-    }
-    let opt = super::dscale::optimize_with(q, s, settings, &starts, 2)?;
+    let warm_ds = super::dscale::warm_ds(warm, s)?;
+    let opt = super::dscale::optimize_with(q, s, settings, &[&o.d, &p.d], &warm_ds)?;
     if !s.has_real() {
         return Ok(opt.bound);
     }

@@ -176,7 +176,7 @@ pub struct MuSettings {
     /// Frequencies per warm-start chain in a sweep (default 16). Results depend on it, not
     /// on the number of threads.
     pub sweep_chunk: usize,
-    /// Golden-section steps of the peak refinement at most (default 40).
+    /// Bisection steps of the peak refinement at most (default 40).
     pub peak_refine_iter: usize,
     /// The peak refinement stops once the upper bound varies by less than this, relative,
     /// over the whole remaining bracket, ends included (default 1e-6): a smooth peak inside
@@ -238,20 +238,11 @@ pub fn mu_bounds(
     let t0 = Instant::now();
     settings.validate()?;
     s.validate_q(q)?;
-    if let Some(d) = warm.and_then(|w| w.d.as_ref()) {
-        d.check(s)?;
-    }
+    let warm_ds = dscale::warm_ds(warm, s)?;
     let sigma_max = kernels::sigma_max_value(q)?;
     let per = perron::perron(q, s, settings, None)?;
     let osb = osborne::osborne(q, s, settings, None)?;
-    if let Some(d) = warm.and_then(|w| w.d_complex.as_ref()) {
-        d.check(s)?;
-    }
-    let mut starts = vec![&osb.d, &per.d];
-    if let Some(w) = warm {
-        starts.extend(w.d.iter().chain(&w.d_complex));
-    }
-    let opt = dscale::optimize_with(q, s, settings, &starts, 2)?;
+    let opt = dscale::optimize_with(q, s, settings, &[&osb.d, &per.d], &warm_ds)?;
     let mut cplx = opt.bound.clone();
     if osb.bound < cplx.bound {
         cplx = UpperBound {
