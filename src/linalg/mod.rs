@@ -62,6 +62,10 @@ impl Tolerance {
     pub fn bound(&self, scale: f64) -> f64 {
         self.abs + self.rel * scale.abs()
     }
+    /// Both parts ≥ 0 (not NaN): what every tolerance setting must be.
+    pub fn is_nonnegative(&self) -> bool {
+        self.abs >= 0.0 && self.rel >= 0.0
+    }
     /// Whether `a` and `b` agree, with the relative part scaled by the larger of |a|, |b|.
     pub fn close(&self, a: f64, b: f64) -> bool {
         (a - b).abs() <= self.bound(a.abs().max(b.abs()))

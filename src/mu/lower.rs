@@ -114,7 +114,7 @@ impl LowerSettings {
         if !(self.gap_tol.is_finite() && self.gap_tol >= 0.0) {
             return Err(bad("lower.gap_tol", "must be finite and ≥ 0"));
         }
-        if !(self.check_tol.abs >= 0.0 && self.check_tol.rel >= 0.0) {
+        if !self.check_tol.is_nonnegative() {
             return Err(bad("lower.check_tol", "abs and rel must be ≥ 0"));
         }
         Ok(())

@@ -52,7 +52,7 @@ impl OsborneSettings {
                 reason: "must be finite and > 0".into(),
             });
         }
-        if !(self.tol.abs >= 0.0 && self.tol.rel >= 0.0) {
+        if !self.tol.is_nonnegative() {
             return Err(MuError::Settings {
                 field: "osborne.tol",
                 reason: "abs and rel must be ≥ 0".into(),

@@ -55,7 +55,7 @@ impl PerronSettings {
                 reason: "must lie in (0, 1) so that A_ε is positive".into(),
             });
         }
-        if !(self.tol.abs >= 0.0 && self.tol.rel >= 0.0) {
+        if !self.tol.is_nonnegative() {
             return Err(MuError::Settings {
                 field: "perron.tol",
                 reason: "abs and rel must be ≥ 0".into(),
