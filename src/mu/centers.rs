@@ -18,7 +18,11 @@
 //! λ_{k+1} = λ_max(v_k) + θ (λ_k − λ_max(v_k)). v_k stays strictly feasible for λ_{k+1}, so
 //! each centering is warm-started by the previous one, and λ_max(v_k) decreases to the
 //! optimum of the restricted problem (linearly; weight w ≈ the other barriers' parameter
-//! makes the rate a constant factor). The bound |G̃| ≤ γ (in D-scaled coordinates) keeps
+//! makes the rate a constant factor). Where that rate collapses, because the optimum is
+//! approached only far away (G̃ of a real block growing without bound, λ_max then falling
+//! by about one gap per level), each level also tries v_k + t(v_k − v_{k−1}) for t = 1, 2,
+//! 4, … while λ_max keeps falling, and goes on from the best of them. Convergence is
+//! claimed only at a finished centering. The bound |G̃| ≤ γ (in D-scaled coordinates) keeps
 //! the set bounded; with the default γ it is almost never active, and when it is the bound
 //! is merely less tight, never invalid.
 //!
@@ -64,9 +68,12 @@ pub struct CentersSettings {
     pub newton_tol: f64,
     /// First level: λ₀ = λ_max(v₀)(1 + start_gap) (default 0.05).
     pub start_gap: f64,
-    /// The same when v₀ is a warm start (the neighbouring frequency's optimum) and beats
-    /// the cold starts (default 1e-3): a warm start near the optimum is wasted if the
-    /// first level is put 5 % above it, since the levels then converge linearly from there.
+    /// The largest first gap when v₀ is a warm start (the neighbouring frequency's optimum)
+    /// and beats the cold starts (default 1e-3). The gap used is [`WARM_GAP_FACTOR`] times
+    /// the relative change of the warm start's λ_max since it was computed (when that is
+    /// known), at least [`WARM_GAP_FLOOR`]·rel_tol: the analytic center of a level far
+    /// above a near-optimal v₀ throws its quality away, and from there the levels
+    /// converge only linearly (about 11 Newton steps per decade).
     pub warm_start_gap: f64,
 }
 
@@ -87,7 +94,25 @@ impl Default for CentersSettings {
     }
 }
 
+/// See [`CentersSettings::warm_start_gap`]: a warm start is assumed to be about as far
+/// from the new optimum as its own λ_max moved, within this factor.
+pub const WARM_GAP_FACTOR: f64 = 10.0;
+/// See [`CentersSettings::warm_start_gap`].
+pub const WARM_GAP_FLOOR: f64 = 100.0;
+
 impl CentersSettings {
+    /// The first level's relative gap for a warm start whose λ_max is `l_warm` now and was
+    /// `l_proved` where it was computed (see [`Self::warm_start_gap`]).
+    pub(crate) fn warm_gap(&self, l_warm: f64, l_proved: Option<f64>) -> f64 {
+        let floor = (WARM_GAP_FLOOR * self.rel_tol).min(self.warm_start_gap);
+        match l_proved {
+            Some(lp) if lp > 0.0 && lp.is_finite() && l_warm.is_finite() => {
+                (WARM_GAP_FACTOR * (l_warm / lp - 1.0).abs()).clamp(floor, self.warm_start_gap)
+            }
+            _ => self.warm_start_gap,
+        }
+    }
+
     pub fn validate(&self) -> Result<(), MuError> {
         let bad = |reason: &str| MuError::Settings {
             field: "centers",
@@ -729,6 +754,34 @@ impl<'a> Gevp<'a> {
             .all(|l| chol(self.local_matrix(l, &z)).is_some())
     }
 
+    /// v + t (v − v_prev) for the largest t ∈ {1, 2, 4, …, 2^(EXTRAPOLATION_DOUBLINGS−1)}
+    /// up to which λ_max keeps falling below `l_v` = λ_max(v) (the local constraints
+    /// holding), with its λ_max; None if already t = 1 does not improve.
+    fn extrapolate(
+        &self,
+        v: &[f64],
+        v_prev: &[f64],
+        l_v: f64,
+    ) -> Result<Option<(Vec<f64>, f64)>, MuError> {
+        let mut found: Option<(Vec<f64>, f64)> = None;
+        let mut t = 1.0;
+        for _ in 0..EXTRAPOLATION_DOUBLINGS {
+            let vt: Vec<f64> = v.iter().zip(v_prev).map(|(a, b)| a + t * (a - b)).collect();
+            if !self.locals_ok(&vt) {
+                break;
+            }
+            let lt = self.lambda_max(&vt)?;
+            // (a NaN λ_max stops the search too)
+            let below = lt < found.as_ref().map_or(l_v, |f| f.1);
+            if !below {
+                break;
+            }
+            found = Some((vt, lt));
+            t *= 2.0;
+        }
+        Ok(found)
+    }
+
     /// The method of centers from v0 (must satisfy the local constraints; G is shrunk
     /// otherwise), with the first level `start_gap` (relative) above λ_max(v0). Returns the
     /// best v found, λ_max there, Newton steps and status.
@@ -783,6 +836,10 @@ impl<'a> Gevp<'a> {
             // a centering that cannot take a Newton step leaves v where it is; the level
             // update would then pinch λ onto λ_max(v) and fake convergence
             let mut centering_failed = false;
+            // whether the centering ended at a center (small decrement, or no descent left
+            // in round-off) rather than at the step limit: only at a center does a small
+            // gap λ_k − λ_max(v_k) say that λ_max(v_k) is near the optimum
+            let mut centered = false;
             for _ in 0..st.max_newton_per_center {
                 if newton >= st.max_newton {
                     break 'outer;
@@ -814,6 +871,7 @@ impl<'a> Gevp<'a> {
                     break;
                 }
                 if dec2 <= st.newton_tol {
+                    centered = true;
                     break;
                 }
                 let phi0 = self.barrier(&v, lam, w);
@@ -830,6 +888,7 @@ impl<'a> Gevp<'a> {
                     t *= 0.5;
                 }
                 if !moved {
+                    centered = true;
                     break;
                 }
             }
@@ -847,7 +906,7 @@ impl<'a> Gevp<'a> {
                 break;
             }
             let gap = lam - l_new;
-            if gap <= st.rel_tol * l_new.abs().max(1e-300) {
+            if centered && gap <= st.rel_tol * l_new.abs().max(1e-300) {
                 status = SolveStatus::Converged;
                 break;
             }
@@ -863,6 +922,24 @@ impl<'a> Gevp<'a> {
             }
             lm = l_new;
             let lam_next = lm + st.theta * gap;
+            // extrapolation along the last move between centers, doubling the step while
+            // λ_max keeps falling: where the optimum is approached only far away (G̃ of a
+            // real block growing without bound) the centers creep along a straight valley,
+            // about one gap per level, and this jumps ahead (then the secant predictor is
+            // skipped: v is already ahead of the next center)
+            if let Some((vp, _)) = prev.as_ref() {
+                if let Some((mut vt, lt)) = self.extrapolate(&v, vp, lm)? {
+                    self.normalize(&mut vt);
+                    if lt < best.1 {
+                        best = (vt.clone(), lt);
+                    }
+                    prev = Some((v, lam));
+                    v = vt;
+                    lm = lt;
+                    lam = lm + st.theta * gap;
+                    continue;
+                }
+            }
             // secant predictor of the next center along λ ↦ v_c(λ), halved until it is
             // strictly feasible at the new level (else the current point)
             if let Some((vp, lp)) = prev.take() {
@@ -945,6 +1022,9 @@ fn chol_lower_solve(l: &CMat, rhs: &mut CMat) {
         Par::Seq,
     );
 }
+
+/// Doublings of the extrapolation step between centers (steps 1, 2, …, 64).
+const EXTRAPOLATION_DOUBLINGS: usize = 7;
 
 /// The ridges tried, in order, on the unit-diagonal scaled Hessian.
 const RIDGES: [f64; 6] = [0.0, 1e-14, 1e-12, 1e-10, 1e-8, 1e-6];

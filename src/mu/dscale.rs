@@ -373,16 +373,25 @@ pub(crate) fn optimize(
 pub(crate) fn warm_ds<'a>(
     warm: Option<&'a WarmStart>,
     s: &BlockStructure,
-) -> Result<Vec<&'a Scalings>, MuError> {
-    let ds: Vec<&Scalings> = warm
-        .iter()
-        .flat_map(|w| w.d.iter().chain(&w.d_complex))
-        .collect();
-    for d in &ds {
+) -> Result<Vec<WarmD<'a>>, MuError> {
+    let mut ds = Vec::new();
+    if let Some(w) = warm {
+        // `d` proved `upper` as a σ̄ bound only when it is not a D–G bound's D
+        if let Some(d) = &w.d {
+            ds.push((d, w.upper.filter(|_| w.g.is_none())));
+        }
+        if let Some(d) = &w.d_complex {
+            ds.push((d, w.upper_complex));
+        }
+    }
+    for (d, _) in &ds {
         d.check(s)?;
     }
     Ok(ds)
 }
+
+/// A warm-start D with the bound σ̄(D Q D⁻¹) it proved where it was computed, if known.
+pub(crate) type WarmD<'a> = (&'a Scalings, Option<f64>);
 
 /// The optimal-D search by the method chosen in the settings (see [`super::UpperMethod`]),
 /// from the best of the `cold` starts (computed from Q itself: Osborne, Perron) and the
@@ -392,16 +401,26 @@ pub(crate) fn optimize_with(
     s: &BlockStructure,
     settings: &MuSettings,
     cold: &[&Scalings],
-    warm: &[&Scalings],
+    warm: &[WarmD<'_>],
 ) -> Result<DOptimum, MuError> {
-    let starts: Vec<&Scalings> = cold.iter().chain(warm).copied().collect();
+    let starts: Vec<WarmD<'_>> = cold
+        .iter()
+        .map(|&d| (d, None))
+        .chain(warm.iter().copied())
+        .collect();
     match settings.upper_method {
-        super::UpperMethod::Bfgs => optimize(q, s, &settings.upper, &starts),
+        super::UpperMethod::Bfgs => {
+            let ds: Vec<&Scalings> = starts.iter().map(|&(d, _)| d).collect();
+            optimize(q, s, &settings.upper, &ds)
+        }
         super::UpperMethod::Centers => {
             match optimize_centers(q, s, &settings.centers, &starts, cold.len()) {
                 Ok(Some(o)) => Ok(o),
                 // degenerate (σ̄ = 0) or numerically failed: the BFGS search
-                _ => optimize(q, s, &settings.upper, &starts),
+                _ => {
+                    let ds: Vec<&Scalings> = starts.iter().map(|&(d, _)| d).collect();
+                    optimize(q, s, &settings.upper, &ds)
+                }
             }
         }
     }
@@ -413,12 +432,12 @@ fn optimize_centers(
     q: MatRef<'_, c64>,
     s: &BlockStructure,
     st: &CentersSettings,
-    starts: &[&Scalings],
+    starts: &[WarmD<'_>],
     n_cold: usize,
 ) -> Result<Option<DOptimum>, MuError> {
     let mut best: Option<(f64, Vec<CMat>)> = None;
     let mut gap = st.start_gap;
-    for (k, d) in starts.iter().enumerate() {
+    for (k, &(d, proved)) in starts.iter().enumerate() {
         let rs: Result<Vec<CMat>, MuError> =
             d.blocks.iter().map(scaling::factor_from_any).collect();
         let Ok(rs) = rs else { continue };
@@ -433,7 +452,7 @@ fn optimize_centers(
             gap = if k < n_cold {
                 st.start_gap
             } else {
-                st.warm_start_gap
+                st.warm_gap(b * b, proved.map(|p| p * p))
             };
         }
     }

@@ -299,7 +299,12 @@ fn upper_mixed_centers(
                     if lw < l0 {
                         v0 = vw;
                         l0 = lw;
-                        gap = st.warm_start_gap;
+                        // the previous bound in the units of Q/β_c
+                        let proved = w
+                            .upper
+                            .filter(|_| w.g.is_some())
+                            .map(|b| (b / beta_c).powi(2));
+                        gap = st.warm_gap(lw, proved);
                     }
                 }
             }

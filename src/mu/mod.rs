@@ -83,6 +83,12 @@ pub struct WarmStart {
     pub d_complex: Option<Scalings>,
     pub g: Option<GScalings>,
     pub perturbation: Option<CMat>,
+    /// The bound `d` (with `g`) proved where they were computed: how far the warm start is
+    /// from the new optimum is estimated from how much its bound moved, and the search's
+    /// first level is placed accordingly (see [`CentersSettings::warm_start_gap`]).
+    pub upper: Option<f64>,
+    /// The bound `d_complex` proved where it was computed.
+    pub upper_complex: Option<f64>,
 }
 
 impl From<&MuBounds> for WarmStart {
@@ -92,6 +98,8 @@ impl From<&MuBounds> for WarmStart {
             d_complex: Some(b.d_complex.clone()),
             g: b.g.clone(),
             perturbation: b.perturbation.clone(),
+            upper: Some(b.upper),
+            upper_complex: Some(b.upper_complex),
         }
     }
 }
