@@ -95,123 +95,84 @@ pub fn analyze(
         refine: settings.refine.then(RefineSettings::default),
         ..Default::default()
     };
-    let additive =
-        additive_bounds_with_progress(plant, &scaling, &omega_rad_s, &additive_settings, progress)?;
-    let total_deltas: Vec<Vec<f64>> = additive
-        .total
-        .samples
-        .iter()
-        .map(|s| s.delta.clone())
-        .collect();
     if problem.rigid_states.is_empty() {
         return Err(UncertaintyError::NoRigidStates);
     }
-    let rigid = rigid_bounds(
-        plant,
-        &problem.rigid_states,
-        &scaling,
-        &omega_rad_s,
-        &total_deltas,
-        a.control_power_uncertainty,
-    )?;
     let lft_separate = LftModel::build(plant, &scaling, Factorization::Separate)?;
     let lft_joint = LftModel::build(plant, &scaling, Factorization::Joint)?;
-    let linearization = lft_separate.linearization_error(plant, &total_deltas, &omega_rad_s)?;
-    let closed_loop = match &problem.controller {
-        None => None,
-        Some(k) => {
+    // the open-loop sampling and the μ(Q22) sweep share nothing: run them side by side
+    // (each is parallel inside, but neither keeps both cores busy all the time)
+    let (open_loop, structured) = rayon::join(
+        || -> Result<_, UncertaintyError> {
+            let additive = additive_bounds_with_progress(
+                plant,
+                &scaling,
+                &omega_rad_s,
+                &additive_settings,
+                progress,
+            )?;
+            let total_deltas: Vec<Vec<f64>> = additive
+                .total
+                .samples
+                .iter()
+                .map(|s| s.delta.clone())
+                .collect();
+            let rigid = rigid_bounds(
+                plant,
+                &problem.rigid_states,
+                &scaling,
+                &omega_rad_s,
+                &total_deltas,
+                a.control_power_uncertainty,
+            )?;
+            let linearization =
+                lft_separate.linearization_error(plant, &total_deltas, &omega_rad_s)?;
+            let nonsquare = match &problem.controller {
+                None => None,
+                Some(k) => {
+                    let grid: Vec<f64> = omega_rad_s
+                        .iter()
+                        .step_by(NONSQUARE_STRIDE)
+                        .copied()
+                        .collect();
+                    let (nonsquare, _) = nonsquare_criteria_sampled(
+                        plant,
+                        &scaling,
+                        k,
+                        &total_deltas,
+                        &grid,
+                        &NonsquareSettings::default(),
+                    )?;
+                    Some(nonsquare)
+                }
+            };
+            Ok((additive, rigid, linearization, nonsquare))
+        },
+        || {
+            problem
+                .controller
+                .as_ref()
+                .map(|k| structured_mu(problem, &scaling, k, &lft_joint))
+                .transpose()
+        },
+    );
+    let (additive, rigid, linearization, nonsquare) = open_loop?;
+    let structured = structured?;
+    let closed_loop = match (&problem.controller, structured, nonsquare) {
+        (Some(k), Some(sm), Some(nonsquare)) => {
             let ks = k.scaled(&scaling.input, &scaling.output);
             let nominal = scaling.apply(plant.nominal())?;
             let poles = closed_loop_poles(&nominal, &ks.feedback())?;
-            let grid: Vec<f64> = omega_rad_s
-                .iter()
-                .step_by(NONSQUARE_STRIDE)
-                .copied()
-                .collect();
-            let (nonsquare, _) = nonsquare_criteria_sampled(
-                plant,
-                &scaling,
-                k,
-                &total_deltas,
-                &grid,
-                &NonsquareSettings::default(),
-            )?;
-            let lft = &lft_joint;
-            let used: Vec<_> = lft.blocks.iter().filter(|b| b.size > 0).collect();
-            let blocks: Vec<Block> = used
-                .iter()
-                .map(|b| Block::RealScalar { repeat: b.size })
-                .collect();
-            let structure =
-                BlockStructure::new(blocks).map_err(|e| UncertaintyError::Mu(e.to_string()))?;
-            // δ_i = range_i·δ̃_i with |δ̃_i| ≤ 1: det(I − Q22 Δ) = det(I − (Q22 R) Δ̃) with
-            // R = diag(range_i I_{k_i}), so μ(Q22 R) < 1 is robust stability on the box
-            let column_range: Vec<f64> = used
-                .iter()
-                .flat_map(|b| std::iter::repeat_n(plant.parameters()[b.parameter].range, b.size))
-                .collect();
-            let q22_at = |grid: &[f64]| -> Result<Vec<crate::linalg::CMat>, UncertaintyError> {
-                let mut q22 = Q22Structured::new(lft.response(grid)?)
-                    .q22(&ControllerResponse::constant(&ks.K1, &ks.K2, grid))?;
-                for q in q22.iter_mut() {
-                    for (j, r) in column_range.iter().enumerate() {
-                        for i in 0..q.nrows() {
-                            q[(i, j)] *= *r;
-                        }
-                    }
-                }
-                Ok(q22)
-            };
-            let mu_grid = log_grid(a.omega_min_rad_s, a.omega_max_rad_s, MU_POINTS);
-            // six warm-start chains over the grid: the cost per frequency varies by 2× and
-            // more along ω, so two long chains left one core idle for a third of the sweep
-            // (the result depends on the chain length, not on the threads)
-            let settings = MuSettings {
-                sweep_chunk: MU_POINTS.div_ceil(6),
-                ..MuSettings::default()
-            };
-            let mut mu = sweep(&mu_grid, &q22_at(&mu_grid)?, &structure, &settings, None)
-                .map_err(|e| UncertaintyError::Mu(e.to_string()))?;
-            // between grid points the peak is refined on the same model; a frequency that
-            // cannot be evaluated there (on a pole) leaves the grid peak in place
-            refine_peak(
-                &mut mu,
-                |w| {
-                    q22_at(&[w]).map(|mut v| v.remove(0)).unwrap_or_else(|_| {
-                        crate::linalg::CMat::zeros(structure.q_shape().0, structure.q_shape().1)
-                    })
-                },
-                &structure,
-                &settings,
-            )
-            .map_err(|e| UncertaintyError::Mu(e.to_string()))?;
-            // the lower bound's Δ̃ as parameter values δ_i = range_i·δ̃_i, and the exact
-            // plant's closed loop there: is the first-order model's worst case real?
-            let worst = mu.peak.bounds.perturbation.as_ref().map(|p| {
-                let mut delta = vec![0.0; plant.parameters().len()];
-                let mut row = 0;
-                for b in &used {
-                    delta[b.parameter] = plant.parameters()[b.parameter].range * p[(row, row)].re;
-                    row += b.size;
-                }
-                delta
-            });
-            let worst_exact = match &worst {
-                Some(d) => Some(closed_loop_poles(
-                    &scaling.apply(&plant.at(d)?)?,
-                    &ks.feedback(),
-                )?),
-                None => None,
-            };
             Some(ClosedLoopAnalysis {
                 poles,
                 nonsquare,
-                structure,
-                mu,
-                worst_delta: worst,
-                worst_exact,
+                structure: sm.structure,
+                mu: sm.mu,
+                worst_delta: sm.worst_delta,
+                worst_exact: sm.worst_exact,
             })
         }
+        _ => None,
     };
     let samples: Vec<(Vec<f64>, usize)> = additive
         .all_samples()
@@ -249,5 +210,97 @@ pub fn analyze(
         assumptions,
         warnings,
         closed_loop,
+    })
+}
+
+/// The structured part of the closed-loop analysis: Q22's Eq. (8) structure, its μ sweep
+/// with the refined peak, and the lower bound's destabilizing δ tried on the exact plant.
+struct StructuredMu {
+    structure: BlockStructure,
+    mu: SweepResult,
+    worst_delta: Option<Vec<f64>>,
+    worst_exact: Option<ClosedLoopPoles>,
+}
+
+fn structured_mu(
+    problem: &Problem,
+    scaling: &SignalScaling,
+    k: &crate::problem::Controller,
+    lft_joint: &LftModel,
+) -> Result<StructuredMu, UncertaintyError> {
+    let a = &problem.analysis;
+    let plant = &problem.plant;
+    let ks = k.scaled(&scaling.input, &scaling.output);
+    let lft = lft_joint;
+    let used: Vec<_> = lft.blocks.iter().filter(|b| b.size > 0).collect();
+    let blocks: Vec<Block> = used
+        .iter()
+        .map(|b| Block::RealScalar { repeat: b.size })
+        .collect();
+    let structure = BlockStructure::new(blocks).map_err(|e| UncertaintyError::Mu(e.to_string()))?;
+    // δ_i = range_i·δ̃_i with |δ̃_i| ≤ 1: det(I − Q22 Δ) = det(I − (Q22 R) Δ̃) with
+    // R = diag(range_i I_{k_i}), so μ(Q22 R) < 1 is robust stability on the box
+    let column_range: Vec<f64> = used
+        .iter()
+        .flat_map(|b| std::iter::repeat_n(plant.parameters()[b.parameter].range, b.size))
+        .collect();
+    let q22_at = |grid: &[f64]| -> Result<Vec<crate::linalg::CMat>, UncertaintyError> {
+        let mut q22 = Q22Structured::new(lft.response(grid)?)
+            .q22(&ControllerResponse::constant(&ks.K1, &ks.K2, grid))?;
+        for q in q22.iter_mut() {
+            for (j, r) in column_range.iter().enumerate() {
+                for i in 0..q.nrows() {
+                    q[(i, j)] *= *r;
+                }
+            }
+        }
+        Ok(q22)
+    };
+    let mu_grid = log_grid(a.omega_min_rad_s, a.omega_max_rad_s, MU_POINTS);
+    // six warm-start chains over the grid: the cost per frequency varies by 2× and
+    // more along ω, so two long chains left one core idle for a third of the sweep
+    // (the result depends on the chain length, not on the threads)
+    let settings = MuSettings {
+        sweep_chunk: MU_POINTS.div_ceil(6),
+        ..MuSettings::default()
+    };
+    let mut mu = sweep(&mu_grid, &q22_at(&mu_grid)?, &structure, &settings, None)
+        .map_err(|e| UncertaintyError::Mu(e.to_string()))?;
+    // between grid points the peak is refined on the same model; a frequency that
+    // cannot be evaluated there (on a pole) leaves the grid peak in place
+    refine_peak(
+        &mut mu,
+        |w| {
+            q22_at(&[w]).map(|mut v| v.remove(0)).unwrap_or_else(|_| {
+                crate::linalg::CMat::zeros(structure.q_shape().0, structure.q_shape().1)
+            })
+        },
+        &structure,
+        &settings,
+    )
+    .map_err(|e| UncertaintyError::Mu(e.to_string()))?;
+    // the lower bound's Δ̃ as parameter values δ_i = range_i·δ̃_i, and the exact
+    // plant's closed loop there: is the first-order model's worst case real?
+    let worst = mu.peak.bounds.perturbation.as_ref().map(|p| {
+        let mut delta = vec![0.0; plant.parameters().len()];
+        let mut row = 0;
+        for b in &used {
+            delta[b.parameter] = plant.parameters()[b.parameter].range * p[(row, row)].re;
+            row += b.size;
+        }
+        delta
+    });
+    let worst_exact = match &worst {
+        Some(d) => Some(closed_loop_poles(
+            &scaling.apply(&plant.at(d)?)?,
+            &ks.feedback(),
+        )?),
+        None => None,
+    };
+    Ok(StructuredMu {
+        structure,
+        mu,
+        worst_delta: worst,
+        worst_exact,
     })
 }
