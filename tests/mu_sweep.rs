@@ -211,3 +211,55 @@ fn refined_peak_of_a_resonance_is_the_closed_form_one() {
     );
     assert!((peak.bounds.lower - mu_r).abs() <= 1e-5 * mu_r);
 }
+
+/// A kinked peak, as μ peaks of real structures are: with one full complex 1×1 block
+/// μ = |q(ω)|, and q = 2 exp(−3|ln(ω/0.7)|) left of 0.7, 2 exp(−0.3|ln(ω/0.7)|) right of
+/// it (convex flanks, as at real-μ peaks). The refinement must find ω = 0.7 and μ = 2,
+/// and in far fewer evaluations of Q than the ~2 per halving that bisection needs from
+/// the grid spacing down to the tolerance.
+#[test]
+fn refined_kinked_peak_is_found_in_few_evaluations() {
+    use std::sync::atomic::{AtomicUsize, Ordering};
+    let q_of = |w: f64| {
+        let x = (w / 0.7).ln();
+        let v = 2.0
+            * if x < 0.0 {
+                (3.0 * x).exp()
+            } else {
+                (-0.3 * x).exp()
+            };
+        CMat::from_fn(1, 1, |_, _| c64::new(v, 0.0))
+    };
+    let s = BlockStructure::new(vec![Block::FullComplex { rows: 1, cols: 1 }]).unwrap();
+    let om: Vec<f64> = (0..15)
+        .map(|k| 10f64.powf(-1.0 + 2.0 * k as f64 / 14.0))
+        .collect();
+    let qs: Vec<CMat> = om.iter().map(|&w| q_of(w)).collect();
+    let st = MuSettings::default();
+    let mut r = sweep(&om, &qs, &s, &st, None).unwrap();
+    let calls = AtomicUsize::new(0);
+    let peak = refine_peak(
+        &mut r,
+        |w| {
+            calls.fetch_add(1, Ordering::Relaxed);
+            q_of(w)
+        },
+        &s,
+        &st,
+    )
+    .unwrap();
+    assert!(peak.refined);
+    assert!(
+        (peak.bounds.upper - 2.0).abs() <= 2.0 * 2.0 * st.peak_refine_tol,
+        "μ {}",
+        peak.bounds.upper
+    );
+    assert!(
+        (peak.omega_rad_s - 0.7).abs() <= 1e-4 * 0.7,
+        "ω {}",
+        peak.omega_rad_s
+    );
+    // grid spacing 0.33 in ln ω down to 1e-6/3: bisection needs ~20 halvings, 2 each
+    let n = calls.load(Ordering::Relaxed);
+    assert!(n <= 20, "{n} evaluations");
+}

@@ -108,13 +108,18 @@ pub fn sweep(
 }
 
 /// Refine the peak of `result` between the grid neighbours of its largest upper bound (in
-/// ln ω when the bracket is positive) by bisection about the best point: each step
-/// evaluates the midpoints of the best point's two half-brackets at once (two threads),
-/// each warm-started from the best point, and keeps the half-width bracket around the best
-/// of the three, until the upper bound varies by less than `peak_refine_tol` (relative)
-/// over the bracket, ends included, or after `peak_refine_iter` steps. `q_of(ω)` = Q(jω).
-/// The peak is replaced only if the refined upper bound is larger; its lower bound is then
-/// recomputed there.
+/// ln ω when the grid is positive), keeping every point evaluated. With m the best point,
+/// a, b its neighbours and a', b' theirs, the sup on [m, b] of a peak that is concave on
+/// each side of its apex (a smooth maximum, or a kink where two branches cross) is at most
+/// the top of min(line(a, m), line(b, b')) there, and likewise on [a, m]. Each step
+/// evaluates, in parallel, the point where that top lies on every side whose top exceeds
+/// the best by more than `peak_refine_tol` (relative), each warm-started from the best
+/// point and kept off the side's ends; it stops when neither side can rise above the best
+/// by more than that, or when the upper bound varies by less than that over [a, b], or
+/// after `peak_refine_iter` steps. (Bisection needs one step per halving at a kink, and μ
+/// peaks of real structures are kinks; these steps converge like a secant method.)
+/// `q_of(ω)` = Q(jω). The peak is replaced only if the refined upper bound is larger; its
+/// lower bound is then recomputed there.
 pub fn refine_peak<F>(
     result: &mut SweepResult,
     q_of: F,
@@ -126,12 +131,8 @@ where
 {
     let n = result.omega_rad_s.len();
     let k = result.peak.grid_index;
-    let (k_lo, k_hi) = (k.saturating_sub(1), (k + 1).min(n - 1));
-    let (lo, hi) = (result.omega_rad_s[k_lo], result.omega_rad_s[k_hi]);
-    if lo == hi {
-        return Ok(result.peak.clone());
-    }
-    let use_log = lo > 0.0 && hi > 0.0;
+    let (k_lo, k_hi) = (k.saturating_sub(2), (k + 2).min(n - 1));
+    let use_log = result.omega_rad_s[k_lo] > 0.0;
     let (to, from) = if use_log {
         (f64::ln as fn(f64) -> f64, f64::exp as fn(f64) -> f64)
     } else {
@@ -143,39 +144,76 @@ where
         let qm = q_of(from(x));
         mu_bounds(qm.as_ref(), s, &upper_only, Some(&WarmStart::from(warm)))
     };
-    // (x, bounds) at the bracket's ends and at its midpoint, the best point so far
-    let (mut a, mut b) = (to(lo), to(hi));
-    let (mut fa, mut fb) = (result.bounds[k_lo].upper, result.bounds[k_hi].upper);
-    let mut x_mid = 0.5 * (a + b);
-    let mut mid =
-        if k_lo < k && k < k_hi && (to(result.omega_rad_s[k]) - x_mid).abs() <= 1e-9 * (b - a) {
-            result.bounds[k].clone()
-        } else {
-            eval(x_mid, &result.bounds[k])?
-        };
+    // (x, bounds), x increasing: the grid points around the peak, then every evaluation
+    let mut pts: Vec<(f64, MuBounds)> = (k_lo..=k_hi)
+        .map(|i| (to(result.omega_rad_s[i]), result.bounds[i].clone()))
+        .collect();
+    pts.dedup_by(|p, q| p.0 == q.0);
+    let tol = settings.peak_refine_tol;
     for _ in 0..settings.peak_refine_iter {
-        let (hi_v, lo_v) = [fa, fb, mid.upper]
+        let i = (0..pts.len())
+            .max_by(|&i, &j| pts[i].1.upper.total_cmp(&pts[j].1.upper))
+            .unwrap_or(0);
+        let fm = pts[i].1.upper;
+        let f = |j: usize| (pts[j].0, pts[j].1.upper);
+        let lo = i.checked_sub(1).map(f);
+        let hi = (i + 1 < pts.len()).then(|| f(i + 1));
+        let (hi_v, lo_v) = [lo, Some((pts[i].0, fm)), hi]
             .iter()
-            .fold((f64::NEG_INFINITY, f64::INFINITY), |(h, l), &v| {
+            .flatten()
+            .fold((f64::NEG_INFINITY, f64::INFINITY), |(h, l), &(_, v)| {
                 (h.max(v), l.min(v))
             });
-        if hi_v - lo_v <= settings.peak_refine_tol * hi_v.abs() {
+        if hi_v - lo_v <= tol * hi_v.abs() {
             break;
         }
-        let (xl, xr) = (0.5 * (a + x_mid), 0.5 * (x_mid + b));
-        let (left, right) = rayon::join(|| eval(xl, &mid), || eval(xr, &mid));
-        let (left, right) = (left?, right?);
-        if left.upper > mid.upper && left.upper >= right.upper {
-            (b, fb) = (x_mid, mid.upper);
-            (x_mid, mid) = (xl, left);
-        } else if right.upper > mid.upper {
-            (a, fa) = (x_mid, mid.upper);
-            (x_mid, mid) = (xr, right);
+        // the top of each side and where it lies (None: nothing left to find there)
+        let m = (pts[i].0, fm);
+        let side =
+            |inner: Option<(f64, f64)>, outer: Option<(f64, f64)>, other: Option<(f64, f64)>| {
+                let inner = inner?;
+                let top = match (outer, other) {
+                    (Some(o), Some(t)) => secant_top(t, m, inner, o),
+                    // no point beyond: nothing bounds the side, look at its middle
+                    _ => Some((0.5 * (m.0 + inner.0), f64::INFINITY)),
+                };
+                let (x, v) = top?;
+                if v - fm <= tol * fm.abs() {
+                    return None;
+                }
+                // at least 5 % of the side away from its ends, so every step shrinks it
+                let (l, r) = (m.0.min(inner.0), m.0.max(inner.0));
+                let margin = 0.05 * (r - l);
+                Some(x.clamp(l + margin, r - margin))
+            };
+        let (left, right) = if hi_v - lo_v > REFINE_SECANT_BELOW * hi_v.abs() {
+            // far from the apex the sides need not be concave (a real-μ peak is often
+            // convex on its flanks): bisect both halves
+            (lo.map(|p| 0.5 * (p.0 + m.0)), hi.map(|p| 0.5 * (p.0 + m.0)))
         } else {
-            (a, fa) = (xl, left.upper);
-            (b, fb) = (xr, right.upper);
+            (
+                side(lo, i.checked_sub(2).map(f), hi),
+                side(hi, (i + 2 < pts.len()).then(|| f(i + 2)), lo),
+            )
+        };
+        let best = pts[i].1.clone();
+        let new: Vec<(f64, MuBounds)> = match (left, right) {
+            (None, None) => break,
+            (Some(x), None) | (None, Some(x)) => vec![(x, eval(x, &best)?)],
+            (Some(xl), Some(xr)) => {
+                let (l, r) = rayon::join(|| eval(xl, &best), || eval(xr, &best));
+                vec![(xl, l?), (xr, r?)]
+            }
+        };
+        for p in new {
+            let at = pts.partition_point(|q| q.0 < p.0);
+            pts.insert(at, p);
         }
     }
+    let i = (0..pts.len())
+        .max_by(|&i, &j| pts[i].1.upper.total_cmp(&pts[j].1.upper))
+        .unwrap_or(0);
+    let (x_mid, mid) = pts.swap_remove(i);
     if mid.upper > result.peak.bounds.upper {
         let omega = from(x_mid);
         let qm = q_of(omega);
@@ -188,4 +226,38 @@ where
         };
     }
     Ok(result.peak.clone())
+}
+
+/// The secant steps of `refine_peak` start once the upper bound varies by less than this
+/// (relative) over the best point's bracket; before, the bracket is bisected.
+const REFINE_SECANT_BELOW: f64 = 1e-3;
+
+/// The top of min(ℓ₁, ℓ₂) between m and `inner`, where ℓ₁ is the line through `other`
+/// (m's neighbour on the far side) and m, and ℓ₂ the line through `inner` and `outer`
+/// (the next point beyond it): its position and value. For a function concave on each
+/// side of its apex this bounds its sup between m and `inner` from above.
+fn secant_top(
+    other: (f64, f64),
+    m: (f64, f64),
+    inner: (f64, f64),
+    outer: (f64, f64),
+) -> Option<(f64, f64)> {
+    let line = |p: (f64, f64), q: (f64, f64)| {
+        let s = (q.1 - p.1) / (q.0 - p.0);
+        move |x: f64| p.1 + s * (x - p.0)
+    };
+    let (l1, l2) = (line(other, m), line(inner, outer));
+    let g = |x: f64| l1(x).min(l2(x));
+    // min of two lines is concave: its top on the interval is at an end or where they cross
+    let (a, b) = (m.0.min(inner.0), m.0.max(inner.0));
+    let mut cands = vec![a, b];
+    let (d_a, d_b) = (l1(a) - l2(a), l1(b) - l2(b));
+    if d_a * d_b < 0.0 {
+        cands.push(a + (b - a) * d_a / (d_a - d_b));
+    }
+    cands
+        .into_iter()
+        .map(|x| (x, g(x)))
+        .filter(|(_, v)| v.is_finite())
+        .max_by(|p, q| p.1.total_cmp(&q.1))
 }
