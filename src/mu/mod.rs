@@ -184,11 +184,13 @@ pub struct MuSettings {
     /// Frequencies per warm-start chain in a sweep (default 16). Results depend on it, not
     /// on the number of threads.
     pub sweep_chunk: usize,
-    /// Bisection steps of the peak refinement at most (default 40).
+    /// Steps of the peak refinement at most (default 40; see [`refine_peak`]).
     pub peak_refine_iter: usize,
     /// The peak refinement stops once the upper bound varies by less than this, relative,
-    /// over the whole remaining bracket, ends included (default 1e-6): a smooth peak inside
-    /// cannot then be higher than the best point found by more than about that.
+    /// over the best point's bracket, ends included, or once the secant bound of neither
+    /// side of the apex exceeds the best point by more than this (default 1e-6): a peak
+    /// concave near its apex cannot then be higher than the best point found by more than
+    /// about that.
     pub peak_refine_tol: f64,
 }
 

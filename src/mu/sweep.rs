@@ -111,8 +111,11 @@ pub fn sweep(
 /// ln ω when the grid is positive), keeping every point evaluated. With m the best point,
 /// a, b its neighbours and a', b' theirs, the sup on [m, b] of a peak that is concave on
 /// each side of its apex (a smooth maximum, or a kink where two branches cross) is at most
-/// the top of min(line(a, m), line(b, b')) there, and likewise on [a, m]. Each step
-/// evaluates, in parallel, the point where that top lies on every side whose top exceeds
+/// the top of min(line(a, m), line(b, b')) there, and likewise on [a, m]. While the upper
+/// bound varies by more than [`REFINE_SECANT_BELOW`] over [a, b], each step evaluates the
+/// midpoints of [a, m] and [m, b] (far from the apex the flanks need not be concave: a
+/// real-μ peak's often are convex); after that, each step evaluates, in parallel, the
+/// point where that top lies on every side whose top exceeds
 /// the best by more than `peak_refine_tol` (relative), each warm-started from the best
 /// point and kept off the side's ends; it stops when neither side can rise above the best
 /// by more than that, or when the upper bound varies by less than that over [a, b], or
@@ -230,7 +233,7 @@ where
 
 /// The secant steps of `refine_peak` start once the upper bound varies by less than this
 /// (relative) over the best point's bracket; before, the bracket is bisected.
-const REFINE_SECANT_BELOW: f64 = 1e-3;
+pub const REFINE_SECANT_BELOW: f64 = 1e-3;
 
 /// The top of min(ℓ₁, ℓ₂) between m and `inner`, where ℓ₁ is the line through `other`
 /// (m's neighbour on the far side) and m, and ℓ₂ the line through `inner` and `outer`
