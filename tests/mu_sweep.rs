@@ -177,6 +177,21 @@ fn sweep_rejects_mismatched_lengths() {
     assert!(sweep(&[], &[], &s, &MuSettings::default(), None).is_err());
 }
 
+/// One full complex 1×1 block (μ = |q|), swept with default settings on a coarse grid,
+/// 15 log-spaced frequencies from 0.1 to 10 rad/s.
+fn coarse_sweep_of_one_full_block(
+    q_of: impl Fn(f64) -> CMat,
+) -> (BlockStructure, MuSettings, SweepResult) {
+    let s = BlockStructure::new(vec![Block::FullComplex { rows: 1, cols: 1 }]).unwrap();
+    let om: Vec<f64> = (0..15)
+        .map(|k| 10f64.powf(-1.0 + 2.0 * k as f64 / 14.0))
+        .collect();
+    let qs: Vec<CMat> = om.iter().map(|&w| q_of(w)).collect();
+    let st = MuSettings::default();
+    let r = sweep(&om, &qs, &s, &st, None).unwrap();
+    (s, st, r)
+}
+
 /// A lightly damped second-order resonance with one full complex block, where μ = |Q|:
 /// Q(jω) = ωn² / (ωn² − ω² + 2jζωnω) peaks at ω_r = ωn√(1 − 2ζ²) with
 /// |Q| = 1 / (2ζ√(1 − ζ²)). A coarse grid misses it; the refinement must find both.
@@ -188,13 +203,7 @@ fn refined_peak_of_a_resonance_is_the_closed_form_one() {
             c64::new(wn * wn, 0.0) / c64::new(wn * wn - w * w, 2.0 * zeta * wn * w)
         })
     };
-    let s = BlockStructure::new(vec![Block::FullComplex { rows: 1, cols: 1 }]).unwrap();
-    let om: Vec<f64> = (0..15)
-        .map(|k| 10f64.powf(-1.0 + 2.0 * k as f64 / 14.0))
-        .collect();
-    let qs: Vec<CMat> = om.iter().map(|&w| q_of(w)).collect();
-    let st = MuSettings::default();
-    let mut r = sweep(&om, &qs, &s, &st, None).unwrap();
+    let (s, st, mut r) = coarse_sweep_of_one_full_block(q_of);
     let peak = refine_peak(&mut r, q_of, &s, &st).unwrap();
     let w_r = wn * (1.0 - 2.0 * zeta * zeta).sqrt();
     let mu_r = 1.0 / (2.0 * zeta * (1.0 - zeta * zeta).sqrt());
@@ -230,13 +239,7 @@ fn refined_kinked_peak_is_found_in_few_evaluations() {
             };
         CMat::from_fn(1, 1, |_, _| c64::new(v, 0.0))
     };
-    let s = BlockStructure::new(vec![Block::FullComplex { rows: 1, cols: 1 }]).unwrap();
-    let om: Vec<f64> = (0..15)
-        .map(|k| 10f64.powf(-1.0 + 2.0 * k as f64 / 14.0))
-        .collect();
-    let qs: Vec<CMat> = om.iter().map(|&w| q_of(w)).collect();
-    let st = MuSettings::default();
-    let mut r = sweep(&om, &qs, &s, &st, None).unwrap();
+    let (s, st, mut r) = coarse_sweep_of_one_full_block(q_of);
     let calls = AtomicUsize::new(0);
     let peak = refine_peak(
         &mut r,

@@ -766,7 +766,7 @@ impl<'a> Gevp<'a> {
         let mut found: Option<(Vec<f64>, f64)> = None;
         let mut t = 1.0;
         for _ in 0..EXTRAPOLATION_DOUBLINGS {
-            let vt: Vec<f64> = v.iter().zip(v_prev).map(|(a, b)| a + t * (a - b)).collect();
+            let vt = ahead(v, v_prev, t);
             if !self.locals_ok(&vt) {
                 break;
             }
@@ -950,7 +950,7 @@ impl<'a> Gevp<'a> {
                     0.0
                 };
                 for _ in 0..4 {
-                    let vt: Vec<f64> = v.iter().zip(&vp).map(|(a, b)| a + r * (a - b)).collect();
+                    let vt = ahead(&v, &vp, r);
                     if self.barrier(&vt, lam_next, w).is_finite() {
                         prev = Some((v.clone(), lam));
                         v = vt;
@@ -1021,6 +1021,11 @@ fn chol_lower_solve(l: &CMat, rhs: &mut CMat) {
         rhs.as_mut(),
         Par::Seq,
     );
+}
+
+/// v + t (v − v_prev): t steps ahead of v_prev → v along the path.
+fn ahead(v: &[f64], v_prev: &[f64], t: f64) -> Vec<f64> {
+    v.iter().zip(v_prev).map(|(a, b)| a + t * (a - b)).collect()
 }
 
 /// Doublings of the extrapolation step between centers (steps 1, 2, …, 64).

@@ -408,19 +408,17 @@ pub(crate) fn optimize_with(
         .map(|&d| (d, None))
         .chain(warm.iter().copied())
         .collect();
+    let bfgs = || {
+        let ds: Vec<&Scalings> = starts.iter().map(|&(d, _)| d).collect();
+        optimize(q, s, &settings.upper, &ds)
+    };
     match settings.upper_method {
-        super::UpperMethod::Bfgs => {
-            let ds: Vec<&Scalings> = starts.iter().map(|&(d, _)| d).collect();
-            optimize(q, s, &settings.upper, &ds)
-        }
+        super::UpperMethod::Bfgs => bfgs(),
         super::UpperMethod::Centers => {
             match optimize_centers(q, s, &settings.centers, &starts, cold.len()) {
                 Ok(Some(o)) => Ok(o),
                 // degenerate (σ̄ = 0) or numerically failed: the BFGS search
-                _ => {
-                    let ds: Vec<&Scalings> = starts.iter().map(|&(d, _)| d).collect();
-                    optimize(q, s, &settings.upper, &ds)
-                }
+                _ => bfgs(),
             }
         }
     }

@@ -36,10 +36,16 @@ pub struct SweepResult {
     pub peak: PeakInfo,
 }
 
+/// Index of the largest upper bound (0 when there is none).
+fn index_of_largest_upper<'a>(bounds: impl Iterator<Item = &'a MuBounds>) -> usize {
+    bounds
+        .enumerate()
+        .max_by(|(_, a), (_, b)| a.upper.total_cmp(&b.upper))
+        .map_or(0, |(i, _)| i)
+}
+
 fn peak_of(omegas: &[f64], bounds: &[MuBounds]) -> PeakInfo {
-    let k = (0..bounds.len())
-        .max_by(|&i, &j| bounds[i].upper.total_cmp(&bounds[j].upper))
-        .unwrap_or(0);
+    let k = index_of_largest_upper(bounds.iter());
     PeakInfo {
         grid_index: k,
         omega_rad_s: omegas[k],
@@ -154,9 +160,7 @@ where
     pts.dedup_by(|p, q| p.0 == q.0);
     let tol = settings.peak_refine_tol;
     for _ in 0..settings.peak_refine_iter {
-        let i = (0..pts.len())
-            .max_by(|&i, &j| pts[i].1.upper.total_cmp(&pts[j].1.upper))
-            .unwrap_or(0);
+        let i = index_of_largest_upper(pts.iter().map(|p| &p.1));
         let fm = pts[i].1.upper;
         let f = |j: usize| (pts[j].0, pts[j].1.upper);
         let lo = i.checked_sub(1).map(f);
@@ -199,12 +203,12 @@ where
                 side(hi, (i + 2 < pts.len()).then(|| f(i + 2)), lo),
             )
         };
-        let best = pts[i].1.clone();
+        let best = &pts[i].1;
         let new: Vec<(f64, MuBounds)> = match (left, right) {
             (None, None) => break,
-            (Some(x), None) | (None, Some(x)) => vec![(x, eval(x, &best)?)],
+            (Some(x), None) | (None, Some(x)) => vec![(x, eval(x, best)?)],
             (Some(xl), Some(xr)) => {
-                let (l, r) = rayon::join(|| eval(xl, &best), || eval(xr, &best));
+                let (l, r) = rayon::join(|| eval(xl, best), || eval(xr, best));
                 vec![(xl, l?), (xr, r?)]
             }
         };
@@ -213,9 +217,7 @@ where
             pts.insert(at, p);
         }
     }
-    let i = (0..pts.len())
-        .max_by(|&i, &j| pts[i].1.upper.total_cmp(&pts[j].1.upper))
-        .unwrap_or(0);
+    let i = index_of_largest_upper(pts.iter().map(|p| &p.1));
     let (x_mid, mid) = pts.swap_remove(i);
     if mid.upper > result.peak.bounds.upper {
         let omega = from(x_mid);

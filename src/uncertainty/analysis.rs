@@ -158,22 +158,16 @@ pub fn analyze(
     );
     let (additive, rigid, linearization, nonsquare) = open_loop?;
     let structured = structured?;
-    let closed_loop = match (&problem.controller, structured, nonsquare) {
-        (Some(k), Some(sm), Some(nonsquare)) => {
-            let ks = k.scaled(&scaling.input, &scaling.output);
-            let nominal = scaling.apply(plant.nominal())?;
-            let poles = closed_loop_poles(&nominal, &ks.feedback())?;
-            Some(ClosedLoopAnalysis {
-                poles,
-                nonsquare,
-                structure: sm.structure,
-                mu: sm.mu,
-                worst_delta: sm.worst_delta,
-                worst_exact: sm.worst_exact,
-            })
-        }
-        _ => None,
-    };
+    let closed_loop = structured
+        .zip(nonsquare)
+        .map(|(sm, nonsquare)| ClosedLoopAnalysis {
+            poles: sm.poles,
+            nonsquare,
+            structure: sm.structure,
+            mu: sm.mu,
+            worst_delta: sm.worst_delta,
+            worst_exact: sm.worst_exact,
+        });
     let samples: Vec<(Vec<f64>, usize)> = additive
         .all_samples()
         .map(|s| (s.delta.clone(), s.unstable_poles))
@@ -213,9 +207,11 @@ pub fn analyze(
     })
 }
 
-/// The structured part of the closed-loop analysis: Q22's Eq. (8) structure, its μ sweep
-/// with the refined peak, and the lower bound's destabilizing δ tried on the exact plant.
+/// The closed-loop analysis but for the non-square criteria: the nominal closed loop,
+/// Q22's Eq. (8) structure, its μ sweep with the refined peak, and the lower bound's
+/// destabilizing δ tried on the exact plant.
 struct StructuredMu {
+    poles: ClosedLoopPoles,
     structure: BlockStructure,
     mu: SweepResult,
     worst_delta: Option<Vec<f64>>,
@@ -226,12 +222,12 @@ fn structured_mu(
     problem: &Problem,
     scaling: &SignalScaling,
     k: &crate::problem::Controller,
-    lft_joint: &LftModel,
+    lft: &LftModel,
 ) -> Result<StructuredMu, UncertaintyError> {
     let a = &problem.analysis;
     let plant = &problem.plant;
     let ks = k.scaled(&scaling.input, &scaling.output);
-    let lft = lft_joint;
+    let poles = closed_loop_poles(&scaling.apply(plant.nominal())?, &ks.feedback())?;
     let used: Vec<_> = lft.blocks.iter().filter(|b| b.size > 0).collect();
     let blocks: Vec<Block> = used
         .iter()
@@ -298,6 +294,7 @@ fn structured_mu(
         None => None,
     };
     Ok(StructuredMu {
+        poles,
         structure,
         mu,
         worst_delta: worst,
