@@ -6,7 +6,10 @@ mod common;
 use common::*;
 use faer::linalg::solvers::Solve;
 use hsv_synth::linalg::{c64, CMat, Tolerance};
-use hsv_synth::mu::{refine_peak, sweep, Block, BlockStructure, MuBounds, MuSettings, SweepResult};
+use hsv_synth::mu::{
+    mu_bounds, refine_peak, sweep, Block, BlockStructure, MuBounds, MuSettings, SweepResult,
+    WarmStart,
+};
 
 /// Q(jω) = C (jωI − A)⁻¹ B of a random stable system, so μ(ω) has a peak.
 struct System {
@@ -143,6 +146,60 @@ fn warm_started_sweep_gives_valid_bounds_close_to_cold() {
             c.upper_complex
         );
     }
+}
+
+/// Along a smooth stretch of a sweep, the scalings extrapolated from the two previous
+/// points prove bounds at the next one closer to its optima than the previous point's
+/// scalings do (error O(Δx²) against O(Δx)), and every bound they prove is valid.
+#[test]
+fn extrapolated_warm_start_is_closer_than_the_neighbour() {
+    let s = structure();
+    let sys = System::random(24, 6, &s);
+    let st = MuSettings::default();
+    let om = [0.50f64, 0.51, 0.525];
+    let b: Vec<MuBounds> = om
+        .iter()
+        .map(|&w| mu_bounds(sys.q(w).as_ref(), &s, &st, None).unwrap())
+        .collect();
+    let t = (om[2] / om[1]).ln() / (om[1] / om[0]).ln();
+    let w = WarmStart::extrapolated(&b[0], &b[1], t);
+    let ahead = w
+        .ahead
+        .as_deref()
+        .expect("both points have scalings of one shape");
+    let q2 = sys.q(om[2]);
+    let with = |d: &hsv_synth::mu::Scalings, g: Option<&hsv_synth::mu::GScalings>| MuBounds {
+        d: d.clone(),
+        g: g.cloned(),
+        ..b[2].clone()
+    };
+    // optimal complex D: σ̄(D Q D⁻¹) above the optimum by less than half as much
+    let sig = |d| scaled_sigma(&q2, &s, &with(d, None));
+    let (plain, pred) = (sig(&b[1].d_complex), sig(ahead.d_complex.as_ref().unwrap()));
+    let opt = b[2].upper_complex;
+    assert!(pred >= opt * (1.0 - 1e-7) && plain >= opt * (1.0 - 1e-7));
+    assert!(
+        pred - opt < 0.5 * (plain - opt),
+        "complex D: extrapolated {pred:.10} neighbour {plain:.10} optimum {opt:.10}"
+    );
+    // D–G: the bound √λ_max of the LMI with the given D and G
+    assert!(b[2].mixed_bound && b[1].g.is_some());
+    let dg = |d, g| lmi_lambda_max(&q2, &s, &with(d, Some(g))).max(0.0).sqrt();
+    let plain = dg(&b[1].d, b[1].g.as_ref().unwrap());
+    let pred = dg(ahead.d.as_ref().unwrap(), ahead.g.as_ref().unwrap());
+    let opt = b[2].upper;
+    assert!(pred >= opt * (1.0 - 1e-7) && plain >= opt * (1.0 - 1e-7));
+    assert!(
+        pred - opt < 0.5 * (plain - opt),
+        "D–G: extrapolated {pred:.10} neighbour {plain:.10} optimum {opt:.10}"
+    );
+    // the predicted bounds are the line through the two proved ones
+    let line = |a: f64, c: f64| c + t * (c - a);
+    assert!((ahead.upper.unwrap() - line(b[0].upper, b[1].upper)).abs() < 1e-12);
+    // a step that goes nowhere predicts nothing
+    assert!(WarmStart::extrapolated(&b[0], &b[1], f64::NAN)
+        .ahead
+        .is_none());
 }
 
 #[test]

@@ -747,7 +747,7 @@ impl<'a> Gevp<'a> {
     }
 
     /// Whether the local constraints hold at v.
-    fn locals_ok(&self, v: &[f64]) -> bool {
+    pub(crate) fn locals_ok(&self, v: &[f64]) -> bool {
         let z = self.elementary(v);
         self.locals
             .iter()

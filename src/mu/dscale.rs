@@ -369,13 +369,16 @@ pub(crate) fn optimize(
 }
 
 /// The D's a warm start offers (the previous upper bound's and the previous optimal
-/// complex D), each checked against the structure.
+/// complex D, then those of its `ahead`), each checked against the structure.
 pub(crate) fn warm_ds<'a>(
     warm: Option<&'a WarmStart>,
     s: &BlockStructure,
 ) -> Result<Vec<WarmD<'a>>, MuError> {
     let mut ds = Vec::new();
-    if let Some(w) = warm {
+    for w in warm
+        .into_iter()
+        .flat_map(|w| std::iter::once(w).chain(w.ahead.as_deref()))
+    {
         // `d` proved `upper` as a σ̄ bound only when it is not a D–G bound's D
         if let Some(d) = &w.d {
             ds.push((d, w.upper.filter(|_| w.g.is_none())));

@@ -271,43 +271,37 @@ fn upper_mixed_centers(
     }
     let st = &settings.centers;
     let m0 = q.to_owned() * faer::Scale(c64::new(1.0 / beta_c, 0.0));
-    let gevp = Gevp::new(m0.as_ref(), s, true, st.g_bound);
+    // the warm candidates (the neighbour's D and G, and those extrapolated from it) in
+    // the units of Q/β_c, with the bound each proved there and the |G̃| it needs
+    let gp = GParam::new(s);
+    let cands: Vec<WarmCandidate> = warm
+        .into_iter()
+        .flat_map(|w| std::iter::once(w).chain(w.ahead.as_deref()))
+        .filter_map(|w| warm_candidate(s, &gp, w, beta_c))
+        .collect();
+    // |G̃| ≤ γ is only there to keep the set bounded: where the warm start already needs
+    // more (G̃ growing along the sweep, or extrapolated), γ grows with it rather than
+    // shrinking G, which would throw the start away
+    let need = cands.iter().map(|c| c.g_tilde).fold(0.0, f64::max);
+    let gamma = st
+        .g_bound
+        .max(WARM_G_MARGIN * need)
+        .min(MAX_G_GROWTH * st.g_bound);
+    let gevp = Gevp::new(m0.as_ref(), s, true, gamma);
     let x0: Vec<CMat> = opt.factors.iter().map(|r| r.adjoint() * r).collect();
     let mut v0 = gevp.pack(&x0, None);
     let mut l0 = gevp.lambda_max(&v0)?;
     let mut gap = st.start_gap;
-    if let Some(w) = warm {
-        if let (Some(wd), Some(wg)) = (w.d.as_ref(), w.g.as_ref()) {
-            let gp = GParam::new(s);
-            let fits = wd.check(s).is_ok()
-                && wg.blocks.len() == gp.blocks.len()
-                && wg
-                    .blocks
-                    .iter()
-                    .zip(&gp.blocks)
-                    .all(|(m, &(_, r, _))| m.nrows() == r && m.ncols() == r);
-            if fits {
-                let xw: Vec<CMat> = wd.blocks.iter().map(|d| d.adjoint() * d).collect();
-                let gw: Vec<CMat> = wg
-                    .blocks
-                    .iter()
-                    .map(|m| m * faer::Scale(c64::new(1.0 / beta_c, 0.0)))
-                    .collect();
-                let vw = gevp.pack(&xw, Some(&gw));
-                if vw.iter().all(|x| x.is_finite()) {
-                    let lw = gevp.lambda_max(&vw)?;
-                    if lw < l0 {
-                        v0 = vw;
-                        l0 = lw;
-                        // the previous bound in the units of Q/β_c
-                        let proved = w
-                            .upper
-                            .filter(|_| w.g.is_some())
-                            .map(|b| (b / beta_c).powi(2));
-                        gap = st.warm_gap(lw, proved);
-                    }
-                }
-            }
+    for c in cands {
+        let vw = gevp.pack(&c.x, Some(&c.g));
+        if !(vw.iter().all(|x| x.is_finite()) && gevp.locals_ok(&vw)) {
+            continue;
+        }
+        let lw = gevp.lambda_max(&vw)?;
+        if lw < l0 {
+            v0 = vw;
+            l0 = lw;
+            gap = st.warm_gap(lw, c.proved);
         }
     }
     let _ = l0;
@@ -318,7 +312,6 @@ fn upper_mixed_centers(
     let (x, g) = gevp.unpack(&v);
     let rs: Option<Vec<CMat>> = x.iter().map(super::centers::factor_of_gram).collect();
     let Some(rs) = rs else { return Ok(None) };
-    let gp = GParam::new(s);
     // G̃ = R⁻ᴴ G R⁻¹ (invariant under the common scaling of X and G), in Q's units
     let gprime: Vec<CMat> = g
         .iter()
@@ -334,6 +327,60 @@ fn upper_mixed_centers(
         .map(|r| r * faer::Scale(c64::new(1.0 / c, 0.0)))
         .collect();
     Ok(Some(certificate(q, s, &gp, d, gprime, iterations, status)?))
+}
+
+/// γ covers a warm start's |G̃| with this margin (see `upper_mixed_centers`).
+const WARM_G_MARGIN: f64 = 2.0;
+/// γ grows at most to this multiple of `CentersSettings::g_bound`.
+const MAX_G_GROWTH: f64 = 1e3;
+
+/// A warm start of the D–G search in the units of Q/β_c: X = DᴴD, G, the λ = β² its
+/// scalings proved where they were computed (if known), and max |eig(D⁻ᴴ G D⁻¹)|.
+struct WarmCandidate {
+    x: Vec<CMat>,
+    g: Vec<CMat>,
+    proved: Option<f64>,
+    g_tilde: f64,
+}
+
+/// The warm (D, G) of `w` as a candidate, None unless both are there and fit `s`.
+fn warm_candidate(
+    s: &BlockStructure,
+    gp: &GParam,
+    w: &WarmStart,
+    beta_c: f64,
+) -> Option<WarmCandidate> {
+    let (wd, wg) = (w.d.as_ref()?, w.g.as_ref()?);
+    let fits = wd.check(s).is_ok()
+        && wg.blocks.len() == gp.blocks.len()
+        && wg
+            .blocks
+            .iter()
+            .zip(&gp.blocks)
+            .all(|(m, &(_, r, _))| m.nrows() == r && m.ncols() == r);
+    if !fits {
+        return None;
+    }
+    let x: Vec<CMat> = wd.blocks.iter().map(|d| d.adjoint() * d).collect();
+    let scale = faer::Scale(c64::new(1.0 / beta_c, 0.0));
+    let g: Vec<CMat> = wg.blocks.iter().map(|m| m * scale).collect();
+    let mut g_tilde = 0.0f64;
+    for (gi, &(bi, _, _)) in g.iter().zip(&gp.blocks) {
+        let ri = upper_inverse(&super::centers::factor_of_gram(&x[bi])?);
+        let gt = scaling::congruence(&ri, gi);
+        let (vals, _) = kernels::herm_eig(gt.as_ref()).ok()?;
+        g_tilde = vals.iter().fold(g_tilde, |m, v| m.max(v.abs()));
+    }
+    if !g_tilde.is_finite() {
+        return None;
+    }
+    let proved = w.upper.map(|b| (b / beta_c).powi(2));
+    Some(WarmCandidate {
+        x,
+        g,
+        proved,
+        g_tilde,
+    })
 }
 
 /// The bound proven by D and G̃ (in Q's coordinates), recomputed on Q itself, with G

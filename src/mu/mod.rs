@@ -89,6 +89,9 @@ pub struct WarmStart {
     pub upper: Option<f64>,
     /// The bound `d_complex` proved where it was computed.
     pub upper_complex: Option<f64>,
+    /// Further candidates of the same kind, predicted for the new point (see
+    /// [`WarmStart::extrapolated`]); each search starts from the best candidate.
+    pub ahead: Option<Box<WarmStart>>,
 }
 
 impl From<&MuBounds> for WarmStart {
@@ -100,7 +103,71 @@ impl From<&MuBounds> for WarmStart {
             perturbation: b.perturbation.clone(),
             upper: Some(b.upper),
             upper_complex: Some(b.upper_complex),
+            ahead: None,
         }
+    }
+}
+
+impl WarmStart {
+    /// The warm start from `b1` for a point t grid steps beyond it (t = (x − x₁)/(x₁ − x₀)
+    /// in the sweep's variable, x₀ that of its predecessor `b0`), with as `ahead` the
+    /// scalings extrapolated along the line through their two values: the Gram matrices
+    /// DᴴD and the G blocks (in the LMI coordinates of D, D normalised as in [`Scalings`]),
+    /// and the bounds they proved. Where the optimal scalings move smoothly along the grid
+    /// the extrapolated ones are off by O(Δx²), the neighbour's by O(Δx). A part whose
+    /// extrapolated Gram matrix is not positive definite, or whose two scalings differ in
+    /// shape, is not extrapolated.
+    pub fn extrapolated(b0: &MuBounds, b1: &MuBounds, t: f64) -> Self {
+        let mut w = Self::from(b1);
+        if !(t.is_finite() && t > 0.0) {
+            return w;
+        }
+        let line = |a: f64, b: f64| b + t * (b - a);
+        let lines = |m0: &[CMat], m1: &[CMat], gram: bool| -> Option<Vec<CMat>> {
+            if m0.len() != m1.len() {
+                return None;
+            }
+            m0.iter()
+                .zip(m1)
+                .map(|(a, b)| {
+                    if a.nrows() != b.nrows() || a.ncols() != b.ncols() {
+                        return None;
+                    }
+                    let (a, b) = if gram {
+                        (a.adjoint() * a, b.adjoint() * b)
+                    } else {
+                        (a.clone(), b.clone())
+                    };
+                    let x = CMat::from_fn(b.nrows(), b.ncols(), |i, j| {
+                        b[(i, j)] + (b[(i, j)] - a[(i, j)]) * t
+                    });
+                    if gram {
+                        centers::factor_of_gram(&x)
+                    } else {
+                        Some(x)
+                    }
+                })
+                .collect()
+        };
+        let mut ahead = Self::default();
+        if let Some(blocks) = lines(&b0.d_complex.blocks, &b1.d_complex.blocks, true) {
+            ahead.d_complex = Some(Scalings { blocks });
+            ahead.upper_complex = Some(line(b0.upper_complex, b1.upper_complex));
+        }
+        let g = match (&b0.g, &b1.g) {
+            (Some(g0), Some(g1)) => lines(&g0.blocks, &g1.blocks, false).map(Some),
+            (None, None) => Some(None),
+            _ => None,
+        };
+        if let (Some(g), Some(blocks)) = (g, lines(&b0.d.blocks, &b1.d.blocks, true)) {
+            ahead.d = Some(Scalings { blocks });
+            ahead.g = g.map(|blocks| GScalings { blocks });
+            ahead.upper = Some(line(b0.upper, b1.upper));
+        }
+        if ahead.d.is_some() || ahead.d_complex.is_some() {
+            w.ahead = Some(Box::new(ahead));
+        }
+        w
     }
 }
 

@@ -87,6 +87,8 @@ pub fn sweep(
             });
         }
     }
+    // the variable the scalings are extrapolated in: ln ω on a positive grid
+    let x_of = |w: f64| if omegas[0] > 0.0 { w.ln() } else { w };
     let starts: Vec<usize> = (0..q.len()).step_by(settings.sweep_chunk).collect();
     let chunks: Vec<Vec<MuBounds>> = starts
         .par_iter()
@@ -94,10 +96,15 @@ pub fn sweep(
             let k1 = (k0 + settings.sweep_chunk).min(q.len());
             let mut out: Vec<MuBounds> = Vec::with_capacity(k1 - k0);
             for (k, qk) in q.iter().enumerate().take(k1).skip(k0) {
-                let ws = match (warm, out.last()) {
+                let ws = match (warm, out.as_slice()) {
                     (Some(w), _) => Some(WarmStart::from(&w.bounds[k])),
-                    (None, Some(prev)) => Some(WarmStart::from(prev)),
-                    (None, None) => None,
+                    (None, [.., before, prev]) => {
+                        let t = (x_of(omegas[k]) - x_of(omegas[k - 1]))
+                            / (x_of(omegas[k - 1]) - x_of(omegas[k - 2]));
+                        Some(WarmStart::extrapolated(before, prev, t))
+                    }
+                    (None, [prev]) => Some(WarmStart::from(prev)),
+                    (None, []) => None,
                 };
                 out.push(mu_bounds(qk.as_ref(), s, settings, ws.as_ref())?);
             }
