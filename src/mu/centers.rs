@@ -23,8 +23,9 @@
 //! by about one gap per level), each level also tries v_k + t(v_k − v_{k−1}) for t = 1, 2,
 //! 4, … while λ_max keeps falling, and goes on from the best of them. Convergence is
 //! claimed only at a finished centering. The bound |G̃| ≤ γ (in D-scaled coordinates) keeps
-//! the set bounded; with the default γ it is almost never active, and when it is the bound
-//! is merely less tight, never invalid.
+//! the set bounded; where it is active (on repeated real blocks whose optimum is approached
+//! only as G̃ grows, as on the random 23×23 [11,1,1,5,5] sweeps) the bound is merely less
+//! tight, never invalid, and a warm-started D–G search grows γ to what its start needs.
 //!
 //! The barrier's Hessian is assembled without forming the constraint matrices per unknown:
 //! every ∂S/∂v_p is a sum of terms c·U e_xy V with U ∈ {I, Qᴴ}, V ∈ {I, Q} and e_xy an

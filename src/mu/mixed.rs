@@ -272,27 +272,31 @@ fn upper_mixed_centers(
     let st = &settings.centers;
     let m0 = q.to_owned() * faer::Scale(c64::new(1.0 / beta_c, 0.0));
     // the warm candidates (the neighbour's D and G, and those extrapolated from it) in
-    // the units of Q/β_c, with the bound each proved there and the |G̃| it needs
+    // the units of Q/β_c, with the bound each proved there and their |G̃|
     let gp = GParam::new(s);
     let cands: Vec<WarmCandidate> = warm
         .into_iter()
         .flat_map(|w| std::iter::once(w).chain(w.ahead.as_deref()))
         .filter_map(|w| warm_candidate(s, &gp, w, beta_c))
         .collect();
-    // |G̃| ≤ γ is only there to keep the set bounded: where the warm start already needs
-    // more (G̃ growing along the sweep, or extrapolated), γ grows with it rather than
-    // shrinking G, which would throw the start away
+    // |G̃| ≤ γ only keeps the set bounded, and on repeated real blocks the optimum often
+    // lies on it (G̃ of a block growing without bound, the bound still falling): γ grows
+    // to cover what the warm candidates need, so that a sweep goes on where its last point
+    // stopped, up to MAX_G_GROWTH·g_bound. A larger γ can only tighten the bound.
     let need = cands.iter().map(|c| c.g_tilde).fold(0.0, f64::max);
-    let gamma = st
-        .g_bound
-        .max(WARM_G_MARGIN * need)
-        .min(MAX_G_GROWTH * st.g_bound);
+    let gamma = (WARM_G_MARGIN * need).clamp(st.g_bound, MAX_G_GROWTH * st.g_bound);
     let gevp = Gevp::new(m0.as_ref(), s, true, gamma);
     let x0: Vec<CMat> = opt.factors.iter().map(|r| r.adjoint() * r).collect();
     let mut v0 = gevp.pack(&x0, None);
     let mut l0 = gevp.lambda_max(&v0)?;
     let mut gap = st.start_gap;
-    for c in cands {
+    for mut c in cands {
+        // a candidate beyond even the grown γ is pulled back radially to just inside (the
+        // solver's own fallback, halving G until it fits, throws the start away)
+        if c.g_tilde >= WARM_G_INSIDE * gamma {
+            let shrink = faer::Scale(c64::new(WARM_G_INSIDE * gamma / c.g_tilde, 0.0));
+            c.g.iter_mut().for_each(|g| *g = &*g * shrink);
+        }
         let vw = gevp.pack(&c.x, Some(&c.g));
         if !(vw.iter().all(|x| x.is_finite()) && gevp.locals_ok(&vw)) {
             continue;
@@ -304,7 +308,6 @@ fn upper_mixed_centers(
             gap = st.warm_gap(lw, c.proved);
         }
     }
-    let _ = l0;
     let (v, _, iterations, status) = match gevp.solve(v0, st, gap, -settings.mixed.zero_margin) {
         Ok(r) => r,
         Err(_) => return Ok(None),
@@ -329,10 +332,12 @@ fn upper_mixed_centers(
     Ok(Some(certificate(q, s, &gp, d, gprime, iterations, status)?))
 }
 
-/// γ covers a warm start's |G̃| with this margin (see `upper_mixed_centers`).
+/// γ covers the warm candidates' |G̃| with this margin (see `upper_mixed_centers`).
 const WARM_G_MARGIN: f64 = 2.0;
 /// γ grows at most to this multiple of `CentersSettings::g_bound`.
 const MAX_G_GROWTH: f64 = 1e3;
+/// A warm candidate's |G̃| is pulled back to at most this fraction of γ.
+const WARM_G_INSIDE: f64 = 0.99;
 
 /// A warm start of the D–G search in the units of Q/β_c: X = DᴴD, G, the λ = β² its
 /// scalings proved where they were computed (if known), and max |eig(D⁻ᴴ G D⁻¹)|.
