@@ -63,7 +63,7 @@ pub struct CentersSettings {
     /// Barrier weight of the level constraint relative to the other barriers' parameter
     /// (default 1).
     pub weight: f64,
-    /// γ of |G̃| ≤ γ on the real blocks, relative to the starting bound (default 1e5; 1e3 was active on 23×23 repeated real cases, costing ~4e-6).
+    /// γ of |G̃| ≤ γ on the real blocks, relative to the starting bound (default 1e5; 1e3 was active on 23×23 repeated real cases, costing ~4e-6). A warm-started D–G search raises it to twice the |G̃| of its start, up to 1e3 times this.
     pub g_bound: f64,
     /// A centering stops when the squared Newton decrement is below this (default 0.1).
     pub newton_tol: f64,
