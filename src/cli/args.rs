@@ -57,7 +57,7 @@ pub enum Command {
 /// Flags shared by the analysis commands.
 #[derive(Debug, clap::Args)]
 pub struct CommonArgs {
-    /// output directory (default results/<problem stem>/)
+    /// output directory (default `results/<problem stem>/`)
     #[arg(long, value_name = "DIR")]
     pub out: Option<PathBuf>,
     /// random seed of the parameter samples (default: the problem file's, else 0)

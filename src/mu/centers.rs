@@ -24,7 +24,7 @@
 //! 4, … while λ_max keeps falling, and goes on from the best of them. Convergence is
 //! claimed only at a finished centering. The bound |G̃| ≤ γ (in D-scaled coordinates) keeps
 //! the set bounded; where it is active (on repeated real blocks whose optimum is approached
-//! only as G̃ grows, as on the random 23×23 [11,1,1,5,5] sweeps) the bound is merely less
+//! only as G̃ grows, as on the random 23×23 `[11,1,1,5,5]` sweeps) the bound is merely less
 //! tight, never invalid, and a warm-started D–G search grows γ to what its start needs.
 //!
 //! The barrier's Hessian is assembled without forming the constraint matrices per unknown:

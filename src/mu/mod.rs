@@ -14,7 +14,7 @@
 //! `fn(Q, &BlockStructure, &MuSettings, Option<&WarmStart>) -> Result<_, MuError>`:
 //! [`perron`], [`osborne`], [`dscale`] (optimal complex D), [`mixed`] (D–G),
 //! [`lower`] (power iteration / real-axis ascent), and [`lmi`] (optimal D and D–G as LMIs
-//! solved by clarabel, with its own settings). [`mu_bounds`] runs them all; [`sweep`] runs them over a
+//! solved by clarabel, with its own settings). [`mu_bounds`] runs them all; [`sweep()`] runs them over a
 //! frequency grid in parallel with deterministic warm starts.
 
 pub mod bfgs;

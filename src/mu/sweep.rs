@@ -4,7 +4,9 @@
 //! Warm starts follow a fixed pattern so that the result does not depend on the number of
 //! threads: without a previous sweep the grid is cut into chunks of `sweep_chunk`
 //! consecutive frequencies, each chunk starting cold at its first point and warm-starting
-//! every next point from the one before; with a previous [`SweepResult`] on the same grid
+//! every next point from the one before (and, from its third point on, also from the
+//! scalings extrapolated in ln ω from the two before: [`WarmStart::extrapolated`]); with a
+//! previous [`SweepResult`] on the same grid
 //! (a D–K loop calling the sweep again) every point warm-starts from the previous result at
 //! the same frequency, and the chunks only batch the work.
 
