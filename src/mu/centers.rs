@@ -171,6 +171,32 @@ struct BTerm {
     yo: usize,
 }
 
+/// How one real unknown enters the elementary entries (the complex entries z of the X and
+/// G blocks): z = P v with P's coefficients 1 and ±i.
+#[derive(Clone, Copy)]
+enum Unknown {
+    /// a diagonal entry of a Hermitian block, or a full block's scalar: z_e = v
+    Diag(usize),
+    /// the real part of an off-diagonal pair: z_a += v, z_b += v
+    Re(usize, usize),
+    /// the imaginary part of an off-diagonal pair: z_a += i v, z_b −= i v
+    Im(usize, usize),
+}
+
+impl Unknown {
+    /// Σ_e P_e x_e over the entries this unknown sets (a row of x·P).
+    fn pick(self, x: &[c64]) -> c64 {
+        match self {
+            Unknown::Diag(e) => x[e],
+            Unknown::Re(a, b) => x[a] + x[b],
+            Unknown::Im(a, b) => {
+                let d = x[a] - x[b];
+                c64::new(-d.im, d.re)
+            }
+        }
+    }
+}
+
 /// A small Hermitian constraint matrix C(v) ≻ 0 (block-local), C = Σ coef·z_el e_ab.
 struct Local {
     dim: usize,
@@ -191,8 +217,8 @@ pub(crate) struct Gevp<'a> {
     terms: Vec<Vec<Term>>,
     groups: Vec<Group>,
     locals: Vec<Local>,
-    /// real unknown → up to two (elementary index, coefficient)
-    pmap: Vec<[(usize, c64); 2]>,
+    /// real unknown → the elementary entries it sets
+    pmap: Vec<Unknown>,
     /// the normalisation tr X_R = aᵀv
     norm_a: Vec<f64>,
 }
@@ -232,23 +258,20 @@ impl<'a> Gevp<'a> {
         let m = o;
         let mut terms: Vec<Vec<Term>> = vec![Vec::new(); m];
         let mut locals = Vec::new();
-        let mut pmap = vec![[(0usize, Z); 2]; m];
+        let mut pmap = vec![Unknown::Diag(0); m];
         let mut norm_a = vec![0.0; m];
         let one = c64::new(1.0, 0.0);
         // the Hermitian parametrisation of an r×r block at offset o: r diagonal entries,
         // then (re, im) of each strictly upper entry; elementary (a, b) ↦ o + a r + b
-        let herm_map = |pmap: &mut Vec<[(usize, c64); 2]>, o: usize, r: usize| {
+        let herm_map = |pmap: &mut Vec<Unknown>, o: usize, r: usize| {
             for k in 0..r {
-                pmap[o + k] = [(o + k * r + k, one), (o + k * r + k, Z)];
+                pmap[o + k] = Unknown::Diag(o + k * r + k);
             }
             let mut idx = o + r;
             for k in 0..r {
                 for l in k + 1..r {
-                    pmap[idx] = [(o + k * r + l, one), (o + l * r + k, one)];
-                    pmap[idx + 1] = [
-                        (o + k * r + l, c64::new(0.0, 1.0)),
-                        (o + l * r + k, c64::new(0.0, -1.0)),
-                    ];
+                    pmap[idx] = Unknown::Re(o + k * r + l, o + l * r + k);
+                    pmap[idx + 1] = Unknown::Im(o + k * r + l, o + l * r + k);
                     idx += 2;
                 }
             }
@@ -326,7 +349,7 @@ impl<'a> Gevp<'a> {
                     y: k,
                 }));
                 terms[o] = t;
-                pmap[o] = [(o, one), (o, Z)];
+                pmap[o] = Unknown::Diag(o);
                 norm_a[o] = cc.len() as f64;
                 locals.push(Local {
                     dim: 1,
@@ -441,9 +464,17 @@ impl<'a> Gevp<'a> {
     /// Elementary values z (the complex entries of the X and G blocks) of real unknowns v.
     fn elementary(&self, v: &[f64]) -> Vec<c64> {
         let mut z = vec![Z; self.m];
-        for (p, pm) in self.pmap.iter().enumerate() {
-            for &(e, c) in pm {
-                z[e] += c * v[p];
+        for (pm, &x) in self.pmap.iter().zip(v) {
+            match *pm {
+                Unknown::Diag(e) => z[e].re += x,
+                Unknown::Re(a, b) => {
+                    z[a].re += x;
+                    z[b].re += x;
+                }
+                Unknown::Im(a, b) => {
+                    z[a].im += x;
+                    z[b].im -= x;
+                }
             }
         }
         z
@@ -664,34 +695,40 @@ impl<'a> Gevp<'a> {
                 }
             }
         }
-        let g: Vec<f64> = self
-            .pmap
-            .iter()
-            .map(|pm| pm.iter().map(|&(e, c)| (c * gh[e]).re).sum())
-            .collect();
+        let g: Vec<f64> = self.pmap.iter().map(|pm| pm.pick(&gh).re).collect();
         let h = &mut work.h;
         h.clear();
         h.resize(m * m, 0.0);
-        // H = Re(Pᴴ hh P) with P the ≤ 2-term map from real unknowns to elementary entries,
-        // in two streaming passes: each row of hh ← (row · P) in place, then H's rows
-        // from the rows of that
+        // H = Re(Pᵀ hh P) with P the map from real unknowns to elementary entries (its
+        // coefficients are 1 and ±i, see `Unknown`), in two streaming passes: each row of
+        // hh ← (row · P) in place, then H's rows from the rows of that
         let mut row = vec![Z; m];
         for e in 0..m {
             let hrow = &mut hh[e * m..(e + 1) * m];
-            for (q, pm) in self.pmap.iter().enumerate() {
-                row[q] = pm.iter().map(|&(f, c2)| c2 * hrow[f]).sum();
+            for (r, pm) in row.iter_mut().zip(&self.pmap) {
+                *r = pm.pick(hrow);
             }
             hrow.copy_from_slice(&row);
         }
+        let trow = |e: usize| &hh[e * m..(e + 1) * m];
         for p in 0..m {
-            for &(e, c) in &self.pmap[p] {
-                if c == Z {
-                    continue;
+            let hp = &mut h[p * m + p..(p + 1) * m];
+            match self.pmap[p] {
+                Unknown::Diag(e) => {
+                    for (hq, t) in hp.iter_mut().zip(&trow(e)[p..]) {
+                        *hq = t.re;
+                    }
                 }
-                let trow = &hh[e * m..(e + 1) * m];
-                let hp = &mut h[p * m..(p + 1) * m];
-                for (hq, t) in hp[p..].iter_mut().zip(&trow[p..]) {
-                    *hq += (c * t).re;
+                Unknown::Re(a, b) => {
+                    for ((hq, ta), tb) in hp.iter_mut().zip(&trow(a)[p..]).zip(&trow(b)[p..]) {
+                        *hq = ta.re + tb.re;
+                    }
+                }
+                // Re(i·t_a − i·t_b)
+                Unknown::Im(a, b) => {
+                    for ((hq, ta), tb) in hp.iter_mut().zip(&trow(a)[p..]).zip(&trow(b)[p..]) {
+                        *hq = tb.im - ta.im;
+                    }
                 }
             }
         }
