@@ -887,7 +887,7 @@ impl<'a> Gevp<'a> {
                     centering_failed = true;
                     break;
                 };
-                let Some(hs) = ScaledCholesky::new(&work.h, m, &mut work.chol, &mut work.ridge)
+                let Some(hs) = ScaledCholesky::new(&work.h, m, &mut work.chol, &mut work.ridge_at)
                 else {
                     centering_failed = true;
                     break;
@@ -1083,15 +1083,42 @@ struct ScaledCholesky<'w> {
     scale: Vec<f64>,
 }
 
+/// Where in RIDGES a factorization starts. Consecutive Hessians are alike, so it starts at
+/// the last ridge that worked, and one below it only every [`RIDGE_RETRY_EVERY`]-th time:
+/// starting one below every time failed on ~40 % of the factorizations of analyze's
+/// D–G solves, each a whole wasted Cholesky.
+#[derive(Default)]
+struct RidgeAt {
+    last: usize,
+    since_lower: usize,
+}
+
+/// See [`RidgeAt`].
+const RIDGE_RETRY_EVERY: usize = 4;
+
+impl RidgeAt {
+    fn first(&mut self) -> usize {
+        self.since_lower += 1;
+        if self.since_lower >= RIDGE_RETRY_EVERY {
+            self.since_lower = 0;
+            self.last.saturating_sub(1)
+        } else {
+            self.last
+        }
+    }
+    fn worked(&mut self, k: usize) {
+        self.last = k;
+    }
+}
+
 /// The Newton step's large buffers, kept across steps: allocating them afresh (m² complex
 /// entries, 1.9 MB at m = 346) cost page faults and zeroing on every step.
 struct NewtonWork {
     hh: Vec<c64>,
     h: Vec<f64>,
     chol: Mat<f64>,
-    /// Index into RIDGES of the last ridge that worked: the next factorization starts one
-    /// below it, since consecutive Hessians are alike (saves most retries).
-    ridge: usize,
+    /// Where the next factorization starts in RIDGES (see [`RidgeAt`]).
+    ridge_at: RidgeAt,
 }
 
 impl NewtonWork {
@@ -1100,7 +1127,7 @@ impl NewtonWork {
             hh: Vec::new(),
             h: Vec::new(),
             chol: Mat::new(),
-            ridge: 0,
+            ridge_at: RidgeAt::default(),
         }
     }
 }
@@ -1108,7 +1135,7 @@ impl NewtonWork {
 impl<'w> ScaledCholesky<'w> {
     /// Factors the m×m row-major symmetric `h`, of which only the upper triangle is read,
     /// into `l` (reused storage; faer's factorization reads the lower triangle).
-    fn new(h: &[f64], m: usize, l: &'w mut Mat<f64>, ridge_from: &mut usize) -> Option<Self> {
+    fn new(h: &[f64], m: usize, l: &'w mut Mat<f64>, at: &mut RidgeAt) -> Option<Self> {
         let scale: Vec<f64> = (0..m)
             .map(|i| {
                 let d = h[i * m + i];
@@ -1127,7 +1154,7 @@ impl<'w> ScaledCholesky<'w> {
                 Default::default(),
             ),
         );
-        let first = ridge_from.saturating_sub(1);
+        let first = at.first();
         for (k, &ridge) in RIDGES.iter().enumerate().skip(first) {
             l.resize_with(m, m, |_, _| 0.0);
             // column j of the lower triangle is row j of h's upper triangle
@@ -1146,7 +1173,7 @@ impl<'w> ScaledCholesky<'w> {
             )
             .is_ok()
             {
-                *ridge_from = k;
+                at.worked(k);
                 return Some(Self { l, scale });
             }
         }
