@@ -580,12 +580,20 @@ impl<'a> Gevp<'a> {
         phi
     }
 
-    /// Gradient of Φ at v, and its Hessian into `work.h` (dense row-major m×m, upper
-    /// triangle only), or None outside the domain.
-    fn derivatives(&self, v: &[f64], lam: f64, w: f64, work: &mut NewtonWork) -> Option<Vec<f64>> {
+    /// Gradient of Φ at v and Φ(v) itself (the line search's reference, from the same
+    /// factorizations), and its Hessian into `work.h` (dense row-major m×m, upper triangle
+    /// only), or None outside the domain.
+    fn derivatives(
+        &self,
+        v: &[f64],
+        lam: f64,
+        w: f64,
+        work: &mut NewtonWork,
+    ) -> Option<(Vec<f64>, f64)> {
         let m = self.m;
         let z = self.elementary(v);
         let ls = chol(self.s_matrix(&z, lam))?;
+        let mut phi = -w * logdet(&ls);
         let n = ls.nrows();
         let mut wm = CMat::from_fn(n, n, |i, j| if i == j { c64::new(1.0, 0.0) } else { Z });
         chol_solve(&ls, &mut wm);
@@ -685,6 +693,7 @@ impl<'a> Gevp<'a> {
         }
         for l in &self.locals {
             let lc = chol(self.local_matrix(l, &z))?;
+            phi -= logdet(&lc);
             let d = l.dim;
             let mut y = CMat::from_fn(d, d, |i, j| if i == j { c64::new(1.0, 0.0) } else { Z });
             chol_solve(&lc, &mut y);
@@ -732,7 +741,7 @@ impl<'a> Gevp<'a> {
                 }
             }
         }
-        Some(g)
+        Some((g, phi))
     }
 
     /// Real unknowns of X blocks (one per structure block; 1×1 for a full block) and G
@@ -883,7 +892,7 @@ impl<'a> Gevp<'a> {
                     break 'outer;
                 }
                 newton += 1;
-                let Some(g) = self.derivatives(&v, lam, w, &mut work) else {
+                let Some((g, phi0)) = self.derivatives(&v, lam, w, &mut work) else {
                     centering_failed = true;
                     break;
                 };
@@ -912,7 +921,6 @@ impl<'a> Gevp<'a> {
                     centered = true;
                     break;
                 }
-                let phi0 = self.barrier(&v, lam, w);
                 let mut t = 1.0;
                 let mut moved = false;
                 for _ in 0..40 {
