@@ -197,11 +197,12 @@ impl Unknown {
     }
 }
 
-/// A small Hermitian constraint matrix C(v) ≻ 0 (block-local), C = Σ coef·z_el e_ab.
+/// A small Hermitian constraint matrix C(v) ≻ 0 (block-local): C = Σ_parts coef·Z, Z the
+/// r×r block of elementary entries at the part's offset (entry (a, b) at offset + a r + b).
 struct Local {
     dim: usize,
-    /// (elementary index, a, b, coef)
-    entries: Vec<(usize, usize, usize, f64)>,
+    /// (offset, coef)
+    parts: Vec<(usize, f64)>,
 }
 
 /// The GEVP of one Q and structure.
@@ -308,23 +309,17 @@ impl<'a> Gevp<'a> {
                     norm_a[o + k] = 1.0;
                 }
                 let g = g_blocks.iter().find(|gb| gb.0 == i).copied();
-                let entries_x = |c: f64| -> Vec<(usize, usize, usize, f64)> {
-                    (0..r)
-                        .flat_map(|a| (0..r).map(move |bb| (o + a * r + bb, a, bb, c)))
-                        .collect()
-                };
                 match g {
                     None => locals.push(Local {
                         dim: r,
-                        entries: entries_x(1.0),
+                        parts: vec![(o, 1.0)],
                     }),
                     Some((_, _, og)) => {
                         for sign in [-1.0, 1.0] {
-                            let mut e = entries_x(gamma);
-                            e.extend((0..r).flat_map(|a| {
-                                (0..r).map(move |bb| (og + a * r + bb, a, bb, sign))
-                            }));
-                            locals.push(Local { dim: r, entries: e });
+                            locals.push(Local {
+                                dim: r,
+                                parts: vec![(o, gamma), (og, sign)],
+                            });
                         }
                     }
                 }
@@ -353,7 +348,7 @@ impl<'a> Gevp<'a> {
                 norm_a[o] = cc.len() as f64;
                 locals.push(Local {
                     dim: 1,
-                    entries: vec![(o, 0, 0, 1.0)],
+                    parts: vec![(o, 1.0)],
                 });
             }
         }
@@ -526,9 +521,14 @@ impl<'a> Gevp<'a> {
     }
 
     fn local_matrix(&self, l: &Local, z: &[c64]) -> CMat {
-        let mut c = CMat::zeros(l.dim, l.dim);
-        for &(e, a, b, k) in &l.entries {
-            c[(a, b)] += z[e] * k;
+        let r = l.dim;
+        let mut c = CMat::zeros(r, r);
+        for &(o, k) in &l.parts {
+            for a in 0..r {
+                for b in 0..r {
+                    c[(a, b)] += z[o + a * r + b] * k;
+                }
+            }
         }
         c
     }
@@ -697,10 +697,29 @@ impl<'a> Gevp<'a> {
             let d = l.dim;
             let mut y = CMat::from_fn(d, d, |i, j| if i == j { c64::new(1.0, 0.0) } else { Z });
             chol_solve(&lc, &mut y);
-            for &(e, a, b, k) in &l.entries {
-                gh[e] -= y[(b, a)] * k;
-                for &(f, c, dd, k2) in &l.entries {
-                    hh[e * m + f] += y[(b, c)] * y[(dd, a)] * (k * k2);
+            // ∂²(−ln det C)/∂z_ab ∂z_cd = Y_bc Y_da (Y = C⁻¹), the same for every pair of
+            // parts up to the product of their coefficients
+            let kron: Vec<c64> = (0..d * d)
+                .flat_map(|ab| {
+                    let (a, b) = (ab / d, ab % d);
+                    let y = &y;
+                    (0..d * d).map(move |cd| y[(b, cd / d)] * y[(cd % d, a)])
+                })
+                .collect();
+            for &(o, k) in &l.parts {
+                for a in 0..d {
+                    for b in 0..d {
+                        gh[o + a * d + b] -= y[(b, a)] * k;
+                    }
+                }
+                for &(o2, k2) in &l.parts {
+                    let kk = k * k2;
+                    for ab in 0..d * d {
+                        let row = &mut hh[(o + ab) * m + o2..(o + ab) * m + o2 + d * d];
+                        for (h, &t) in row.iter_mut().zip(&kron[ab * d * d..(ab + 1) * d * d]) {
+                            *h += t * kk;
+                        }
+                    }
                 }
             }
         }
