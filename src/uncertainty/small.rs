@@ -76,7 +76,9 @@ pub fn hermitian_lambda_max(h: &mut [c64], k: usize) -> f64 {
         for p in 0..k {
             for q in p + 1..k {
                 let g = h[p * k + q];
-                let ga = g.norm();
+                // as in hermitian_top_eigenpair: hypot is several times slower and these
+                // Gram matrices are far from overflow
+                let ga = g.norm_sqr().sqrt();
                 if ga == 0.0 {
                     continue;
                 }
