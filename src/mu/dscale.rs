@@ -375,10 +375,7 @@ pub(crate) fn warm_ds<'a>(
     s: &BlockStructure,
 ) -> Result<Vec<WarmD<'a>>, MuError> {
     let mut ds = Vec::new();
-    for w in warm
-        .into_iter()
-        .flat_map(|w| std::iter::once(w).chain(w.ahead.as_deref()))
-    {
+    for w in warm.into_iter().flat_map(WarmStart::candidates) {
         // `d` proved `upper` as a σ̄ bound only when it is not a D–G bound's D
         if let Some(d) = &w.d {
             ds.push((d, w.upper.filter(|_| w.g.is_none())));

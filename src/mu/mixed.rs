@@ -107,6 +107,22 @@ impl GParam {
         }
         Self { blocks, len: o }
     }
+    /// Whether `g` has one r×r block per real block of the structure.
+    fn fits(&self, g: &GScalings) -> bool {
+        g.blocks.len() == self.blocks.len()
+            && g.blocks
+                .iter()
+                .zip(&self.blocks)
+                .all(|(m, &(_, r, _))| m.nrows() == r && m.ncols() == r)
+    }
+    /// G̃ = R⁻ᴴ G R⁻¹ on each real block, R the upper-triangular factor of its X = RᴴR
+    /// (`rs` one per structure block).
+    fn tilde(&self, rs: &[CMat], g: &[CMat]) -> Vec<CMat> {
+        g.iter()
+            .zip(&self.blocks)
+            .map(|(gi, &(bi, _, _))| scaling::congruence(&upper_inverse(&rs[bi]), gi))
+            .collect()
+    }
     fn matrices(&self, p: &[f64]) -> Vec<CMat> {
         self.blocks
             .iter()
@@ -276,7 +292,7 @@ fn upper_mixed_centers(
     let gp = GParam::new(s);
     let cands: Vec<WarmCandidate> = warm
         .into_iter()
-        .flat_map(|w| std::iter::once(w).chain(w.ahead.as_deref()))
+        .flat_map(WarmStart::candidates)
         .filter_map(|w| warm_candidate(s, &gp, w, beta_c))
         .collect();
     // |G̃| ≤ γ only keeps the set bounded, and on repeated real blocks the optimum often
@@ -315,14 +331,11 @@ fn upper_mixed_centers(
     let (x, g) = gevp.unpack(&v);
     let rs: Option<Vec<CMat>> = x.iter().map(super::centers::factor_of_gram).collect();
     let Some(rs) = rs else { return Ok(None) };
-    // G̃ = R⁻ᴴ G R⁻¹ (invariant under the common scaling of X and G), in Q's units
-    let gprime: Vec<CMat> = g
+    // G̃ (invariant under the common scaling of X and G), in Q's units
+    let gprime: Vec<CMat> = gp
+        .tilde(&rs, &g)
         .iter()
-        .zip(&gp.blocks)
-        .map(|(gi, &(bi, _, _))| {
-            let ri = upper_inverse(&rs[bi]);
-            &scaling::congruence(&ri, gi) * faer::Scale(c64::new(beta_c, 0.0))
-        })
+        .map(|gt| gt * faer::Scale(c64::new(beta_c, 0.0)))
         .collect();
     let c = rs.last().map_or(1.0, |r| r[(0, 0)].re);
     let d: Vec<CMat> = rs
@@ -356,23 +369,18 @@ fn warm_candidate(
     beta_c: f64,
 ) -> Option<WarmCandidate> {
     let (wd, wg) = (w.d.as_ref()?, w.g.as_ref()?);
-    let fits = wd.check(s).is_ok()
-        && wg.blocks.len() == gp.blocks.len()
-        && wg
-            .blocks
-            .iter()
-            .zip(&gp.blocks)
-            .all(|(m, &(_, r, _))| m.nrows() == r && m.ncols() == r);
-    if !fits {
+    if !(wd.check(s).is_ok() && gp.fits(wg)) {
         return None;
     }
     let x: Vec<CMat> = wd.blocks.iter().map(|d| d.adjoint() * d).collect();
     let scale = faer::Scale(c64::new(1.0 / beta_c, 0.0));
     let g: Vec<CMat> = wg.blocks.iter().map(|m| m * scale).collect();
+    let rs: Vec<CMat> = x
+        .iter()
+        .map(super::centers::factor_of_gram)
+        .collect::<Option<_>>()?;
     let mut g_tilde = 0.0f64;
-    for (gi, &(bi, _, _)) in g.iter().zip(&gp.blocks) {
-        let ri = upper_inverse(&super::centers::factor_of_gram(&x[bi])?);
-        let gt = scaling::congruence(&ri, gi);
+    for gt in gp.tilde(&rs, &g) {
         let (vals, _) = kernels::herm_eig(gt.as_ref()).ok()?;
         g_tilde = vals.iter().fold(g_tilde, |m, v| m.max(v.abs()));
     }
@@ -458,13 +466,7 @@ fn upper_mixed_bfgs(
     let mut f0 = pr.eval(&x0, st.tau_min, &mut grad)?;
     // a previous G (LMI coordinates, for the previous D): G̃ = D⁻ᴴ G D⁻¹ / β_c at our D
     if let Some(wg) = warm.and_then(|w| w.g.as_ref()) {
-        if wg.blocks.len() == pr.gp.blocks.len()
-            && wg
-                .blocks
-                .iter()
-                .zip(&pr.gp.blocks)
-                .all(|(m, &(_, r, _))| m.nrows() == r && m.ncols() == r)
-        {
+        if pr.gp.fits(wg) {
             let gt: Vec<CMat> = wg
                 .blocks
                 .iter()

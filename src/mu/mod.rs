@@ -109,6 +109,11 @@ impl From<&MuBounds> for WarmStart {
 }
 
 impl WarmStart {
+    /// This warm start, then its `ahead` one if any: the candidates a search picks from.
+    pub(crate) fn candidates(&self) -> impl Iterator<Item = &WarmStart> {
+        std::iter::once(self).chain(self.ahead.as_deref())
+    }
+
     /// The warm start from `b1` for a point t grid steps beyond it (t = (x − x₁)/(x₁ − x₀)
     /// in the sweep's variable, x₀ that of its predecessor `b0`), with as `ahead` the
     /// scalings extrapolated along the line through their two values: the Gram matrices
@@ -123,43 +128,33 @@ impl WarmStart {
             return w;
         }
         let line = |a: f64, b: f64| b + t * (b - a);
-        let lines = |m0: &[CMat], m1: &[CMat], gram: bool| -> Option<Vec<CMat>> {
-            if m0.len() != m1.len() {
-                return None;
-            }
-            m0.iter()
-                .zip(m1)
-                .map(|(a, b)| {
-                    if a.nrows() != b.nrows() || a.ncols() != b.ncols() {
-                        return None;
-                    }
-                    let (a, b) = if gram {
-                        (a.adjoint() * a, b.adjoint() * b)
-                    } else {
-                        (a.clone(), b.clone())
-                    };
-                    let x = CMat::from_fn(b.nrows(), b.ncols(), |i, j| {
-                        b[(i, j)] + (b[(i, j)] - a[(i, j)]) * t
-                    });
-                    if gram {
-                        centers::factor_of_gram(&x)
-                    } else {
-                        Some(x)
-                    }
+        let line_of = |a: &CMat, b: &CMat| -> Option<CMat> {
+            (a.nrows() == b.nrows() && a.ncols() == b.ncols()).then(|| {
+                CMat::from_fn(b.nrows(), b.ncols(), |i, j| {
+                    b[(i, j)] + (b[(i, j)] - a[(i, j)]) * t
                 })
-                .collect()
+            })
+        };
+        // D's factor of the extrapolated Gram matrix
+        let gram_line = |a: &CMat, b: &CMat| {
+            centers::factor_of_gram(&line_of(&(a.adjoint() * a), &(b.adjoint() * b))?)
+        };
+        let lines = |m0: &[CMat], m1: &[CMat], each: &dyn Fn(&CMat, &CMat) -> Option<CMat>| {
+            (m0.len() == m1.len())
+                .then(|| m0.iter().zip(m1).map(|(a, b)| each(a, b)).collect())
+                .flatten()
         };
         let mut ahead = Self::default();
-        if let Some(blocks) = lines(&b0.d_complex.blocks, &b1.d_complex.blocks, true) {
+        if let Some(blocks) = lines(&b0.d_complex.blocks, &b1.d_complex.blocks, &gram_line) {
             ahead.d_complex = Some(Scalings { blocks });
             ahead.upper_complex = Some(line(b0.upper_complex, b1.upper_complex));
         }
         let g = match (&b0.g, &b1.g) {
-            (Some(g0), Some(g1)) => lines(&g0.blocks, &g1.blocks, false).map(Some),
+            (Some(g0), Some(g1)) => lines(&g0.blocks, &g1.blocks, &line_of).map(Some),
             (None, None) => Some(None),
             _ => None,
         };
-        if let (Some(g), Some(blocks)) = (g, lines(&b0.d.blocks, &b1.d.blocks, true)) {
+        if let (Some(g), Some(blocks)) = (g, lines(&b0.d.blocks, &b1.d.blocks, &gram_line)) {
             ahead.d = Some(Scalings { blocks });
             ahead.g = g.map(|blocks| GScalings { blocks });
             ahead.upper = Some(line(b0.upper, b1.upper));
