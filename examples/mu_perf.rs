@@ -2,7 +2,8 @@
 //! stderr). `cargo run --release --example mu_perf -- [random|sweep|both] [N_FREQ]`.
 //! `lmi` compares the D–G bound of each method with the clarabel LMI optimum on (1).
 //! Environment: `MU_UPPER=bfgs|centers` picks the upper-bound method (default: the
-//! crate's default), `RAYON_NUM_THREADS` the pool size.
+//! crate's default), `RAYON_NUM_THREADS` the pool size, `MU_TAKE=K` keeps only the first K
+//! frequencies of (2)'s grid (its spacing unchanged, for shorter timing runs).
 //!
 //! (1) a random 23×23 complex Q with real blocks [11, 1, 1, 5, 5]: all bounds, cold;
 //! (2) Q(jω) = C (jωI − A)⁻¹ B + D, random stable A (n = 10), N_FREQ (default 1000)
@@ -87,9 +88,11 @@ fn sweep_case(st: &MuSettings, nf: usize) {
     let b = rand_mat(&mut rng, n, m);
     let c = rand_mat(&mut rng, p, n);
     let d = rand_mat(&mut rng, p, m) * faer::Scale(c64::new(0.1, 0.0));
-    let om: Vec<f64> = (0..nf)
+    let take = std::env::var("MU_TAKE").map_or(nf, |v| v.parse().unwrap());
+    let om: Vec<f64> = (0..nf.min(take))
         .map(|k| 10f64.powf(-1.0 + 3.0 * k as f64 / (nf.max(2) - 1) as f64))
         .collect();
+    let nf = om.len();
     let qs: Vec<CMat> = om
         .iter()
         .map(|&w| {

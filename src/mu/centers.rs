@@ -61,9 +61,16 @@ pub struct CentersSettings {
     /// Level update factor θ ∈ (0, 1) (default 0.1).
     pub theta: f64,
     /// Barrier weight of the level constraint relative to the other barriers' parameter
-    /// (default 1).
+    /// (default 5). A heavier level barrier keeps the centers nearer the level set's
+    /// boundary, away from where X ≻ 0 alone would put them: on analyze's μ(Q22) sweep 5
+    /// took 13 % fewer Newton steps than 1 (9630 against 11096), on 60 points of the
+    /// random 23×23 sweep 6 % fewer, with the same bounds to 4e-9.
     pub weight: f64,
-    /// γ of |G̃| ≤ γ on the real blocks, relative to the starting bound (default 1e5; 1e3 was active on 23×23 repeated real cases, costing ~4e-6). A warm-started D–G search raises it to twice the |G̃| of its start, up to 1e3 times this.
+    /// γ of |G̃| ≤ γ on the real blocks, relative to the starting bound (default 1e7). A
+    /// warm-started D–G search raises it to twice the |G̃| of its start, up to 1e3 times
+    /// this. The box costs tightness where it is active: 1e3 cost ~4e-6 on 23×23 repeated
+    /// real cases, 1e5 cost up to 2.4e-6 on analyze's μ(Q22) at 13–18 rad/s; 1e7 and 1e9
+    /// give the same bounds there to 3e-8.
     pub g_bound: f64,
     /// A centering stops when the squared Newton decrement is below this (default 0.1).
     pub newton_tol: f64,
@@ -86,8 +93,8 @@ impl Default for CentersSettings {
             max_newton_per_center: 12,
             rel_tol: 1e-9,
             theta: 0.1,
-            weight: 1.0,
-            g_bound: 1e5,
+            weight: 5.0,
+            g_bound: 1e7,
             newton_tol: 0.1,
             start_gap: 0.05,
             warm_start_gap: 1e-3,
