@@ -91,8 +91,11 @@ impl FrequencyResponder {
             return Err(ModelError::BadFrequency { omega_rad_s });
         }
         let s = c64::new(0.0, omega_rad_s);
+        // squared moduli throughout: hypot made up a third of the cost of `eval` (the
+        // additive bounds call it 200 × 500 times per source)
         for &p in &self.poles {
-            if (s - p).norm() <= self.pole_tolerance * p.norm().max(1.0) {
+            let near = self.pole_tolerance * p.norm_sqr().sqrt().max(1.0);
+            if (s - p).norm_sqr() <= near * near {
                 return Err(on_pole(omega_rad_s, p));
             }
         }
@@ -113,7 +116,7 @@ impl FrequencyResponder {
         let tiny = (self.h_scale + omega_rad_s.abs()) * f64::EPSILON * (n as f64);
         for k in 0..n.saturating_sub(1) {
             let (r0, r1) = (k * n, (k + 1) * n);
-            if M[r1 + k].norm() > M[r0 + k].norm() {
+            if M[r1 + k].norm_sqr() > M[r0 + k].norm_sqr() {
                 for j in k..n {
                     M.swap(r0 + j, r1 + j);
                 }
@@ -122,7 +125,7 @@ impl FrequencyResponder {
                 }
             }
             let piv = M[r0 + k];
-            if piv.norm() <= tiny {
+            if piv.norm_sqr() <= tiny * tiny {
                 return Err(self.nearest_pole_error(omega_rad_s));
             }
             let l = M[r1 + k] / piv;
@@ -139,7 +142,7 @@ impl FrequencyResponder {
         }
         for i in (0..n).rev() {
             let piv = M[i * n + i];
-            if piv.norm() <= tiny {
+            if piv.norm_sqr() <= tiny * tiny {
                 return Err(self.nearest_pole_error(omega_rad_s));
             }
             for j in 0..m {
