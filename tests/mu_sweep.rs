@@ -7,7 +7,7 @@ use common::*;
 use faer::linalg::solvers::Solve;
 use hsv_synth::linalg::{c64, CMat, Tolerance};
 use hsv_synth::mu::{
-    mu_bounds, refine_peak, sweep, Block, BlockStructure, MuBounds, MuSettings, SweepResult,
+    mixed, mu_bounds, refine_peak, sweep, Block, BlockStructure, MuBounds, MuSettings, SweepResult,
     WarmStart,
 };
 
@@ -200,6 +200,45 @@ fn extrapolated_warm_start_is_closer_than_the_neighbour() {
     assert!(WarmStart::extrapolated(&b[0], &b[1], f64::NAN)
         .ahead
         .is_none());
+}
+
+/// A D–G search warm-started from the neighbouring frequency's central point (see
+/// `CentralPoint`) at 1000-point spacing needs fewer Newton steps than one started from
+/// the neighbour's optimum alone, and finds the same bound.
+#[test]
+fn warm_start_from_the_neighbours_center_saves_newton_steps() {
+    let s = BlockStructure::new(
+        [4, 2, 1]
+            .iter()
+            .map(|&r| Block::RealScalar { repeat: r })
+            .collect(),
+    )
+    .unwrap();
+    let sys = System::random(31, 6, &s);
+    let st = MuSettings::default();
+    let (w1, w2) = (0.8f64, 0.8 * 10f64.powf(3.0 / 999.0));
+    let b1 = mu_bounds(sys.q(w1).as_ref(), &s, &st, None).unwrap();
+    let c = b1
+        .center
+        .as_ref()
+        .expect("the D–G search kept a central point");
+    assert!(c.gap > 0.0 && c.gap <= st.centers.center_gap);
+    let q2 = sys.q(w2);
+    let warm = WarmStart::from(&b1);
+    let plain = WarmStart {
+        center: None,
+        ..warm.clone()
+    };
+    let dg = |w: &WarmStart| mixed::upper_mixed(q2.as_ref(), &s, &st, Some(w)).unwrap();
+    let (from_center, from_optimum) = (dg(&warm), dg(&plain));
+    let rel = (from_center.bound / from_optimum.bound - 1.0).abs();
+    assert!(rel < 1e-7, "bounds differ by {rel:e}");
+    assert!(
+        from_center.iterations < from_optimum.iterations,
+        "Newton steps: {} from the center, {} from the optimum",
+        from_center.iterations,
+        from_optimum.iterations
+    );
 }
 
 #[test]

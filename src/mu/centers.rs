@@ -83,6 +83,9 @@ pub struct CentersSettings {
     /// above a near-optimal v₀ throws its quality away, and from there the levels
     /// converge only linearly (about 11 Newton steps per decade).
     pub warm_start_gap: f64,
+    /// The path point kept for the next warm start: the first center whose relative gap
+    /// (λ_k − λ_max)/λ_max is at most this (default 1e-4; see [`CentralPoint`]).
+    pub center_gap: f64,
 }
 
 impl Default for CentersSettings {
@@ -98,6 +101,7 @@ impl Default for CentersSettings {
             newton_tol: 0.1,
             start_gap: 0.05,
             warm_start_gap: 1e-3,
+            center_gap: 1e-4,
         }
     }
 }
@@ -139,6 +143,7 @@ impl CentersSettings {
             (self.newton_tol, "newton_tol"),
             (self.start_gap, "start_gap"),
             (self.warm_start_gap, "warm_start_gap"),
+            (self.center_gap, "center_gap"),
         ] {
             if !(v.is_finite() && v > 0.0) {
                 return Err(bad(&format!("{what} must be finite and > 0")));
@@ -856,15 +861,14 @@ impl<'a> Gevp<'a> {
     }
 
     /// The method of centers from v0 (must satisfy the local constraints; G is shrunk
-    /// otherwise), with the first level `start_gap` (relative) above λ_max(v0). Returns the
-    /// best v found, λ_max there, Newton steps and status.
+    /// otherwise), with the first level `start_gap` (relative) above λ_max(v0).
     pub fn solve(
         &self,
         v0: Vec<f64>,
         st: &CentersSettings,
         start_gap: f64,
         stop_below: f64,
-    ) -> Result<(Vec<f64>, f64, usize, SolveStatus), MuError> {
+    ) -> Result<Solution, MuError> {
         let mut v = v0;
         self.normalize(&mut v);
         // shrink G until |G̃| ≤ γ holds strictly
@@ -905,6 +909,7 @@ impl<'a> Gevp<'a> {
         let m = self.m;
         let mut prev: Option<(Vec<f64>, f64)> = None;
         let mut work = NewtonWork::new();
+        let mut path_point = None;
         'outer: for _ in 0..st.max_outer {
             // a centering that cannot take a Newton step leaves v where it is; the level
             // update would then pinch λ onto λ_max(v) and fake convergence
@@ -978,6 +983,9 @@ impl<'a> Gevp<'a> {
                 break;
             }
             let gap = lam - l_new;
+            if centered && path_point.is_none() && gap > 0.0 && gap <= st.center_gap * l_new {
+                path_point = Some((v.clone(), gap / l_new));
+            }
             if centered && gap <= st.rel_tol * l_new.abs().max(1e-300) {
                 status = SolveStatus::Converged;
                 break;
@@ -1037,8 +1045,42 @@ impl<'a> Gevp<'a> {
             lam = lam_next;
         }
         let _ = lm;
-        Ok((best.0, best.1, newton, status))
+        Ok(Solution {
+            v: best.0,
+            newton,
+            status,
+            path_point,
+        })
     }
+}
+
+/// What [`Gevp::solve`] found.
+pub(crate) struct Solution {
+    /// The best v (lowest λ_max).
+    pub v: Vec<f64>,
+    /// Newton steps taken.
+    pub newton: usize,
+    pub status: SolveStatus,
+    /// The first center with relative gap ≤ `center_gap`, and that gap (see
+    /// [`CentralPoint`]).
+    pub path_point: Option<(Vec<f64>, f64)>,
+}
+
+/// A point on a solve's path of centers, kept for the next warm start: X = DᴴD (one block
+/// per structure block) and G (D–G only, in Q's units: the LMI
+/// Qᴴ X Q + j(G Q − Qᴴ G) ⪯ λ X) at the analytic center of the level λ = λ_max (1 + gap).
+///
+/// Why: a warm start from the neighbour's optimum lies on the boundary of its level set,
+/// and the method of centers first spends ~20 Newton steps moving away from it (the first
+/// centerings, on a 23×23 `[11,1,1,5,5]` sweep at 1000-point spacing). The neighbour's
+/// center at a small gap is nearly central for the new point at the same relative gap, so
+/// the search starts there with its first centering almost done.
+#[derive(Debug, Clone)]
+pub struct CentralPoint {
+    pub x: Vec<CMat>,
+    pub g: Option<Vec<CMat>>,
+    /// (λ_k − λ_max)/λ_max at the point, λ = β².
+    pub gap: f64,
 }
 
 fn logdet(l: &CMat) -> f64 {

@@ -362,6 +362,7 @@ pub(crate) fn optimize(
             g: None,
             iterations,
             status,
+            center: None,
         },
         scaled,
         factors: rs,
@@ -467,12 +468,12 @@ fn optimize_centers(
     let qs = q.to_owned() * faer::Scale(c64::new(1.0 / b0, 0.0));
     let gevp = Gevp::new(qs.as_ref(), s, false, st.g_bound);
     let x0: Vec<CMat> = r0.iter().map(|r| r.adjoint() * r).collect();
-    let (v, _, iterations, status) =
-        match gevp.solve(gevp.pack(&x0, None), st, gap, f64::NEG_INFINITY) {
-            Ok(r) => r,
-            Err(_) => return Ok(None),
-        };
-    let (x, _) = gevp.unpack(&v);
+    let sol = match gevp.solve(gevp.pack(&x0, None), st, gap, f64::NEG_INFINITY) {
+        Ok(r) => r,
+        Err(_) => return Ok(None),
+    };
+    let (iterations, status) = (sol.newton, sol.status);
+    let (x, _) = gevp.unpack(&sol.v);
     let rs: Option<Vec<CMat>> = x.iter().map(centers::factor_of_gram).collect();
     let Some(rs) = rs else { return Ok(None) };
     let mut rs = normalized(rs);
@@ -492,6 +493,7 @@ fn optimize_centers(
     }
     Ok(Some(DOptimum {
         bound: UpperBound {
+            center: None,
             bound,
             d,
             g: None,

@@ -781,6 +781,7 @@ pub fn lmi_bound(
     });
     Ok(LmiBound {
         upper: UpperBound {
+            center: None,
             bound,
             d,
             g,

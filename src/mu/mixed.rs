@@ -21,7 +21,7 @@
 use faer::{c64, MatRef};
 
 use super::bfgs::{self, BfgsSettings};
-use super::centers::Gevp;
+use super::centers::{CentralPoint, Gevp};
 use super::dscale::{add_outer_diff, upper_inverse, DOptimum, DParam};
 use super::kernels;
 use super::scaling::{self, GScalings, Scalings};
@@ -324,11 +324,32 @@ fn upper_mixed_centers(
             gap = st.warm_gap(lw, c.proved);
         }
     }
-    let (v, _, iterations, status) = match gevp.solve(v0, st, gap, -settings.mixed.zero_margin) {
+    // the neighbour's central point, if its first level is no higher: it starts nearly
+    // centred, where the optimum above would first be moved off its boundary
+    if let Some(c) = warm.and_then(|w| w.center.as_ref()) {
+        if let Some(vc) = central_start(&gevp, s, &gp, c, beta_c) {
+            let lc = gevp.lambda_max(&vc)?;
+            if lc * (1.0 + c.gap) <= l0 * (1.0 + gap) {
+                v0 = vc;
+                gap = c.gap;
+            }
+        }
+    }
+    let sol = match gevp.solve(v0, st, gap, -settings.mixed.zero_margin) {
         Ok(r) => r,
         Err(_) => return Ok(None),
     };
-    let (x, g) = gevp.unpack(&v);
+    let (iterations, status) = (sol.newton, sol.status);
+    let center = sol.path_point.map(|(vc, gap)| {
+        let (x, g) = gevp.unpack(&vc);
+        let in_q = faer::Scale(c64::new(beta_c, 0.0));
+        CentralPoint {
+            x,
+            g: Some(g.iter().map(|m| m * in_q).collect()),
+            gap,
+        }
+    });
+    let (x, g) = gevp.unpack(&sol.v);
     let rs: Option<Vec<CMat>> = x.iter().map(super::centers::factor_of_gram).collect();
     let Some(rs) = rs else { return Ok(None) };
     // G̃ (invariant under the common scaling of X and G), in Q's units
@@ -342,7 +363,35 @@ fn upper_mixed_centers(
         .iter()
         .map(|r| r * faer::Scale(c64::new(1.0 / c, 0.0)))
         .collect();
-    Ok(Some(certificate(q, s, &gp, d, gprime, iterations, status)?))
+    Ok(Some(UpperBound {
+        center,
+        ..certificate(q, s, &gp, d, gprime, iterations, status)?
+    }))
+}
+
+/// The central point `c` as unknowns of `gevp` (on Q/β_c), None unless it has the
+/// structure's shapes and satisfies the local constraints.
+fn central_start(
+    gevp: &Gevp<'_>,
+    s: &BlockStructure,
+    gp: &GParam,
+    c: &CentralPoint,
+    beta_c: f64,
+) -> Option<Vec<f64>> {
+    let to_units = faer::Scale(c64::new(1.0 / beta_c, 0.0));
+    let g: Vec<CMat> = c.g.as_ref()?.iter().map(|m| m * to_units).collect();
+    // X has D's block shapes
+    let shaped = (Scalings {
+        blocks: c.x.clone(),
+    })
+    .check(s)
+    .is_ok()
+        && gp.fits(&GScalings { blocks: g.clone() });
+    if !shaped {
+        return None;
+    }
+    let v = gevp.pack(&c.x, Some(&g));
+    (v.iter().all(|x| x.is_finite()) && gevp.locals_ok(&v)).then_some(v)
 }
 
 /// γ covers the warm candidates' |G̃| with this margin (see `upper_mixed_centers`).
@@ -418,6 +467,7 @@ fn certificate(
         .map(|(m, &(bi, _, _))| scaling::congruence(&dsc.blocks[bi], m))
         .collect();
     Ok(UpperBound {
+        center: None,
         bound,
         d: dsc,
         g: Some(GScalings { blocks: g_lmi }),

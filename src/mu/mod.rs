@@ -36,7 +36,7 @@ use std::time::Instant;
 use faer::{c64, MatRef};
 
 pub use bfgs::BfgsSettings;
-pub use centers::CentersSettings;
+pub use centers::{CentersSettings, CentralPoint};
 pub use dscale::DScaleSettings;
 pub use error::MuError;
 pub use lower::{LowerBound, LowerSettings};
@@ -71,6 +71,9 @@ pub struct UpperBound {
     pub g: Option<GScalings>,
     pub iterations: usize,
     pub status: SolveStatus,
+    /// A point on the search's path of centers, for the next warm start (D–G by the
+    /// method of centers only).
+    pub center: Option<CentralPoint>,
 }
 
 /// Everything a caller may pass from a previous solve (e.g. the neighbouring frequency).
@@ -89,6 +92,9 @@ pub struct WarmStart {
     pub upper: Option<f64>,
     /// The bound `d_complex` proved where it was computed.
     pub upper_complex: Option<f64>,
+    /// A central point of the previous D–G search: that search starts there when its first
+    /// level is no higher than from the other candidates (see [`CentralPoint`]).
+    pub center: Option<CentralPoint>,
     /// Further candidates of the same kind, predicted for the new point (see
     /// [`WarmStart::extrapolated`]); each search starts from the best candidate.
     pub ahead: Option<Box<WarmStart>>,
@@ -103,6 +109,7 @@ impl From<&MuBounds> for WarmStart {
             perturbation: b.perturbation.clone(),
             upper: Some(b.upper),
             upper_complex: Some(b.upper_complex),
+            center: b.center.clone(),
             ahead: None,
         }
     }
@@ -202,6 +209,8 @@ pub struct MuBounds {
     /// Whether `upper` is a genuine D–G bound (true only for structures with real blocks
     /// and the mixed bound enabled).
     pub mixed_bound: bool,
+    /// A point on the D–G search's path of centers, for the next warm start.
+    pub center: Option<CentralPoint>,
     pub status: MuStatus,
     pub solve_time_s: f64,
 }
@@ -344,6 +353,7 @@ pub fn mu_bounds(
         )?;
         (lb.bound, lb.perturbation, lb.status)
     };
+    let center = mixed.as_ref().and_then(|m| m.center.clone());
     let (upper, d, g, mixed_bound, mixed_status) = match mixed {
         Some(m) if m.bound <= cplx.bound => (m.bound, m.d, m.g, true, m.status),
         Some(m) => (cplx.bound, cplx.d.clone(), None, true, m.status),
@@ -361,6 +371,7 @@ pub fn mu_bounds(
         g,
         d_complex: cplx.d.clone(),
         mixed_bound,
+        center,
         status: MuStatus {
             lower: lower_status,
             upper_complex: cplx.status,

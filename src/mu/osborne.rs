@@ -119,6 +119,7 @@ pub fn osborne(
     let dsc = Scalings::from_diagonal(s, &d);
     let m = dsc.apply(q, s)?;
     Ok(UpperBound {
+        center: None,
         bound: kernels::sigma_max_value(m.as_ref())?,
         d: dsc,
         g: None,

@@ -161,6 +161,7 @@ pub fn perron(
     let a = block_norms(q, s)?;
     if a.iter().all(|v| *v == 0.0) {
         return Ok(UpperBound {
+            center: None,
             bound: 0.0,
             d: Scalings::identity(s),
             g: None,
@@ -171,6 +172,7 @@ pub fn perron(
     let pv = perron_vectors(&a, k, st);
     let d: Vec<f64> = (0..k).map(|i| (pv.y[i] / pv.x[i]).sqrt()).collect();
     Ok(UpperBound {
+        center: None,
         bound: (pv.alpha * pv.beta).sqrt(),
         d: Scalings::from_diagonal(s, &d),
         g: None,
