@@ -3,7 +3,8 @@
 //! `lmi` compares the D–G bound of each method with the clarabel LMI optimum on (1).
 //! Environment: `MU_UPPER=bfgs|centers` picks the upper-bound method (default: the
 //! crate's default), `RAYON_NUM_THREADS` the pool size, `MU_TAKE=K` keeps only the first K
-//! frequencies of (2)'s grid (its spacing unchanged, for shorter timing runs).
+//! frequencies of (2)'s grid (its spacing unchanged, for shorter timing runs),
+//! `MU_SKIP_LOWER=1` leaves the lower bound out.
 //!
 //! (1) a random 23×23 complex Q with real blocks [11, 1, 1, 5, 5]: all bounds, cold;
 //! (2) Q(jω) = C (jωI − A)⁻¹ B + D, random stable A (n = 10), N_FREQ (default 1000)
@@ -55,6 +56,7 @@ fn settings() -> MuSettings {
     if let Some(v) = env("MU_GAP") {
         st.centers.start_gap = v;
     }
+    st.skip_lower = std::env::var("MU_SKIP_LOWER").is_ok();
     st
 }
 

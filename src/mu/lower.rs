@@ -388,44 +388,116 @@ fn dir_from_delta(delta: &CMat, s: &BlockStructure) -> Result<Dir, MuError> {
 }
 
 /// The tracked eigenvalue of MΔ₀ with its derivatives with respect to the parameters
-/// (δ_i for real blocks, the phase θ_i for complex ones).
+/// (δ_i for real blocks, the phase θ_i for complex ones), and its right and left
+/// eigenvectors x, y (unit length).
 struct Tracked {
     lambda: c64,
     grad: Vec<c64>,
+    x: Vec<c64>,
+    y: Vec<c64>,
 }
 
+/// Inverse-iteration steps tried before [`track`] falls back to the full
+/// eigen-decomposition.
+const INVERSE_STEPS: usize = 3;
+
+/// The eigentriple (λ, x, y) of `a` nearest σ by inverse iteration from the right and left
+/// vectors x₀, y₀ of a nearby matrix, λ = yᴴ a x / yᴴ x; None unless both residuals
+/// ‖a x − λ x‖, ‖aᴴ y − λ̄ y‖ fell to 16 ε ‖a‖_F within [`INVERSE_STEPS`] steps.
+fn nearest_eigentriple(
+    a: &CMat,
+    sigma: c64,
+    x0: &[c64],
+    y0: &[c64],
+) -> Option<(c64, Vec<c64>, Vec<c64>)> {
+    use faer::linalg::solvers::Solve;
+    let n = a.nrows();
+    let mut shifted = a.clone();
+    for i in 0..n {
+        shifted[(i, i)] -= sigma;
+    }
+    let lu = shifted.partial_piv_lu();
+    let unit = |v: &mut CMat| {
+        let nv = v.norm_l2();
+        (nv > 0.0 && nv.is_finite()).then(|| *v = &*v * faer::Scale(c64::new(1.0 / nv, 0.0)))
+    };
+    let mut x = CMat::from_fn(n, 1, |i, _| x0[i]);
+    let mut y = CMat::from_fn(n, 1, |i, _| y0[i]);
+    let tol = 16.0 * f64::EPSILON * a.norm_l2();
+    for _ in 0..INVERSE_STEPS {
+        lu.solve_in_place(x.as_mut());
+        lu.solve_adjoint_in_place(y.as_mut());
+        unit(&mut x)?;
+        unit(&mut y)?;
+        let ax = a * &x;
+        let yx = (y.adjoint() * &x)[(0, 0)];
+        if yx.norm() < f64::MIN_POSITIVE {
+            return None;
+        }
+        let lambda = (y.adjoint() * &ax)[(0, 0)] / yx;
+        let right = (&ax - &x * faer::Scale(lambda)).norm_l2();
+        let left = (a.adjoint() * &y - &y * faer::Scale(lambda.conj())).norm_l2();
+        if right <= tol && left <= tol {
+            let col = |v: &CMat| (0..n).map(|i| v[(i, 0)]).collect();
+            return Some((lambda, col(&x), col(&y)));
+        }
+    }
+    None
+}
+
+/// The eigenvalue of MΔ₀ nearest `target` (else the one farthest right of the imaginary
+/// axis's neighbourhood, by Re λ − |Im λ|), by inverse iteration from `near`'s eigenvectors
+/// when given and it converges, by the full eigen-decomposition otherwise.
 fn track(
     m: MatRef<'_, c64>,
     s: &BlockStructure,
     dir: &Dir,
     target: Option<c64>,
+    near: Option<&Tracked>,
 ) -> Result<Option<Tracked>, MuError> {
     let d0 = dir.matrix(s);
     let a = m * &d0;
-    let e = kernels::eig_lr(a.as_ref())?;
-    let n = e.values.len();
-    let vmax = e.values.iter().map(|z| z.norm()).fold(0.0, f64::max);
-    if vmax == 0.0 {
-        return Ok(None);
-    }
-    let idx = match target {
-        Some(t) => (0..n)
-            .min_by(|&i, &j| {
-                (e.values[i] - t)
-                    .norm()
-                    .total_cmp(&(e.values[j] - t).norm())
-            })
-            .unwrap(),
-        None => (0..n)
-            .max_by(|&i, &j| {
-                let sc = |z: c64| z.re.abs() - z.im.abs();
-                sc(e.values[i]).total_cmp(&sc(e.values[j]))
-            })
-            .unwrap(),
+    let n = a.nrows();
+    let inverse = match (target, near) {
+        (Some(t), Some(p)) => nearest_eigentriple(&a, t, &p.x, &p.y),
+        _ => None,
     };
-    let lambda = e.values[idx];
-    let x: Vec<c64> = (0..n).map(|i| e.right[(i, idx)]).collect();
-    let y: Vec<c64> = (0..n).map(|i| e.left[(i, idx)]).collect();
+    let (lambda, x, y) = match inverse {
+        Some(found) => found,
+        None => {
+            let e = kernels::eig_lr(a.as_ref())?;
+            let vmax = e.values.iter().map(|z| z.norm()).fold(0.0, f64::max);
+            if vmax == 0.0 {
+                return Ok(None);
+            }
+            let idx = match target {
+                Some(t) => (0..n)
+                    .min_by(|&i, &j| {
+                        (e.values[i] - t)
+                            .norm()
+                            .total_cmp(&(e.values[j] - t).norm())
+                    })
+                    .unwrap(),
+                None => (0..n)
+                    .max_by(|&i, &j| {
+                        let sc = |z: c64| z.re.abs() - z.im.abs();
+                        sc(e.values[i]).total_cmp(&sc(e.values[j]))
+                    })
+                    .unwrap(),
+            };
+            let unit = |v: Vec<c64>| {
+                let nv = norm(&v);
+                v.into_iter()
+                    .map(|z| z * (1.0 / nv.max(f64::MIN_POSITIVE)))
+                    .collect::<Vec<c64>>()
+            };
+            (
+                e.values[idx],
+                unit((0..n).map(|i| e.right[(i, idx)]).collect()),
+                unit((0..n).map(|i| e.left[(i, idx)]).collect()),
+            )
+        }
+    };
     let denom: c64 = y.iter().zip(&x).map(|(yi, xi)| yi.conj() * xi).sum();
     if denom.norm() < f64::MIN_POSITIVE {
         return Ok(None);
@@ -453,7 +525,7 @@ fn track(
             }
         })
         .collect();
-    Ok(Some(Tracked { lambda, grad }))
+    Ok(Some(Tracked { lambda, grad, x, y }))
 }
 
 /// Move the direction by `step` (δ's added, phases rotated), then renormalise.
@@ -507,15 +579,18 @@ fn restore(
     s: &BlockStructure,
     mut dir: Dir,
     mut target: Option<c64>,
+    near: Option<&Tracked>,
     st: &LowerSettings,
     evals: &mut usize,
 ) -> Result<Option<(Dir, Tracked, Vec<f64>)>, MuError> {
     let mut prev_rel = f64::INFINITY;
     let mut slow = 0;
     let mut total = vec![0.0; s.len()];
+    // the eigenvectors of the last matrix: each Newton step changes it a little
+    let mut last: Option<Tracked> = None;
     for _ in 0..=st.restore_max_iter {
         *evals += 1;
-        let Some(t) = track(m, s, &dir, target)? else {
+        let Some(t) = track(m, s, &dir, target, last.as_ref().or(near))? else {
             return Ok(None);
         };
         if t.lambda.re < 0.0 {
@@ -523,6 +598,8 @@ fn restore(
             dir = flipped(&dir);
             target = Some(-t.lambda);
             total.iter_mut().for_each(|v| *v = 0.0);
+            // −MΔ₀ has the same eigenvectors
+            last = Some(t);
             continue;
         }
         let rel = t.lambda.im.abs() / t.lambda.norm();
@@ -560,6 +637,7 @@ fn restore(
         dir = moved(&dir, s, &step);
         total.iter_mut().zip(&step).for_each(|(a, b)| *a += b);
         target = Some(pred);
+        last = Some(t);
     }
     Ok(None)
 }
@@ -580,7 +658,7 @@ fn real_ascent(
     st: &LowerSettings,
     evals: &mut usize,
 ) -> Result<Option<(Dir, f64)>, MuError> {
-    let Some((mut dir, mut t, _)) = restore(m, s, dir, None, st, evals)? else {
+    let Some((mut dir, mut t, _)) = restore(m, s, dir, None, None, st, evals)? else {
         return Ok(None);
     };
     let n = s.len();
@@ -648,7 +726,7 @@ fn real_ascent(
             let step: Vec<f64> = d.iter().map(|x| x * sc).collect();
             let trial = moved(&dir, s, &step);
             let pred = t.lambda + t.grad.iter().zip(&step).map(|(g, dx)| g * *dx).sum::<c64>();
-            if let Some((nd, nt, corr)) = restore(m, s, trial, Some(pred), st, evals)? {
+            if let Some((nd, nt, corr)) = restore(m, s, trial, Some(pred), Some(&t), st, evals)? {
                 if nt.lambda.re > t.lambda.re {
                     let gain = (nt.lambda.re - t.lambda.re) / t.lambda.re;
                     // BFGS on −L with the new multiplier in both gradients
