@@ -35,9 +35,6 @@
 //! Only the returned X and G matter: the callers recompute the bound from them
 //! (σ̄(D Q D⁻¹) by SVD, or λ_max of the congruent D–G matrix), never use λ_k.
 
-/// A constraint term with λ folded in: (coefficient, which left/right factor, row, col).
-type EffectiveTerm = (c64, bool, bool, usize, usize);
-
 use faer::dyn_stack::{MemBuffer, MemStack};
 use faer::{c64, Mat, MatRef, Par};
 
@@ -162,6 +159,17 @@ struct Term {
     v: bool,
     x: usize,
     y: usize,
+}
+
+impl Term {
+    /// The coefficient at level λ.
+    fn at(&self, lam: f64) -> c64 {
+        if self.lam {
+            self.coef * lam
+        } else {
+            self.coef
+        }
+    }
 }
 
 /// The terms of a whole r×r block of unknowns: entry (a, b) has terms
@@ -620,30 +628,12 @@ impl<'a> Gevp<'a> {
         let hh = &mut work.hh;
         hh.clear();
         hh.resize(m * m, Z);
-        // effective coefficients with λ folded in
-        let eff: Vec<Vec<EffectiveTerm>> = self
-            .terms
-            .iter()
-            .map(|ts| {
-                ts.iter()
-                    .map(|t| {
-                        (
-                            if t.lam { t.coef * lam } else { t.coef },
-                            t.u,
-                            t.v,
-                            t.x,
-                            t.y,
-                        )
-                    })
-                    .collect()
-            })
-            .collect();
-        for e in 0..m {
+        for (g, ts) in gh.iter_mut().zip(&self.terms) {
             let mut acc = Z;
-            for &(c, u, vv, x, y) in &eff[e] {
-                acc += c * mat(vv, u)[(y, x)];
+            for t in ts {
+                acc += t.at(lam) * mat(t.v, t.u)[(t.y, t.x)];
             }
-            gh[e] = -acc * w;
+            *g = -acc * w;
         }
         // the S part group pair by group pair: on two scalar groups the terms are
         // Kronecker products of sub-blocks of M(v, u)
@@ -655,9 +645,12 @@ impl<'a> Gevp<'a> {
                     for e in ga.off..ga.off + ga.r * ga.r {
                         for f in gb.off..gb.off + gb.r * gb.r {
                             let mut acc = Z;
-                            for &(c, u, vv, x, y) in &eff[e] {
-                                for &(c2, u2, v2, x2, y2) in &eff[f] {
-                                    acc += c * c2 * mat(vv, u2)[(y, x2)] * mat(v2, u)[(y2, x)];
+                            for t in &self.terms[e] {
+                                for t2 in &self.terms[f] {
+                                    acc += t.at(lam)
+                                        * t2.at(lam)
+                                        * mat(t.v, t2.u)[(t.y, t2.x)]
+                                        * mat(t2.v, t.u)[(t2.y, t.x)];
                                 }
                             }
                             hh[e * m + f] = acc * w;
