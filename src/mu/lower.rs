@@ -389,7 +389,7 @@ fn dir_from_delta(delta: &CMat, s: &BlockStructure) -> Result<Dir, MuError> {
 
 /// The tracked eigenvalue of MΔ₀ with its derivatives with respect to the parameters
 /// (δ_i for real blocks, the phase θ_i for complex ones), and its right and left
-/// eigenvectors x, y (unit length).
+/// eigenvectors x, y.
 struct Tracked {
     lambda: c64,
     grad: Vec<c64>,
@@ -445,9 +445,9 @@ fn nearest_eigentriple(
     None
 }
 
-/// The eigenvalue of MΔ₀ nearest `target` (else the one farthest right of the imaginary
-/// axis's neighbourhood, by Re λ − |Im λ|), by inverse iteration from `near`'s eigenvectors
-/// when given and it converges, by the full eigen-decomposition otherwise.
+/// The eigenvalue of MΔ₀ nearest `target` (without one, the largest by |Re λ| − |Im λ|):
+/// by inverse iteration from `near`'s eigenvectors when both are given and it converges,
+/// else from the full eigen-decomposition.
 fn track(
     m: MatRef<'_, c64>,
     s: &BlockStructure,
@@ -485,16 +485,10 @@ fn track(
                     })
                     .unwrap(),
             };
-            let unit = |v: Vec<c64>| {
-                let nv = norm(&v);
-                v.into_iter()
-                    .map(|z| z * (1.0 / nv.max(f64::MIN_POSITIVE)))
-                    .collect::<Vec<c64>>()
-            };
             (
                 e.values[idx],
-                unit((0..n).map(|i| e.right[(i, idx)]).collect()),
-                unit((0..n).map(|i| e.left[(i, idx)]).collect()),
+                (0..n).map(|i| e.right[(i, idx)]).collect(),
+                (0..n).map(|i| e.left[(i, idx)]).collect(),
             )
         }
     };
