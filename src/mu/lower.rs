@@ -411,35 +411,41 @@ fn nearest_eigentriple(
     y0: &[c64],
 ) -> Option<(c64, Vec<c64>, Vec<c64>)> {
     use faer::linalg::solvers::Solve;
+    use faer::MatMut;
     let n = a.nrows();
     let mut shifted = a.clone();
     for i in 0..n {
         shifted[(i, i)] -= sigma;
     }
     let lu = shifted.partial_piv_lu();
-    let unit = |v: &mut CMat| {
-        let nv = v.norm_l2();
-        (nv > 0.0 && nv.is_finite()).then(|| *v = &*v * faer::Scale(c64::new(1.0 / nv, 0.0)))
+    let dot = |u: &[c64], v: &[c64]| -> c64 { u.iter().zip(v).map(|(p, q)| p.conj() * q).sum() };
+    let unit = |v: &mut [c64]| {
+        let nv = norm(v);
+        (nv > 0.0 && nv.is_finite()).then(|| v.iter_mut().for_each(|z| *z *= 1.0 / nv))
     };
-    let mut x = CMat::from_fn(n, 1, |i, _| x0[i]);
-    let mut y = CMat::from_fn(n, 1, |i, _| y0[i]);
+    // ‖a v − λ v‖ given a v
+    let residual = |av: &[c64], v: &[c64], l: c64| {
+        av.iter()
+            .zip(v)
+            .map(|(p, q)| (p - q * l).norm_sqr())
+            .sum::<f64>()
+            .sqrt()
+    };
+    let (mut x, mut y) = (x0.to_vec(), y0.to_vec());
     let tol = 16.0 * f64::EPSILON * a.norm_l2();
     for _ in 0..INVERSE_STEPS {
-        lu.solve_in_place(x.as_mut());
-        lu.solve_adjoint_in_place(y.as_mut());
+        lu.solve_in_place(MatMut::from_column_major_slice_mut(&mut x, n, 1));
+        lu.solve_adjoint_in_place(MatMut::from_column_major_slice_mut(&mut y, n, 1));
         unit(&mut x)?;
         unit(&mut y)?;
-        let ax = a * &x;
-        let yx = (y.adjoint() * &x)[(0, 0)];
+        let (ax, ahy) = (matvec(a.as_ref(), &x), matvec_adj(a.as_ref(), &y));
+        let yx = dot(&y, &x);
         if yx.norm() < f64::MIN_POSITIVE {
             return None;
         }
-        let lambda = (y.adjoint() * &ax)[(0, 0)] / yx;
-        let right = (&ax - &x * faer::Scale(lambda)).norm_l2();
-        let left = (a.adjoint() * &y - &y * faer::Scale(lambda.conj())).norm_l2();
-        if right <= tol && left <= tol {
-            let col = |v: &CMat| (0..n).map(|i| v[(i, 0)]).collect();
-            return Some((lambda, col(&x), col(&y)));
+        let lambda = dot(&y, &ax) / yx;
+        if residual(&ax, &x, lambda) <= tol && residual(&ahy, &y, lambda.conj()) <= tol {
+            return Some((lambda, x, y));
         }
     }
     None
