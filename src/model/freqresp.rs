@@ -91,7 +91,7 @@ impl FrequencyResponder {
             return Err(ModelError::BadFrequency { omega_rad_s });
         }
         let s = c64::new(0.0, omega_rad_s);
-        // squared moduli throughout: hypot made up a third of the cost of `eval` (the
+        // squared moduli throughout: hypot made up about a quarter of the cost of `eval` (the
         // additive bounds call it 200 × 500 times per source)
         for &p in &self.poles {
             let near = self.pole_tolerance * p.norm_sqr().sqrt().max(1.0);
