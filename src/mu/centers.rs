@@ -601,15 +601,8 @@ impl<'a> Gevp<'a> {
     }
 
     /// Gradient of Φ at v and Φ(v) itself (the line search's reference, from the same
-    /// factorizations), and its Hessian into `work.h` (dense row-major m×m, upper triangle
-    /// only), or None outside the domain.
-    fn derivatives(
-        &self,
-        v: &[f64],
-        lam: f64,
-        w: f64,
-        work: &mut NewtonWork,
-    ) -> Option<(Vec<f64>, f64)> {
+    /// factorizations), with what the second derivatives need; None outside the domain.
+    fn gradient(&self, v: &[f64], lam: f64, w: f64) -> Option<(Vec<f64>, f64, Curvature)> {
         let m = self.m;
         let z = self.elementary(v);
         let ls = chol(self.s_matrix(&z, lam))?;
@@ -617,24 +610,52 @@ impl<'a> Gevp<'a> {
         let n = ls.nrows();
         let mut wm = CMat::from_fn(n, n, |i, j| if i == j { c64::new(1.0, 0.0) } else { Z });
         chol_solve(&ls, &mut wm);
-        let wqh = &wm * self.q.adjoint();
-        // W is Hermitian: Q W = (W Qᴴ)ᴴ
-        let qw = wqh.adjoint().to_owned();
-        let qwqh = self.q * &wqh;
-        // M(v, u) = V W U
-        let mats = [&wm, &wqh, &qw, &qwqh];
-        let mat = |v: bool, u: bool| mats[(v as usize) * 2 + u as usize];
+        let mats = self.products(wm);
         let mut gh = vec![Z; m];
-        let hh = &mut work.hh;
-        hh.clear();
-        hh.resize(m * m, Z);
         for (g, ts) in gh.iter_mut().zip(&self.terms) {
             let mut acc = Z;
             for t in ts {
-                acc += t.at(lam) * mat(t.v, t.u)[(t.y, t.x)];
+                acc += t.at(lam) * mats.at(t.v, t.u)[(t.y, t.x)];
             }
             *g = -acc * w;
         }
+        let mut local_inv = Vec::with_capacity(self.locals.len());
+        for l in &self.locals {
+            let lc = chol(self.local_matrix(l, &z))?;
+            phi -= logdet(&lc);
+            let d = l.dim;
+            let mut y = CMat::from_fn(d, d, |i, j| if i == j { c64::new(1.0, 0.0) } else { Z });
+            chol_solve(&lc, &mut y);
+            for &(o, k) in &l.parts {
+                for a in 0..d {
+                    for b in 0..d {
+                        gh[o + a * d + b] -= y[(b, a)] * k;
+                    }
+                }
+            }
+            local_inv.push(y);
+        }
+        let g: Vec<f64> = self.pmap.iter().map(|pm| pm.pick(&gh).re).collect();
+        Some((g, phi, Curvature { mats, local_inv }))
+    }
+
+    /// [T, T Qᴴ, Q T, Q T Qᴴ] of a Hermitian T.
+    fn products(&self, t: CMat) -> Products {
+        let tqh = &t * self.q.adjoint();
+        // T is Hermitian: Q T = (T Qᴴ)ᴴ
+        let qt = tqh.adjoint().to_owned();
+        let qtqh = self.q * &tqh;
+        Products([t, tqh, qt, qtqh])
+    }
+
+    /// The Hessian of Φ at the point of `cur` into `work.h` (dense row-major m×m, upper
+    /// triangle only).
+    fn hessian(&self, cur: &Curvature, lam: f64, w: f64, work: &mut NewtonWork) {
+        let m = self.m;
+        let mat = |v: bool, u: bool| cur.mats.at(v, u);
+        let hh = &mut work.hh;
+        hh.clear();
+        hh.resize(m * m, Z);
         // the S part group pair by group pair: on two scalar groups the terms are
         // Kronecker products of sub-blocks of M(v, u)
         let ng = self.groups.len();
@@ -696,27 +717,17 @@ impl<'a> Gevp<'a> {
                 }
             }
         }
-        for l in &self.locals {
-            let lc = chol(self.local_matrix(l, &z))?;
-            phi -= logdet(&lc);
+        for (l, y) in self.locals.iter().zip(&cur.local_inv) {
             let d = l.dim;
-            let mut y = CMat::from_fn(d, d, |i, j| if i == j { c64::new(1.0, 0.0) } else { Z });
-            chol_solve(&lc, &mut y);
             // ∂²(−ln det C)/∂z_ab ∂z_cd = Y_bc Y_da (Y = C⁻¹), the same for every pair of
             // parts up to the product of their coefficients
             let kron: Vec<c64> = (0..d * d)
                 .flat_map(|ab| {
                     let (a, b) = (ab / d, ab % d);
-                    let y = &y;
                     (0..d * d).map(move |cd| y[(b, cd / d)] * y[(cd % d, a)])
                 })
                 .collect();
             for &(o, k) in &l.parts {
-                for a in 0..d {
-                    for b in 0..d {
-                        gh[o + a * d + b] -= y[(b, a)] * k;
-                    }
-                }
                 for &(o2, k2) in &l.parts {
                     let kk = k * k2;
                     for ab in 0..d * d {
@@ -728,7 +739,6 @@ impl<'a> Gevp<'a> {
                 }
             }
         }
-        let g: Vec<f64> = self.pmap.iter().map(|pm| pm.pick(&gh).re).collect();
         let h = &mut work.h;
         h.clear();
         h.resize(m * m, 0.0);
@@ -765,7 +775,6 @@ impl<'a> Gevp<'a> {
                 }
             }
         }
-        Some((g, phi))
     }
 
     /// Real unknowns of X blocks (one per structure block; 1×1 for a full block) and G
@@ -916,10 +925,11 @@ impl<'a> Gevp<'a> {
                     break 'outer;
                 }
                 newton += 1;
-                let Some((g, phi0)) = self.derivatives(&v, lam, w, &mut work) else {
+                let Some((g, phi0, cur)) = self.gradient(&v, lam, w) else {
                     centering_failed = true;
                     break;
                 };
+                self.hessian(&cur, lam, w, &mut work);
                 let Some(hs) = ScaledCholesky::new(&work.h, m, &mut work.chol, &mut work.ridge_at)
                 else {
                     centering_failed = true;
@@ -1045,6 +1055,22 @@ impl<'a> Gevp<'a> {
             path_point,
         })
     }
+}
+
+/// V T U for U ∈ {I, Qᴴ}, V ∈ {I, Q} of a Hermitian T: [T, T Qᴴ, Q T, Q T Qᴴ].
+struct Products([CMat; 4]);
+
+impl Products {
+    fn at(&self, v: bool, u: bool) -> &CMat {
+        &self.0[(v as usize) * 2 + u as usize]
+    }
+}
+
+/// What the barrier's second derivatives at a point need from its first: the products of
+/// W = S⁻¹, and C_i⁻¹ of every local constraint.
+struct Curvature {
+    mats: Products,
+    local_inv: Vec<CMat>,
 }
 
 /// What [`Gevp::solve`] found.
