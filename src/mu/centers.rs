@@ -32,6 +32,13 @@
 //! elementary matrix, so tr(W ∂S_p W ∂S_q) = Σ c c' (V W U')[y, x'] (V' W U)[y', x] reads
 //! entries of W = S⁻¹, W Qᴴ, Q W and Q W Qᴴ: O(m²) for m unknowns after O(n³).
 //!
+//! Most Newton steps neither assemble nor factor H (O(m²) and O(m³)): consecutive Hessians
+//! are alike, so the step is found by projected conjugate gradients preconditioned with the
+//! last factored H, each iteration one product H d = w tr(∂S_p W S(d) W) + (local parts),
+//! read off like the gradient in O(n³ + m). H is assembled and factored anew only when
+//! [`PCG_MAX_ITER`] iterations do not reduce the preconditioned residual by [`PCG_TOL`]
+//! (an inexact Newton method; the line search and the decrement test are unchanged).
+//!
 //! Only the returned X and G matter: the callers recompute the bound from them
 //! (σ̄(D Q D⁻¹) by SVD, or λ_max of the congruent D–G matrix), never use λ_k.
 
@@ -228,6 +235,8 @@ struct Local {
 /// The GEVP of one Q and structure.
 pub(crate) struct Gevp<'a> {
     q: MatRef<'a, c64>,
+    /// Q row-major (row y at y·ncols), for the row updates of `s_matrix`
+    q_rows: Vec<c64>,
     s: &'a BlockStructure,
     /// per structure block: offset of X_i's unknowns
     x_off: Vec<usize>,
@@ -464,6 +473,9 @@ impl<'a> Gevp<'a> {
         }
         Self {
             q,
+            q_rows: (0..q.nrows())
+                .flat_map(|y| (0..q.ncols()).map(move |k| q[(y, k)]))
+                .collect(),
             s,
             x_off,
             g_blocks,
@@ -500,44 +512,51 @@ impl<'a> Gevp<'a> {
     /// Qᴴ (B_qq Q) is a dense product.
     fn s_matrix(&self, z: &[c64], lam: f64) -> CMat {
         let (nr, nc) = (self.q.nrows(), self.q.ncols());
-        let q = self.q;
+        let q_row = |y: usize| &self.q_rows[y * nc..(y + 1) * nc];
         let mut s = CMat::zeros(nc, nc);
-        let mut bqq_q = CMat::zeros(nr, nc);
+        // row-major: the rows of B_iq Q (added to S at the end), and of B_qq Q
+        let mut biq_q = vec![Z; nc * nc];
+        let mut bqq_q = vec![Z; nr * nc];
         let mut any_qq = false;
+        let axpy = |acc: &mut [c64], c: c64, x: &[c64]| {
+            acc.iter_mut().zip(x).for_each(|(a, &x)| *a += c * x);
+        };
         for (e, ts) in self.terms.iter().enumerate() {
             if z[e] == Z {
                 continue;
             }
             for t in ts {
-                let c = if t.lam { t.coef * lam } else { t.coef } * z[e];
+                let c = t.at(lam) * z[e];
                 match (t.u, t.v) {
                     (false, false) => s[(t.x, t.y)] += c,
                     // (B_iq Q)[x, :] += c Q[y, :]
-                    (false, true) => {
-                        for k in 0..nc {
-                            s[(t.x, k)] += c * q[(t.y, k)];
-                        }
-                    }
-                    // (Qᴴ B_qi)[:, y] += c Qᴴ[:, x]
+                    (false, true) => axpy(&mut biq_q[t.x * nc..(t.x + 1) * nc], c, q_row(t.y)),
+                    // (Qᴴ B_qi)[:, y] += c Qᴴ[:, x] = c conj(Q[x, :])ᵀ
                     (true, false) => {
-                        for k in 0..nc {
-                            s[(k, t.y)] += c * q[(t.x, k)].conj();
-                        }
+                        let col = s
+                            .col_mut(t.y)
+                            .try_as_col_major_mut()
+                            .unwrap()
+                            .as_slice_mut();
+                        col.iter_mut()
+                            .zip(q_row(t.x))
+                            .for_each(|(a, &x)| *a += c * x.conj());
                     }
                     (true, true) => {
                         any_qq = true;
-                        for k in 0..nc {
-                            bqq_q[(t.x, k)] += c * q[(t.y, k)];
-                        }
+                        axpy(&mut bqq_q[t.x * nc..(t.x + 1) * nc], c, q_row(t.y));
                     }
                 }
             }
         }
         if any_qq {
-            s += q.adjoint() * &bqq_q;
+            let b = MatRef::from_row_major_slice(&bqq_q, nr, nc);
+            s += self.q.adjoint() * b;
         }
         // exact Hermitian symmetry
-        CMat::from_fn(nc, nc, |a, b| (s[(a, b)] + s[(b, a)].conj()) * 0.5)
+        CMat::from_fn(nc, nc, |a, b| {
+            (s[(a, b)] + biq_q[a * nc + b] + (s[(b, a)] + biq_q[b * nc + a]).conj()) * 0.5
+        })
     }
 
     fn local_matrix(&self, l: &Local, z: &[c64]) -> CMat {
@@ -777,6 +796,38 @@ impl<'a> Gevp<'a> {
         }
     }
 
+    /// H d for the Hessian H of Φ at the point of `cur`, without forming H: the S part is
+    /// w tr(W S_p W S(d)) = w tr(S_p T) with T = W S(d) W, read off T's products like the
+    /// gradient off W's; a local constraint adds tr(Y C_p Y C(d)), Y = C⁻¹. O(n³ + m).
+    fn hessian_times(&self, cur: &Curvature, lam: f64, w: f64, d: &[f64]) -> Vec<f64> {
+        let zd = self.elementary(d);
+        let wm = cur.mats.at(false, false);
+        let t = wm * self.s_matrix(&zd, lam) * wm;
+        let tm = self.products(CMat::from_fn(t.nrows(), t.ncols(), |a, b| {
+            (t[(a, b)] + t[(b, a)].conj()) * 0.5
+        }));
+        let mut hv = vec![Z; self.m];
+        for (h, ts) in hv.iter_mut().zip(&self.terms) {
+            let mut acc = Z;
+            for t in ts {
+                acc += t.at(lam) * tm.at(t.v, t.u)[(t.y, t.x)];
+            }
+            *h = acc * w;
+        }
+        for (l, y) in self.locals.iter().zip(&cur.local_inv) {
+            let r = l.dim;
+            let ycy = y * self.local_matrix(l, &zd) * y;
+            for &(o, k) in &l.parts {
+                for a in 0..r {
+                    for b in 0..r {
+                        hv[o + a * r + b] += ycy[(b, a)] * k;
+                    }
+                }
+            }
+        }
+        self.pmap.iter().map(|pm| pm.pick(&hv).re).collect()
+    }
+
     /// Real unknowns of X blocks (one per structure block; 1×1 for a full block) and G
     /// blocks (one per real block when `with_g`).
     pub fn pack(&self, x: &[CMat], g: Option<&[CMat]>) -> Vec<f64> {
@@ -929,24 +980,36 @@ impl<'a> Gevp<'a> {
                     centering_failed = true;
                     break;
                 };
-                self.hessian(&cur, lam, w, &mut work);
-                let Some(hs) = ScaledCholesky::new(&work.h, m, &mut work.chol, &mut work.ridge_at)
-                else {
-                    centering_failed = true;
-                    break;
+                // the step by conjugate gradients preconditioned with the last factored
+                // Hessian (H d costs O(n³ + m), assembling and factoring H O(m²) and
+                // O(m³)); refactored when they do not converge quickly
+                let inexact = work.precond.as_ref().and_then(|pre| {
+                    pcg(
+                        pre,
+                        &g,
+                        |p| self.hessian_times(&cur, lam, w, p),
+                        PCG_TOL,
+                        PCG_MAX_ITER,
+                    )
+                });
+                let d = match inexact {
+                    Some(d) => d,
+                    None => {
+                        self.hessian(&cur, lam, w, &mut work);
+                        let storage = work.precond.take().map_or_else(Mat::new, |p| p.chol.l);
+                        let Some(chol) =
+                            ScaledCholesky::new(&work.h, m, storage, &mut work.ridge_at)
+                        else {
+                            centering_failed = true;
+                            break;
+                        };
+                        let pre = Precond::new(chol, &self.norm_a);
+                        let mut d = pre.project_solve(&g);
+                        d.iter_mut().for_each(|x| *x = -*x);
+                        work.precond = Some(pre);
+                        d
+                    }
                 };
-                // d = −H⁻¹g + H⁻¹a (aᵀH⁻¹g)/(aᵀH⁻¹a)
-                let mut hg = g.clone();
-                hs.solve(&mut hg);
-                let mut ha = self.norm_a.clone();
-                hs.solve(&mut ha);
-                let aha: f64 = self.norm_a.iter().zip(&ha).map(|(a, b)| a * b).sum();
-                let ahg: f64 = self.norm_a.iter().zip(&hg).map(|(a, b)| a * b).sum();
-                let d: Vec<f64> = hg
-                    .iter()
-                    .zip(&ha)
-                    .map(|(x, y)| -x + y * ahg / aha)
-                    .collect();
                 let dec2: f64 = -g.iter().zip(&d).map(|(a, b)| a * b).sum::<f64>();
                 if !(dec2.is_finite()) {
                     break;
@@ -1173,8 +1236,8 @@ const RIDGES: [f64; 6] = [0.0, 1e-14, 1e-12, 1e-10, 1e-8, 1e-6];
 /// matrix is not numerically positive definite, the smallest of [`RIDGES`] that makes it
 /// so, searched from just below the last one that worked: the step stays a descent
 /// direction.
-struct ScaledCholesky<'w> {
-    l: &'w Mat<f64>,
+struct ScaledCholesky {
+    l: Mat<f64>,
     scale: Vec<f64>,
 }
 
@@ -1211,7 +1274,8 @@ impl RidgeAt {
 struct NewtonWork {
     hh: Vec<c64>,
     h: Vec<f64>,
-    chol: Mat<f64>,
+    /// The last factored Hessian, the preconditioner of the next steps.
+    precond: Option<Precond>,
     /// Where the next factorization starts in RIDGES (see [`RidgeAt`]).
     ridge_at: RidgeAt,
 }
@@ -1221,16 +1285,16 @@ impl NewtonWork {
         Self {
             hh: Vec::new(),
             h: Vec::new(),
-            chol: Mat::new(),
+            precond: None,
             ridge_at: RidgeAt::default(),
         }
     }
 }
 
-impl<'w> ScaledCholesky<'w> {
+impl ScaledCholesky {
     /// Factors the m×m row-major symmetric `h`, of which only the upper triangle is read,
     /// into `l` (reused storage; faer's factorization reads the lower triangle).
-    fn new(h: &[f64], m: usize, l: &'w mut Mat<f64>, at: &mut RidgeAt) -> Option<Self> {
+    fn new(h: &[f64], m: usize, mut l: Mat<f64>, at: &mut RidgeAt) -> Option<Self> {
         let scale: Vec<f64> = (0..m)
             .map(|i| {
                 let d = h[i * m + i];
@@ -1275,21 +1339,123 @@ impl<'w> ScaledCholesky<'w> {
         None
     }
 
-    /// x ← H⁻¹ x.
+    /// x ← H⁻¹ x: forward and back substitution on L's contiguous columns.
     fn solve(&self, x: &mut [f64]) {
         let m = self.scale.len();
-        let mut r = Mat::<f64>::from_fn(m, 1, |i, _| x[i] * self.scale[i]);
-        let mut mem = MemBuffer::new(faer::dyn_stack::StackReq::EMPTY);
-        faer::linalg::cholesky::llt::solve::solve_in_place(
-            self.l.as_ref(),
-            r.as_mut(),
-            Par::Seq,
-            MemStack::new(&mut mem),
-        );
-        for i in 0..m {
-            x[i] = r[(i, 0)] * self.scale[i];
+        x.iter_mut().zip(&self.scale).for_each(|(x, s)| *x *= s);
+        let col = |j: usize| &self.l.col(j).try_as_col_major().unwrap().as_slice()[j..];
+        // L y = x
+        for j in 0..m {
+            let c = col(j);
+            let yj = x[j] / c[0];
+            x[j] = yj;
+            x[j + 1..]
+                .iter_mut()
+                .zip(&c[1..])
+                .for_each(|(x, l)| *x -= yj * l);
+        }
+        // Lᵀ x = y
+        for j in (0..m).rev() {
+            let c = col(j);
+            let t = dot_wide(&x[j + 1..], &c[1..]);
+            x[j] = (x[j] - t) / c[0];
+        }
+        x.iter_mut().zip(&self.scale).for_each(|(x, s)| *x *= s);
+    }
+}
+
+/// A factored Hessian H with H⁻¹a (a the normalisation's coefficients).
+struct Precond {
+    chol: ScaledCholesky,
+    ha: Vec<f64>,
+    aha: f64,
+}
+
+impl Precond {
+    fn new(chol: ScaledCholesky, a: &[f64]) -> Self {
+        let mut ha = a.to_vec();
+        chol.solve(&mut ha);
+        let aha = dot(a, &ha);
+        Self { chol, ha, aha }
+    }
+
+    /// H⁻¹r projected onto aᵀx = 0 in H's metric: H⁻¹r − H⁻¹a (aᵀH⁻¹r)/(aᵀH⁻¹a). With r
+    /// the gradient, its negative is the Newton step on aᵀd = 0.
+    fn project_solve(&self, r: &[f64]) -> Vec<f64> {
+        let mut x = r.to_vec();
+        self.chol.solve(&mut x);
+        // aᵀH⁻¹r = (H⁻¹a)ᵀr
+        let c = dot(&self.ha, r) / self.aha;
+        x.iter_mut().zip(&self.ha).for_each(|(x, h)| *x -= c * h);
+        x
+    }
+}
+
+/// aᵀb with eight partial sums (so that it vectorises).
+fn dot_wide(a: &[f64], b: &[f64]) -> f64 {
+    let mut acc = [0.0; 8];
+    let (ca, cb) = (a.chunks_exact(8), b.chunks_exact(8));
+    let tail = dot(ca.remainder(), cb.remainder());
+    for (x, y) in ca.zip(cb) {
+        for k in 0..8 {
+            acc[k] += x[k] * y[k];
         }
     }
+    acc.iter().sum::<f64>() + tail
+}
+
+fn dot(a: &[f64], b: &[f64]) -> f64 {
+    a.iter().zip(b).map(|(x, y)| x * y).sum()
+}
+
+/// Conjugate-gradient iterations per Newton step before the Hessian is refactored. With
+/// [`PCG_TOL`], timed on the first 40 points of the random 23×23 `[11,1,1,5,5]` sweep
+/// (upper bounds only, one thread) against (0.05, 8), (0.2, 8), (0.3, 6) and (0.5, 6):
+/// fewer Hessian-vector products for a few more Newton steps, 1.85 s of CPU against
+/// 1.86–2.49 s.
+const PCG_MAX_ITER: usize = 4;
+/// The step is accepted when the preconditioned residual has fallen by this factor.
+const PCG_TOL: f64 = 0.5;
+
+/// The minimiser of ½dᵀHd + gᵀd on aᵀd = 0 by projected conjugate gradients (Gould, Hribar
+/// & Nocedal 2001) with `pre` as preconditioner and H applied by `hv`; None unless the
+/// preconditioned residual falls by `tol` within `max_iter` iterations (or if H shows a
+/// direction of non-positive curvature). With pre = H it is the exact step in one iteration.
+fn pcg(
+    pre: &Precond,
+    g: &[f64],
+    hv: impl Fn(&[f64]) -> Vec<f64>,
+    tol: f64,
+    max_iter: usize,
+) -> Option<Vec<f64>> {
+    let mut r = g.to_vec();
+    let mut z = pre.project_solve(&r);
+    let mut rz = dot(&r, &z);
+    let rz0 = rz;
+    if !(rz0 > 0.0 && rz0.is_finite()) {
+        return None;
+    }
+    let mut p: Vec<f64> = z.iter().map(|x| -x).collect();
+    let mut d = vec![0.0; g.len()];
+    for _ in 0..max_iter {
+        let hp = hv(&p);
+        let php = dot(&p, &hp);
+        if !(php > 0.0 && php.is_finite()) {
+            return None;
+        }
+        let alpha = rz / php;
+        d.iter_mut().zip(&p).for_each(|(d, p)| *d += alpha * p);
+        r.iter_mut().zip(&hp).for_each(|(r, h)| *r += alpha * h);
+        z = pre.project_solve(&r);
+        let rz_new = dot(&r, &z);
+        if rz_new <= tol * tol * rz0 {
+            return Some(d);
+        }
+        let beta = rz_new / rz;
+        p.iter_mut().zip(&z).for_each(|(p, z)| *p = -z + beta * *p);
+        rz = rz_new;
+    }
+    None
 }
 
 /// An upper-triangular R with RᴴR = X (X Hermitian positive definite), or None.
