@@ -404,12 +404,7 @@ const INVERSE_STEPS: usize = 3;
 /// The eigentriple (λ, x, y) of `a` nearest σ by inverse iteration from the right and left
 /// vectors x₀, y₀ of a nearby matrix, λ = yᴴ a x / yᴴ x; None unless both residuals
 /// ‖a x − λ x‖, ‖aᴴ y − λ̄ y‖ fell to 16 ε ‖a‖_F within [`INVERSE_STEPS`] steps.
-fn nearest_eigentriple(
-    a: &CMat,
-    sigma: c64,
-    x0: &[c64],
-    y0: &[c64],
-) -> Option<(c64, Vec<c64>, Vec<c64>)> {
+fn nearest_eigentriple(a: &CMat, sigma: c64, x0: &[c64], y0: &[c64]) -> Option<Eigentriple> {
     use faer::linalg::solvers::Solve;
     use faer::MatMut;
     let n = a.nrows();
@@ -451,9 +446,57 @@ fn nearest_eigentriple(
     None
 }
 
+/// An eigenvalue λ with its right and left eigenvectors x, y.
+type Eigentriple = (c64, Vec<c64>, Vec<c64>);
+
+/// Index of the eigenvalue nearest `target` (without one, the largest by |Re λ| − |Im λ|).
+fn chosen_index(values: &[c64], target: Option<c64>) -> usize {
+    let n = values.len();
+    match target {
+        Some(t) => (0..n)
+            .min_by(|&i, &j| (values[i] - t).norm().total_cmp(&(values[j] - t).norm()))
+            .unwrap_or(0),
+        None => (0..n)
+            .max_by(|&i, &j| {
+                let sc = |z: c64| z.re.abs() - z.im.abs();
+                sc(values[i]).total_cmp(&sc(values[j]))
+            })
+            .unwrap_or(0),
+    }
+}
+
+/// The eigentriple of `a` chosen by [`chosen_index`], None if all eigenvalues are 0: the
+/// eigenvalues alone (a Schur form without its vectors), then inverse iteration at the
+/// chosen one from a fixed start, which converges in a step or two at an eigenvalue known
+/// to round-off; the full eigen-decomposition only where that does not converge.
+fn chosen_eigentriple(a: &CMat, target: Option<c64>) -> Result<Option<Eigentriple>, MuError> {
+    let n = a.nrows();
+    let values = kernels::eigvals(a.as_ref())?;
+    if values.iter().all(|z| z.norm() == 0.0) {
+        return Ok(None);
+    }
+    let lambda = values[chosen_index(&values, target)];
+    // a start with no special structure, so that no eigenvector is orthogonal to it
+    let start: Vec<c64> = (0..n)
+        .map(|i| c64::from_polar(1.0, 1.0 + 0.7 * i as f64))
+        .collect();
+    if let Some(found) = nearest_eigentriple(a, lambda, &start, &start) {
+        if (found.0 - lambda).norm() <= 1e-8 * lambda.norm() {
+            return Ok(Some(found));
+        }
+    }
+    let e = kernels::eig_lr(a.as_ref())?;
+    let idx = chosen_index(&e.values, target);
+    Ok(Some((
+        e.values[idx],
+        (0..n).map(|i| e.right[(i, idx)]).collect(),
+        (0..n).map(|i| e.left[(i, idx)]).collect(),
+    )))
+}
+
 /// The eigenvalue of MΔ₀ nearest `target` (without one, the largest by |Re λ| − |Im λ|):
 /// by inverse iteration from `near`'s eigenvectors when both are given and it converges,
-/// else from the full eigen-decomposition.
+/// else by [`chosen_eigentriple`].
 fn track(
     m: MatRef<'_, c64>,
     s: &BlockStructure,
@@ -463,40 +506,16 @@ fn track(
 ) -> Result<Option<Tracked>, MuError> {
     let d0 = dir.matrix(s);
     let a = m * &d0;
-    let n = a.nrows();
     let inverse = match (target, near) {
         (Some(t), Some(p)) => nearest_eigentriple(&a, t, &p.x, &p.y),
         _ => None,
     };
-    let (lambda, x, y) = match inverse {
-        Some(found) => found,
-        None => {
-            let e = kernels::eig_lr(a.as_ref())?;
-            let vmax = e.values.iter().map(|z| z.norm()).fold(0.0, f64::max);
-            if vmax == 0.0 {
-                return Ok(None);
-            }
-            let idx = match target {
-                Some(t) => (0..n)
-                    .min_by(|&i, &j| {
-                        (e.values[i] - t)
-                            .norm()
-                            .total_cmp(&(e.values[j] - t).norm())
-                    })
-                    .unwrap(),
-                None => (0..n)
-                    .max_by(|&i, &j| {
-                        let sc = |z: c64| z.re.abs() - z.im.abs();
-                        sc(e.values[i]).total_cmp(&sc(e.values[j]))
-                    })
-                    .unwrap(),
-            };
-            (
-                e.values[idx],
-                (0..n).map(|i| e.right[(i, idx)]).collect(),
-                (0..n).map(|i| e.left[(i, idx)]).collect(),
-            )
-        }
+    let found = match inverse {
+        Some(found) => Some(found),
+        None => chosen_eigentriple(&a, target)?,
+    };
+    let Some((lambda, x, y)) = found else {
+        return Ok(None);
     };
     let denom: c64 = y.iter().zip(&x).map(|(yi, xi)| yi.conj() * xi).sum();
     if denom.norm() < f64::MIN_POSITIVE {
