@@ -913,6 +913,20 @@ impl<'a> Gevp<'a> {
         Ok(found)
     }
 
+    /// The level nearest `target` towards `top` at which v is strictly feasible in floating
+    /// point, None if not even `top`. Near round-off λ_max(v) < λ does not ensure that
+    /// λ X_R − A(v) factors as positive definite, and a centering could not start there.
+    fn level_holding(&self, v: &[f64], target: f64, top: f64, w: f64) -> Option<f64> {
+        let mut lam = target;
+        for _ in 0..LEVEL_HALVINGS {
+            if self.barrier(v, lam, w).is_finite() {
+                return Some(lam);
+            }
+            lam = 0.5 * (lam + top);
+        }
+        self.barrier(v, top, w).is_finite().then_some(top)
+    }
+
     /// The method of centers from v0 (must satisfy the local constraints; G is shrunk
     /// otherwise), with the first level `start_gap` (relative) above λ_max(v0).
     pub fn solve(
@@ -1067,7 +1081,7 @@ impl<'a> Gevp<'a> {
                 continue;
             }
             lm = l_new;
-            let lam_next = lm + st.theta * gap;
+            let mut lam_next = lm + st.theta * gap;
             // extrapolation along the last move between centers, doubling the step while
             // λ_max keeps falling: where the optimum is approached only far away (G̃ of a
             // real block growing without bound) the centers creep along a straight valley,
@@ -1079,11 +1093,13 @@ impl<'a> Gevp<'a> {
                     if lt < best.1 {
                         best = (vt.clone(), lt);
                     }
-                    prev = Some((v, lam));
-                    v = vt;
-                    lm = lt;
-                    lam = lm + st.theta * gap;
-                    continue;
+                    if let Some(l) = self.level_holding(&vt, lt + st.theta * gap, lt + gap, w) {
+                        prev = Some((v, lam));
+                        v = vt;
+                        lm = lt;
+                        lam = l;
+                        continue;
+                    }
                 }
             }
             // secant predictor of the next center along λ ↦ v_c(λ), halved until it is
@@ -1107,6 +1123,15 @@ impl<'a> Gevp<'a> {
             }
             if prev.is_none() {
                 prev = Some((v.clone(), lam));
+                // v itself stays, and must hold at the new level (not even at the old one
+                // means that round-off allows no further progress)
+                match self.level_holding(&v, lam_next, lam, w) {
+                    Some(l) if l < lam => lam_next = l,
+                    _ => {
+                        status = SolveStatus::Stalled;
+                        break;
+                    }
+                }
             }
             lam = lam_next;
         }
@@ -1223,6 +1248,9 @@ fn chol_lower_solve(l: &CMat, rhs: &mut CMat) {
 fn ahead(v: &[f64], v_prev: &[f64], t: f64) -> Vec<f64> {
     v.iter().zip(v_prev).map(|(a, b)| a + t * (a - b)).collect()
 }
+
+/// Halvings of the distance to the top in [`Gevp::level_holding`].
+const LEVEL_HALVINGS: usize = 8;
 
 /// Doublings of the extrapolation step between centers (steps 1, 2, …, 64).
 const EXTRAPOLATION_DOUBLINGS: usize = 7;
