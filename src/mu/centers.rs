@@ -32,10 +32,12 @@
 //! elementary matrix, so tr(W ∂S_p W ∂S_q) = Σ c c' (V W U')[y, x'] (V' W U)[y', x] reads
 //! entries of W = S⁻¹, W Qᴴ, Q W and Q W Qᴴ: O(m²) for m unknowns after O(n³).
 //!
-//! Most Newton steps neither assemble nor factor H (O(m²) and O(m³)): consecutive Hessians
-//! are alike, so the step is found by projected conjugate gradients preconditioned with the
-//! last factored H, each iteration one product H d = w tr(∂S_p W S(d) W) + (local parts),
-//! read off like the gradient in O(n³ + m). H is assembled and factored anew only when
+//! Where there are many more unknowns than rows (m³ ≥ [`PCG_MIN_RATIO`]·n³, as with full
+//! D and G blocks on repeated real scalars), most Newton steps neither assemble nor factor
+//! H (O(m²) and O(m³)): consecutive Hessians are alike, so the step is found by projected
+//! conjugate gradients preconditioned with the last factored H, each iteration one product
+//! H d = w tr(∂S_p W S(d) W) + (local parts), read off like the gradient in O(n³ + m).
+//! H is assembled and factored anew only when
 //! [`PCG_MAX_ITER`] iterations do not reduce the preconditioned residual by [`PCG_TOL`]
 //! (an inexact Newton method; the line search and the decrement test are unchanged).
 //!
@@ -977,6 +979,7 @@ impl<'a> Gevp<'a> {
         let mut prev: Option<(Vec<f64>, f64)> = None;
         let mut work = NewtonWork::new();
         let mut path_point = None;
+        let use_pcg = (m as f64).powi(3) >= PCG_MIN_RATIO * (self.q.ncols() as f64).powi(3);
         'outer: for _ in 0..st.max_outer {
             // a centering that cannot take a Newton step leaves v where it is; the level
             // update would then pinch λ onto λ_max(v) and fake convergence
@@ -997,7 +1000,7 @@ impl<'a> Gevp<'a> {
                 // the step by conjugate gradients preconditioned with the last factored
                 // Hessian (H d costs O(n³ + m), assembling and factoring H O(m²) and
                 // O(m³)); refactored when they do not converge quickly
-                let inexact = work.precond.as_ref().and_then(|pre| {
+                let inexact = work.precond.as_ref().filter(|_| use_pcg).and_then(|pre| {
                     pcg(
                         pre,
                         &g,
@@ -1435,6 +1438,14 @@ fn dot_wide(a: &[f64], b: &[f64]) -> f64 {
 fn dot(a: &[f64], b: &[f64]) -> f64 {
     a.iter().zip(b).map(|(x, y)| x * y).sum()
 }
+
+/// Conjugate gradients only where m³ ≥ this × n³ (m unknowns, Q n×n): a Hessian-vector
+/// product costs about six n×n products, ~24 n³ flops, and a CG step takes 1–2 of them plus
+/// the preconditioner's substitutions, against ~m³/3 + 16 m² for assembling and factoring
+/// H. On 23×23 `[11,1,1,5,5]` (m = 346, m/n = 15) CG halves a sweep's time; cold AB13MD-size
+/// cases with one unknown per block (m ≈ n to 2n) ran 1.3–1.5× slower with it (100
+/// complex scalars 351 ms, 50 and 100 real scalars 185 and 748 ms).
+const PCG_MIN_RATIO: f64 = 200.0;
 
 /// Conjugate-gradient iterations per Newton step before the Hessian is refactored. With
 /// [`PCG_TOL`], timed on the first 40 points of the random 23×23 `[11,1,1,5,5]` sweep
