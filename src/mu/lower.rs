@@ -401,18 +401,24 @@ struct Tracked {
 /// eigen-decomposition.
 const INVERSE_STEPS: usize = 3;
 
-/// The eigentriple (λ, x, y) of `a` nearest σ by inverse iteration from the right and left
-/// vectors x₀, y₀ of a nearby matrix, λ = yᴴ a x / yᴴ x; None unless both residuals
+/// The eigentriple (λ, x, y) of `a` near σ by inverse iteration from the right and left
+/// vectors x₀, y₀ of a nearby matrix, λ = yᴴ a x / yᴴ x, the first step shifted by σ and
+/// the next ones by the last λ (two-sided Rayleigh quotient iteration: with the shift fixed
+/// at a predicted σ, a third of the tracks of a 23×23 sweep's restorations did not converge
+/// in three steps, and fell back to a Schur form; 4 % do now); None unless both residuals
 /// ‖a x − λ x‖, ‖aᴴ y − λ̄ y‖ fell to 16 ε ‖a‖_F within [`INVERSE_STEPS`] steps.
 fn nearest_eigentriple(a: &CMat, sigma: c64, x0: &[c64], y0: &[c64]) -> Option<Eigentriple> {
     use faer::linalg::solvers::Solve;
     use faer::MatMut;
     let n = a.nrows();
-    let mut shifted = a.clone();
-    for i in 0..n {
-        shifted[(i, i)] -= sigma;
-    }
-    let lu = shifted.partial_piv_lu();
+    let lu_at = |sigma: c64| {
+        let mut shifted = a.clone();
+        for i in 0..n {
+            shifted[(i, i)] -= sigma;
+        }
+        shifted.partial_piv_lu()
+    };
+    let mut lu = lu_at(sigma);
     let dot = |u: &[c64], v: &[c64]| -> c64 { u.iter().zip(v).map(|(p, q)| p.conj() * q).sum() };
     let unit = |v: &mut [c64]| {
         let nv = norm(v);
@@ -442,6 +448,8 @@ fn nearest_eigentriple(a: &CMat, sigma: c64, x0: &[c64], y0: &[c64]) -> Option<E
         if residual(&ax, &x, lambda) <= tol && residual(&ahy, &y, lambda.conj()) <= tol {
             return Some((lambda, x, y));
         }
+        // the next steps shift to the two-sided Rayleigh quotient (cubic convergence)
+        lu = lu_at(lambda);
     }
     None
 }
