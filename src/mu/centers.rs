@@ -1460,6 +1460,8 @@ const PCG_TOL: f64 = 0.5;
 /// & Nocedal 2001) with `pre` as preconditioner and H applied by `hv`; None unless the
 /// preconditioned residual falls by `tol` within `max_iter` iterations (or if H shows a
 /// direction of non-positive curvature). With pre = H it is the exact step in one iteration.
+/// `tol` must stay well above √ε: iterated on past round-off, the iterates drift off
+/// aᵀd = 0 (seen at tol = 1e-10 in this module's tests).
 fn pcg(
     pre: &Precond,
     g: &[f64],
@@ -1509,4 +1511,146 @@ pub(crate) fn factor_of_gram(x: &CMat) -> Option<CMat> {
             Z
         }
     }))
+}
+
+#[cfg(test)]
+mod tests {
+    //! The conjugate-gradient Newton steps against independent routes: H d against the
+    //! assembled Hessian and against central differences of the gradient, and the projected
+    //! CG against the direct solve with the factored H.
+    use super::*;
+    use crate::mu::structure::Block;
+    use rand::{Rng, SeedableRng};
+    use rand_chacha::ChaCha8Rng;
+
+    fn rand_mat(rng: &mut ChaCha8Rng, r: usize, c: usize) -> CMat {
+        CMat::from_fn(r, c, |_, _| {
+            c64::new(rng.gen::<f64>() * 2.0 - 1.0, rng.gen::<f64>() * 2.0 - 1.0)
+        })
+    }
+
+    /// A mixed structure (repeated real, real, repeated complex, full) with Q 7×7, a point
+    /// v with X = I and a small G, and a level 1.5 λ_max(v) above it.
+    fn case(rng: &mut ChaCha8Rng) -> (CMat, BlockStructure) {
+        let s = BlockStructure::new(vec![
+            Block::RealScalar { repeat: 3 },
+            Block::RealScalar { repeat: 1 },
+            Block::ComplexScalar { repeat: 2 },
+            Block::FullComplex { rows: 1, cols: 1 },
+        ])
+        .unwrap();
+        (rand_mat(rng, 7, 7), s)
+    }
+
+    fn point(gevp: &Gevp<'_>, s: &BlockStructure, rng: &mut ChaCha8Rng) -> (Vec<f64>, f64) {
+        let x: Vec<CMat> = (0..s.len())
+            .map(|i| {
+                let r = block_dim(s, i);
+                CMat::from_fn(r, r, |a, b| if a == b { c64::new(1.0, 0.0) } else { Z })
+            })
+            .collect();
+        let g: Vec<CMat> = gevp
+            .g_blocks
+            .iter()
+            .map(|&(_, r, _)| {
+                let m = rand_mat(rng, r, r) * faer::Scale(c64::new(0.05, 0.0));
+                CMat::from_fn(r, r, |a, b| (m[(a, b)] + m[(b, a)].conj()) * 0.5)
+            })
+            .collect();
+        let v = gevp.pack(&x, Some(&g));
+        let lam = 1.5 * gevp.lambda_max(&v).unwrap();
+        (v, lam)
+    }
+
+    fn full_hessian(h: &[f64], m: usize) -> Vec<f64> {
+        let mut f = vec![0.0; m * m];
+        for p in 0..m {
+            for q in p..m {
+                f[p * m + q] = h[p * m + q];
+                f[q * m + p] = h[p * m + q];
+            }
+        }
+        f
+    }
+
+    #[test]
+    fn hessian_times_matches_the_assembled_hessian_and_the_gradient() {
+        let mut rng = ChaCha8Rng::seed_from_u64(11);
+        let (q, s) = case(&mut rng);
+        let gevp = Gevp::new(q.as_ref(), &s, true, 10.0);
+        let (v, lam) = point(&gevp, &s, &mut rng);
+        let (m, w) = (gevp.m, 2.0);
+        let (_, _, cur) = gevp.gradient(&v, lam, w).unwrap();
+        let mut work = NewtonWork::new();
+        gevp.hessian(&cur, lam, w, &mut work);
+        let h = full_hessian(&work.h, m);
+        for _ in 0..3 {
+            let d: Vec<f64> = (0..m).map(|_| rng.gen::<f64>() - 0.5).collect();
+            let hv = gevp.hessian_times(&cur, lam, w, &d);
+            let hd: Vec<f64> = (0..m).map(|p| dot(&h[p * m..(p + 1) * m], &d)).collect();
+            let scale = hd.iter().fold(0.0f64, |a, x| a.max(x.abs()));
+            for (a, b) in hv.iter().zip(&hd) {
+                assert!((a - b).abs() <= 1e-11 * scale, "H d {a} against {b}");
+            }
+            // central differences of the gradient, O(ε²) accurate
+            let eps = 1e-5;
+            let at = |t: f64| {
+                let vt: Vec<f64> = v.iter().zip(&d).map(|(x, y)| x + t * y).collect();
+                gevp.gradient(&vt, lam, w).unwrap().0
+            };
+            let (gp, gm) = (at(eps), at(-eps));
+            for (p, a) in hv.iter().enumerate() {
+                let fd = (gp[p] - gm[p]) / (2.0 * eps);
+                assert!(
+                    (a - fd).abs() <= 1e-6 * scale,
+                    "H d {a} against differences {fd}"
+                );
+            }
+        }
+    }
+
+    #[test]
+    fn projected_cg_gives_the_newton_step_on_the_normalisation() {
+        let mut rng = ChaCha8Rng::seed_from_u64(12);
+        let (q, s) = case(&mut rng);
+        let gevp = Gevp::new(q.as_ref(), &s, true, 10.0);
+        let (v, lam) = point(&gevp, &s, &mut rng);
+        let (m, w) = (gevp.m, 2.0);
+        let (g, _, cur) = gevp.gradient(&v, lam, w).unwrap();
+        let mut work = NewtonWork::new();
+        gevp.hessian(&cur, lam, w, &mut work);
+        let exact = Precond::new(
+            ScaledCholesky::new(&work.h, m, Mat::new(), &mut work.ridge_at).unwrap(),
+            &gevp.norm_a,
+        );
+        let newton: Vec<f64> = exact.project_solve(&g).iter().map(|x| -x).collect();
+        let hv = |p: &[f64]| gevp.hessian_times(&cur, lam, w, p);
+        let close = |d: &[f64], tol: f64| {
+            let scale = newton.iter().fold(0.0f64, |a, x| a.max(x.abs()));
+            let ad = dot(&gevp.norm_a, d);
+            assert!(
+                ad.abs() <= 1e-10 * scale,
+                "off aᵀd = 0: {ad} (scale {scale})"
+            );
+            for (a, b) in d.iter().zip(&newton) {
+                assert!((a - b).abs() <= tol * scale, "step {a} against {b}");
+            }
+        };
+        // with the exact Hessian as preconditioner: the Newton step in one iteration
+        close(&pcg(&exact, &g, hv, 1e-7, 1).expect("one iteration"), 1e-9);
+        // with the Hessian of another point: the same step after more iterations
+        let (v2, _) = point(&gevp, &s, &mut rng);
+        let (_, _, cur2) = gevp.gradient(&v2, lam, w).unwrap();
+        gevp.hessian(&cur2, lam, w, &mut work);
+        let stale = Precond::new(
+            ScaledCholesky::new(&work.h, m, Mat::new(), &mut work.ridge_at).unwrap(),
+            &gevp.norm_a,
+        );
+        let d = pcg(&stale, &g, hv, 1e-7, m).expect("converges within m iterations");
+        close(&d, 1e-6);
+        assert!(
+            pcg(&stale, &g, hv, 1e-7, 1).is_none(),
+            "a stale preconditioner cannot converge to 1e-7 in one iteration"
+        );
+    }
 }
