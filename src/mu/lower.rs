@@ -434,7 +434,7 @@ fn nearest_eigentriple(a: &CMat, sigma: c64, x0: &[c64], y0: &[c64]) -> Option<E
     };
     let (mut x, mut y) = (x0.to_vec(), y0.to_vec());
     let tol = 16.0 * f64::EPSILON * a.norm_l2();
-    for _ in 0..INVERSE_STEPS {
+    for step in 1..=INVERSE_STEPS {
         lu.solve_in_place(MatMut::from_column_major_slice_mut(&mut x, n, 1));
         lu.solve_adjoint_in_place(MatMut::from_column_major_slice_mut(&mut y, n, 1));
         unit(&mut x)?;
@@ -449,7 +449,9 @@ fn nearest_eigentriple(a: &CMat, sigma: c64, x0: &[c64], y0: &[c64]) -> Option<E
             return Some((lambda, x, y));
         }
         // the next steps shift to the two-sided Rayleigh quotient (cubic convergence)
-        lu = lu_at(lambda);
+        if step < INVERSE_STEPS {
+            lu = lu_at(lambda);
+        }
     }
     None
 }
