@@ -1443,8 +1443,9 @@ fn dot(a: &[f64], b: &[f64]) -> f64 {
 /// product costs about six n×n products, ~24 n³ flops, and a CG step takes 1–2 of them plus
 /// the preconditioner's substitutions, against ~m³/3 + 16 m² for assembling and factoring
 /// H. On 23×23 `[11,1,1,5,5]` (m = 346, m/n = 15) CG halves a sweep's time; cold AB13MD-size
-/// cases with one unknown per block (m ≈ n to 2n) ran 1.3–1.5× slower with it (100
-/// complex scalars 351 ms, 50 and 100 real scalars 185 and 748 ms).
+/// cases with one unknown per block (m ≈ n to 2n) ran 1.2–1.7× slower with it (100
+/// complex scalars 351 ms, 50 and 100 real scalars 185 and 748 ms, against 211, 154 and
+/// 603 ms without it, `benches/compare_ab13md.sh`).
 const PCG_MIN_RATIO: f64 = 200.0;
 
 /// Conjugate-gradient iterations per Newton step before the Hessian is refactored. With
