@@ -5,6 +5,7 @@
 //! termination is therefore by stalled decrease or a failed line search, not only by a small
 //! gradient.
 
+use super::kernels::dot;
 use super::{MuError, SolveStatus};
 
 /// Stopping rules of the BFGS minimiser.
@@ -76,10 +77,6 @@ pub(crate) struct BfgsResult {
     pub f: f64,
     pub iterations: usize,
     pub status: SolveStatus,
-}
-
-fn dot(a: &[f64], b: &[f64]) -> f64 {
-    a.iter().zip(b).map(|(x, y)| x * y).sum()
 }
 
 /// Minimise `f` from `x0`. `f(x, g)` returns f(x) and writes ∇f(x) into g. `stop_below`:

@@ -208,6 +208,11 @@ pub(crate) fn eigvals(a: MatRef<'_, c64>) -> Result<Vec<c64>, MuError> {
     Ok((0..n).map(|i| s.column_vector()[i]).collect())
 }
 
+/// aᵀb of real vectors.
+pub(crate) fn dot(a: &[f64], b: &[f64]) -> f64 {
+    a.iter().zip(b).map(|(x, y)| x * y).sum()
+}
+
 pub(crate) fn norm(v: &[c64]) -> f64 {
     v.iter().map(|z| z.norm_sqr()).sum::<f64>().sqrt()
 }

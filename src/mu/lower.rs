@@ -671,10 +671,6 @@ fn restore(
     Ok(None)
 }
 
-fn dotv(a: &[f64], b: &[f64]) -> f64 {
-    a.iter().zip(b).map(|(x, y)| x * y).sum()
-}
-
 /// Ascent of a real eigenvalue from `dir`: maximise Re λ on {Im λ = 0} ∩ box by a reduced
 /// quasi-Newton method. With the least-squares multiplier ν = ⟨∇Re λ, ∇Im λ⟩/‖∇Im λ‖² the
 /// Lagrangian gradient is g = ∇Re λ − ν∇Im λ; the step is the BFGS direction Hg projected
@@ -729,16 +725,24 @@ fn real_ascent(
                 })
                 .collect()
         };
-        let nn = dotv(&gi, &gi);
-        let nu = if nn > 0.0 { dotv(&gr, &gi) / nn } else { 0.0 };
+        let nn = kernels::dot(&gi, &gi);
+        let nu = if nn > 0.0 {
+            kernels::dot(&gr, &gi) / nn
+        } else {
+            0.0
+        };
         let gl: Vec<f64> = gr.iter().zip(&gi).map(|(a, b)| a - nu * b).collect();
         let hg = hv(&gl);
         let hgi = hv(&gi);
-        let den = dotv(&gi, &hgi);
-        let c = if den > 0.0 { dotv(&gi, &hg) / den } else { 0.0 };
+        let den = kernels::dot(&gi, &hgi);
+        let c = if den > 0.0 {
+            kernels::dot(&gi, &hg) / den
+        } else {
+            0.0
+        };
         let d: Vec<f64> = hg.iter().zip(&hgi).map(|(a, b)| a - c * b).collect();
         let dmax = d.iter().fold(0.0f64, |a, x| a.max(x.abs()));
-        if dmax <= 0.0 || dotv(&d, &gl) <= 0.0 {
+        if dmax <= 0.0 || kernels::dot(&d, &gl) <= 0.0 {
             if fresh {
                 break;
             }
@@ -762,19 +766,19 @@ fn real_ascent(
                     let sv: Vec<f64> = step.iter().zip(&corr).map(|(a, b)| a + b).collect();
                     let gr2 = mask(nt.grad.iter().map(|g| g.re).collect());
                     let gi2 = mask(nt.grad.iter().map(|g| g.im).collect());
-                    let nn2 = dotv(&gi2, &gi2);
+                    let nn2 = kernels::dot(&gi2, &gi2);
                     let nu2 = if nn2 > 0.0 {
-                        dotv(&gr2, &gi2) / nn2
+                        kernels::dot(&gr2, &gi2) / nn2
                     } else {
                         0.0
                     };
                     let yv: Vec<f64> = (0..n)
                         .map(|i| -((gr2[i] - nu2 * gi2[i]) - (gr[i] - nu2 * gi[i])))
                         .collect();
-                    let sy = dotv(&sv, &yv);
+                    let sy = kernels::dot(&sv, &yv);
                     if sy > 0.0 {
                         if fresh {
-                            let sc0 = sy / dotv(&yv, &yv);
+                            let sc0 = sy / kernels::dot(&yv, &yv);
                             for i in 0..n {
                                 for j in 0..n {
                                     h[i * n + j] = if i == j { sc0 } else { 0.0 };
@@ -785,7 +789,7 @@ fn real_ascent(
                         let hy: Vec<f64> = (0..n)
                             .map(|i| (0..n).map(|j| h[i * n + j] * yv[j]).sum())
                             .collect();
-                        let yhy = dotv(&yv, &hy);
+                        let yhy = kernels::dot(&yv, &hy);
                         for i in 0..n {
                             for j in 0..n {
                                 h[i * n + j] += -rho * (sv[i] * hy[j] + hy[i] * sv[j])
