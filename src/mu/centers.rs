@@ -47,7 +47,7 @@
 use faer::dyn_stack::{MemBuffer, MemStack};
 use faer::{c64, Mat, MatRef, Par};
 
-use super::kernels;
+use super::kernels::{self, dot};
 use super::structure::BlockStructure;
 use super::{MuError, SolveStatus};
 use crate::linalg::CMat;
@@ -232,6 +232,22 @@ struct Local {
     dim: usize,
     /// (offset, coef)
     parts: Vec<(usize, f64)>,
+}
+
+impl Local {
+    /// out_e += c·tr(∂C/∂z_e Y) for the entries e of its parts (entry (a, b) of a part
+    /// gets c·k·Y_ba): with Y = C⁻¹ and c = −1 the gradient of −ln det C, with
+    /// Y = C⁻¹ C(d) C⁻¹ and c = 1 its Hessian times d.
+    fn add_read_off(&self, y: &CMat, c: f64, out: &mut [c64]) {
+        let r = self.dim;
+        for &(o, k) in &self.parts {
+            for a in 0..r {
+                for b in 0..r {
+                    out[o + a * r + b] += y[(b, a)] * (c * k);
+                }
+            }
+        }
+    }
 }
 
 /// The GEVP of one Q and structure.
@@ -624,7 +640,6 @@ impl<'a> Gevp<'a> {
     /// Gradient of Φ at v and Φ(v) itself (the line search's reference, from the same
     /// factorizations), with what the second derivatives need; None outside the domain.
     fn gradient(&self, v: &[f64], lam: f64, w: f64) -> Option<(Vec<f64>, f64, Curvature)> {
-        let m = self.m;
         let z = self.elementary(v);
         let ls = chol(self.s_matrix(&z, lam))?;
         let mut phi = -w * logdet(&ls);
@@ -632,14 +647,7 @@ impl<'a> Gevp<'a> {
         let mut wm = CMat::from_fn(n, n, |i, j| if i == j { c64::new(1.0, 0.0) } else { Z });
         chol_solve(&ls, &mut wm);
         let mats = self.products(wm);
-        let mut gh = vec![Z; m];
-        for (g, ts) in gh.iter_mut().zip(&self.terms) {
-            let mut acc = Z;
-            for t in ts {
-                acc += t.at(lam) * mats.at(t.v, t.u)[(t.y, t.x)];
-            }
-            *g = -acc * w;
-        }
+        let mut gh = self.read_off(&mats, lam, -w);
         let mut local_inv = Vec::with_capacity(self.locals.len());
         for l in &self.locals {
             let lc = chol(self.local_matrix(l, &z))?;
@@ -647,17 +655,27 @@ impl<'a> Gevp<'a> {
             let d = l.dim;
             let mut y = CMat::from_fn(d, d, |i, j| if i == j { c64::new(1.0, 0.0) } else { Z });
             chol_solve(&lc, &mut y);
-            for &(o, k) in &l.parts {
-                for a in 0..d {
-                    for b in 0..d {
-                        gh[o + a * d + b] -= y[(b, a)] * k;
-                    }
-                }
-            }
+            l.add_read_off(&y, -1.0, &mut gh);
             local_inv.push(y);
         }
         let g: Vec<f64> = self.pmap.iter().map(|pm| pm.pick(&gh).re).collect();
         Some((g, phi, Curvature { mats, local_inv }))
+    }
+
+    /// c·tr(∂S/∂z_e T) for every elementary entry e, read off the products of T: with
+    /// T = W = S⁻¹ and c = −w the S part of the gradient, with T = W S(d) W and c = w that
+    /// of H d.
+    fn read_off(&self, t: &Products, lam: f64, c: f64) -> Vec<c64> {
+        self.terms
+            .iter()
+            .map(|ts| {
+                let mut acc = Z;
+                for term in ts {
+                    acc += term.at(lam) * t.at(term.v, term.u)[(term.y, term.x)];
+                }
+                acc * c
+            })
+            .collect()
     }
 
     /// [T, T Qᴴ, Q T, Q T Qᴴ] of a Hermitian T.
@@ -808,24 +826,9 @@ impl<'a> Gevp<'a> {
         let tm = self.products(CMat::from_fn(t.nrows(), t.ncols(), |a, b| {
             (t[(a, b)] + t[(b, a)].conj()) * 0.5
         }));
-        let mut hv = vec![Z; self.m];
-        for (h, ts) in hv.iter_mut().zip(&self.terms) {
-            let mut acc = Z;
-            for t in ts {
-                acc += t.at(lam) * tm.at(t.v, t.u)[(t.y, t.x)];
-            }
-            *h = acc * w;
-        }
+        let mut hv = self.read_off(&tm, lam, w);
         for (l, y) in self.locals.iter().zip(&cur.local_inv) {
-            let r = l.dim;
-            let ycy = y * self.local_matrix(l, &zd) * y;
-            for &(o, k) in &l.parts {
-                for a in 0..r {
-                    for b in 0..r {
-                        hv[o + a * r + b] += ycy[(b, a)] * k;
-                    }
-                }
-            }
+            l.add_read_off(&(y * self.local_matrix(l, &zd) * y), 1.0, &mut hv);
         }
         self.pmap.iter().map(|pm| pm.pick(&hv).re).collect()
     }
@@ -1433,10 +1436,6 @@ fn dot_wide(a: &[f64], b: &[f64]) -> f64 {
         }
     }
     acc.iter().sum::<f64>() + tail
-}
-
-fn dot(a: &[f64], b: &[f64]) -> f64 {
-    a.iter().zip(b).map(|(x, y)| x * y).sum()
 }
 
 /// Conjugate gradients only where m³ ≥ this × n³ (m unknowns, Q n×n): a Hessian-vector
