@@ -864,13 +864,7 @@ pub(crate) fn lower_scaled(
                 // continue the power iteration from the warm Δ's eigenvectors
                 let mu = m * &c;
                 let e = kernels::eig_lr(mu.as_ref())?;
-                let k = (0..e.values.len())
-                    .min_by(|&i, &j| {
-                        (e.values[i] - 1.0)
-                            .norm()
-                            .total_cmp(&(e.values[j] - 1.0).norm())
-                    })
-                    .unwrap_or(0);
+                let k = chosen_index(&e.values, Some(c64::new(1.0, 0.0)));
                 let a: Vec<c64> = (0..nr).map(|i| e.right[(i, k)]).collect();
                 let y: Vec<c64> = (0..nr).map(|i| e.left[(i, k)]).collect();
                 warm_seed = Some((a, matvec_adj(m, &y)));
