@@ -4,7 +4,7 @@
 //! Environment: `MU_UPPER=bfgs|centers` picks the upper-bound method (default: the
 //! crate's default), `RAYON_NUM_THREADS` the pool size, `MU_TAKE=K` keeps only the first K
 //! frequencies of (2)'s grid (its spacing unchanged, for shorter timing runs),
-//! `MU_SKIP_LOWER=1` leaves the lower bound out.
+//! `MU_SKIP_LOWER=1` leaves the lower bound out, `MU_RTOL` sets the centers' `rel_tol`.
 //!
 //! (1) a random 23×23 complex Q with real blocks [11, 1, 1, 5, 5]: all bounds, cold;
 //! (2) Q(jω) = C (jωI − A)⁻¹ B + D, random stable A (n = 10), N_FREQ (default 1000)
@@ -52,6 +52,9 @@ fn settings() -> MuSettings {
     }
     if let Some(v) = env("MU_GBOUND") {
         st.centers.g_bound = v;
+    }
+    if let Some(v) = env("MU_RTOL") {
+        st.centers.rel_tol = v;
     }
     if let Some(v) = env("MU_GAP") {
         st.centers.start_gap = v;
