@@ -79,7 +79,8 @@
 //!   hold Inf/NaN (LAPACK keeps it finite); `B` is not touched then, as in
 //!   LAPACK.
 //! - A panic inside faer (which would be a bug) is caught at the FFI
-//!   boundary: LAPACK routines then return [`INFO_INTERNAL_ERROR`], BLAS
+//!   boundary: LAPACK routines then return
+//!   [`INFO_INTERNAL_ERROR`](crate::linalg::lapack::INFO_INTERNAL_ERROR), BLAS
 //!   routines fill their output with NaN. Nothing unwinds into the caller.
 //! - Large problems use faer's global parallelism (rayon); small ones run
 //!   sequentially. If faer's global parallelism has been disabled, large

@@ -1445,16 +1445,16 @@ fn dot_wide(a: &[f64], b: &[f64]) -> f64 {
 /// cases with one unknown per block (m ≈ n to 2n) ran 1.2–1.7× slower with it (100
 /// complex scalars 351 ms, 50 and 100 real scalars 185 and 748 ms, against 211, 154 and
 /// 603 ms without it, `benches/compare_ab13md.sh`).
-const PCG_MIN_RATIO: f64 = 200.0;
+pub const PCG_MIN_RATIO: f64 = 200.0;
 
 /// Conjugate-gradient iterations per Newton step before the Hessian is refactored. With
 /// [`PCG_TOL`], timed on the first 40 points of the random 23×23 `[11,1,1,5,5]` sweep
 /// (upper bounds only, one thread) against (0.05, 8), (0.2, 8), (0.3, 6) and (0.5, 6):
 /// fewer Hessian-vector products for a few more Newton steps, 1.85 s of CPU against
 /// 1.86–2.49 s.
-const PCG_MAX_ITER: usize = 4;
+pub const PCG_MAX_ITER: usize = 4;
 /// The step is accepted when the preconditioned residual has fallen by this factor.
-const PCG_TOL: f64 = 0.5;
+pub const PCG_TOL: f64 = 0.5;
 
 /// The minimiser of ½dᵀHd + gᵀd on aᵀd = 0 by projected conjugate gradients (Gould, Hribar
 /// & Nocedal 2001) with `pre` as preconditioner and H applied by `hv`; None unless the
