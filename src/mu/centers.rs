@@ -600,7 +600,7 @@ impl<'a> Gevp<'a> {
         let a = -self.s_matrix(&z, 0.0);
         // L⁻¹ A L⁻ᴴ
         let n = a.nrows();
-        let mut li = CMat::from_fn(n, n, |i, j| if i == j { c64::new(1.0, 0.0) } else { Z });
+        let mut li = CMat::identity(n, n);
         chol_lower_solve(&l, &mut li);
         let t = &li * &a * li.adjoint();
         let t = CMat::from_fn(n, n, |a, b| (t[(a, b)] + t[(b, a)].conj()) * 0.5);
@@ -644,7 +644,7 @@ impl<'a> Gevp<'a> {
         let ls = chol(self.s_matrix(&z, lam))?;
         let mut phi = -w * logdet(&ls);
         let n = ls.nrows();
-        let mut wm = CMat::from_fn(n, n, |i, j| if i == j { c64::new(1.0, 0.0) } else { Z });
+        let mut wm = CMat::identity(n, n);
         chol_solve(&ls, &mut wm);
         let mats = self.products(wm);
         let mut gh = self.read_off(&mats, lam, -w);
@@ -653,7 +653,7 @@ impl<'a> Gevp<'a> {
             let lc = chol(self.local_matrix(l, &z))?;
             phi -= logdet(&lc);
             let d = l.dim;
-            let mut y = CMat::from_fn(d, d, |i, j| if i == j { c64::new(1.0, 0.0) } else { Z });
+            let mut y = CMat::identity(d, d);
             chol_solve(&lc, &mut y);
             l.add_read_off(&y, -1.0, &mut gh);
             local_inv.push(y);
