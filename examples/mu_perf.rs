@@ -4,7 +4,9 @@
 //! Environment: `MU_UPPER=bfgs|centers` picks the upper-bound method (default: the
 //! crate's default), `RAYON_NUM_THREADS` the pool size, `MU_TAKE=K` keeps only the first K
 //! frequencies of (2)'s grid (its spacing unchanged, for shorter timing runs),
-//! `MU_SKIP_LOWER=1` leaves the lower bound out, `MU_RTOL` sets the centers' `rel_tol`.
+//! `MU_SKIP_LOWER=1` leaves the lower bound out, `MU_RTOL` sets the centers' `rel_tol`,
+//! `MU_REAL=1` makes (2)'s A, B, C, D real (a physical system: Q(−jω) = conj Q(jω)),
+//! `MU_TIMES=1` prints the mean solve time of (2)'s cold and warm-started points.
 //!
 //! (1) a random 23×23 complex Q with real blocks [11, 1, 1, 5, 5]: all bounds, cold;
 //! (2) Q(jω) = C (jωI − A)⁻¹ B + D, random stable A (n = 10), N_FREQ (default 1000)
@@ -93,6 +95,12 @@ fn sweep_case(st: &MuSettings, nf: usize) {
     let b = rand_mat(&mut rng, n, m);
     let c = rand_mat(&mut rng, p, n);
     let d = rand_mat(&mut rng, p, m) * faer::Scale(c64::new(0.1, 0.0));
+    let re = |x: CMat| CMat::from_fn(x.nrows(), x.ncols(), |i, j| c64::new(x[(i, j)].re, 0.0));
+    let (a, b, c, d) = if std::env::var("MU_REAL").is_ok() {
+        (re(a), re(b), re(c), re(d))
+    } else {
+        (a, b, c, d)
+    };
     let take = std::env::var("MU_TAKE").map_or(nf, |v| v.parse().unwrap());
     let om: Vec<f64> = (0..nf.min(take))
         .map(|k| 10f64.powf(-1.0 + 3.0 * k as f64 / (nf.max(2) - 1) as f64))
@@ -129,6 +137,23 @@ fn sweep_case(st: &MuSettings, nf: usize) {
         "  (upper−lower)/upper: max {gap:.3e}, mean {:.3e}",
         gsum / r.bounds.len() as f64
     );
+    if std::env::var("MU_TIMES").is_ok() {
+        let (mut cold, mut warm, mut nc, mut nw) = (0.0, 0.0, 0, 0);
+        for (k, bb) in r.bounds.iter().enumerate() {
+            if k % st.sweep_chunk == 0 {
+                cold += bb.solve_time_s;
+                nc += 1;
+            } else {
+                warm += bb.solve_time_s;
+                nw += 1;
+            }
+        }
+        eprintln!(
+            "  cold: {nc} pts {:.1} ms each; warm: {nw} pts {:.1} ms each",
+            1e3 * cold / nc as f64,
+            1e3 * warm / nw.max(1) as f64
+        );
+    }
     if let Ok(path) = std::env::var("MU_DUMP") {
         let mut out = String::new();
         for (w, bb) in om.iter().zip(&r.bounds) {

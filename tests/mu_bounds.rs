@@ -3,6 +3,7 @@
 mod common;
 
 use common::*;
+use faer::linalg::solvers::Solve;
 use hsv_synth::linalg::{c64, CMat, Tolerance};
 use hsv_synth::mu::{
     mu_bounds, Block, BlockStructure, DeltaPart, MuError, MuSettings, SolveStatus, UpperMethod,
@@ -272,5 +273,48 @@ fn standalone_bounds_agree_with_mu_bounds_and_dg_beats_complex_on_real_blocks() 
         assert!(b.mixed_bound && m.g.is_some());
         assert!(m.bound <= c.bound + TOL.bound(c.bound));
         assert!(l.bound <= m.bound + TOL.bound(m.bound));
+    }
+}
+
+/// Q(jω) = C (jωI − A)⁻¹ B + D of a real-coefficient system (n = 10) at ω = 1e-3, real
+/// blocks [11, 1, 1, 5, 5]. At ω = 0 (Q real) the planned starts find a real eigenvalue
+/// of QΔ near the upper bound; the slightest imaginary part of Q loses it (real μ is
+/// discontinuous at ω = 0) and those starts found no Δ at all: the fallback directions
+/// must find one, and it must be a verified destabilising perturbation.
+#[test]
+fn nearly_real_q_with_real_blocks_still_gets_a_destabilising_delta() {
+    let mut rng = rng(7);
+    let re = |x: CMat| CMat::from_fn(x.nrows(), x.ncols(), |i, j| c64::new(x[(i, j)].re, 0.0));
+    let n = 10;
+    let mut a = re(rand_mat(&mut rng, n, n));
+    for i in 0..n {
+        a[(i, i)] -= c64::new(2.0 * n as f64 / 3.0, 0.0);
+    }
+    let b = re(rand_mat(&mut rng, n, 23));
+    let c = re(rand_mat(&mut rng, 23, n));
+    let d = re(rand_mat(&mut rng, 23, 23)) * faer::Scale(c64::new(0.1, 0.0));
+    let s = BlockStructure::new(
+        [11, 1, 1, 5, 5]
+            .iter()
+            .map(|&r| Block::RealScalar { repeat: r })
+            .collect(),
+    )
+    .unwrap();
+    let settings = MuSettings::default();
+    for omega in [0.0, 1e-3] {
+        let mut jwa = CMat::from_fn(n, n, |i, j| -a[(i, j)]);
+        for i in 0..n {
+            jwa[(i, i)] += c64::new(0.0, omega);
+        }
+        let x = jwa.partial_piv_lu().solve(&b);
+        let q = &(&c * &x) + &d;
+        let bounds = mu_bounds(q.as_ref(), &s, &settings, None).unwrap();
+        check_bounds(&q, &s, &bounds, TOL).unwrap();
+        assert!(
+            bounds.perturbation.is_some() && bounds.lower > 0.1 * bounds.upper,
+            "ω = {omega}: lower {} upper {}",
+            bounds.lower,
+            bounds.upper
+        );
     }
 }
