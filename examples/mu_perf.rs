@@ -6,7 +6,8 @@
 //! frequencies of (2)'s grid (its spacing unchanged, for shorter timing runs),
 //! `MU_SKIP_LOWER=1` leaves the lower bound out, `MU_RTOL` sets the centers' `rel_tol`,
 //! `MU_REAL=1` makes (2)'s A, B, C, D real (a physical system: Q(−jω) = conj Q(jω)),
-//! `MU_TIMES=1` prints the mean solve time of (2)'s cold and warm-started points.
+//! `MU_TIMES=1` prints the mean solve time of (2)'s cold and warm-started points,
+//! `MU_PATH` sets the centers' `path_factor`, `MU_FROM=K` starts (2)'s grid at point K.
 //!
 //! (1) a random 23×23 complex Q with real blocks [11, 1, 1, 5, 5]: all bounds, cold;
 //! (2) Q(jω) = C (jωI − A)⁻¹ B + D, random stable A (n = 10), N_FREQ (default 1000)
@@ -58,6 +59,9 @@ fn settings() -> MuSettings {
     if let Some(v) = env("MU_RTOL") {
         st.centers.rel_tol = v;
     }
+    if let Some(v) = env("MU_PATH") {
+        st.centers.path_factor = v;
+    }
     if let Some(v) = env("MU_GAP") {
         st.centers.start_gap = v;
     }
@@ -102,7 +106,8 @@ fn sweep_case(st: &MuSettings, nf: usize) {
         (a, b, c, d)
     };
     let take = std::env::var("MU_TAKE").map_or(nf, |v| v.parse().unwrap());
-    let om: Vec<f64> = (0..nf.min(take))
+    let from = std::env::var("MU_FROM").map_or(0, |v| v.parse().unwrap());
+    let om: Vec<f64> = (from..nf.min(from + take))
         .map(|k| 10f64.powf(-1.0 + 3.0 * k as f64 / (nf.max(2) - 1) as f64))
         .collect();
     let nf = om.len();

@@ -726,3 +726,54 @@ fn dg_bound_on_the_mach8_q22_peak_matches_the_lmi() {
         fast.bound
     );
 }
+
+/// The path model of the method of centers (`CentersSettings::path_factor`) changes how the
+/// levels are placed, not the optimum: on repeated real structures, where the D–G optimum
+/// has a multiple top eigenvalue, the bound with the model and without it match the
+/// clarabel LMI to 1e-6, and each other to 1e-7.
+#[test]
+fn path_model_keeps_the_dg_bound_of_the_lmi() {
+    let mut rng = rng(4242);
+    let with = MuSettings::default();
+    assert!(with.centers.path_factor > 0.0);
+    let mut without = with;
+    without.centers.path_factor = 0.0;
+    let (mut steps_with, mut steps_without) = (0, 0);
+    for case in 0..4 {
+        let s = BlockStructure::new(
+            (0..4)
+                .map(|_| Block::RealScalar {
+                    repeat: rng.gen_range(1..5),
+                })
+                .collect(),
+        )
+        .unwrap();
+        let (r, c) = s.q_shape();
+        let q = rand_mat(&mut rng, r, c);
+        let exact = upper_mixed_lmi(q.as_ref(), &s, &lmi_settings(), None).unwrap();
+        let a = mixed::upper_mixed(q.as_ref(), &s, &with, None).unwrap();
+        let b = mixed::upper_mixed(q.as_ref(), &s, &without, None).unwrap();
+        steps_with += a.iterations;
+        steps_without += b.iterations;
+        let what = format!("case {case} {:?}", s.blocks());
+        for (u, name) in [(&a, "with the model"), (&b, "without")] {
+            let rel = (u.bound - exact.bound) / exact.bound;
+            assert!(
+                rel.abs() <= 1e-6,
+                "{what} {name}: {} vs LMI {} (rel {rel:e}, {:?})",
+                u.bound,
+                exact.bound,
+                u.status
+            );
+            let proven = recompute(&q, &s, u);
+            assert!((proven - u.bound).abs() <= 1e-9 * u.bound, "{what} {name}");
+        }
+        assert!(
+            (a.bound - b.bound).abs() <= 1e-7 * b.bound,
+            "{what}: {} with the model, {} without",
+            a.bound,
+            b.bound
+        );
+    }
+    eprintln!("Newton steps: {steps_with} with the path model, {steps_without} without");
+}

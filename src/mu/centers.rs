@@ -21,8 +21,18 @@
 //! makes the rate a constant factor). Where that rate collapses, because the optimum is
 //! approached only far away (G̃ of a real block growing without bound, λ_max then falling
 //! by about one gap per level), each level also tries v_k + t(v_k − v_{k−1}) for t = 1, 2,
-//! 4, … while λ_max keeps falling, and goes on from the best of them. Convergence is
-//! claimed only at a finished centering. The bound |G̃| ≤ γ (in D-scaled coordinates) keeps
+//! 4, … while λ_max keeps falling, and goes on from the best of them.
+//!
+//! Near an optimum where the top eigenvalue is multiple (4-fold on the random 23×23
+//! `[11,1,1,5,5]` sweeps) the centers obey λ_max(v_k) − λ* ≈ ρ (λ_k − λ*) with ρ fixed by
+//! the cluster (0.55–0.65 there, whatever θ and w), so the update above gains only a factor
+//! ρ + θ(1 − ρ) per level. After two finished centerings the levels therefore follow that
+//! model instead: ρ = (λ_max(v_{k−1}) − λ_max(v_k))/(λ_{k−1} − λ_k),
+//! λ* ≈ (λ_max(v_k) − ρ λ_k)/(1 − ρ), next level λ* + κ (λ_k − λ*) (κ =
+//! [`CentersSettings::path_factor`]), started from the secant predictor along the centers.
+//! That level may lie below λ_max(v_k); it is used only if the predicted point is strictly
+//! feasible there, which also proves that it lies above the optimum. Convergence is claimed
+//! only at a finished centering. The bound |G̃| ≤ γ (in D-scaled coordinates) keeps
 //! the set bounded; where it is active (on repeated real blocks whose optimum is approached
 //! only as G̃ grows, as on the random 23×23 `[11,1,1,5,5]` sweeps) the bound is merely less
 //! tight, never invalid, and a warm-started D–G search grows γ to what its start needs.
@@ -92,6 +102,12 @@ pub struct CentersSettings {
     /// The path point kept for the next warm start: the first center whose relative gap
     /// (λ_k − λ_max)/λ_max is at most this (default 1e-4; see [`CentralPoint`]).
     pub center_gap: f64,
+    /// κ of the model-based level update (module doc): each level aims at κ times the
+    /// previous distance to the estimated optimum (default 0.1; 0 turns the model off). On
+    /// the 1000-point random 23×23 sweep 0.1 took 114 Newton steps per frequency against
+    /// 145 without the model, with the same bounds to 4e-9 (first 48 points: 69 against 99;
+    /// 0.03 took 76, 0.05 lost up to 3e-8 on points 400–464).
+    pub path_factor: f64,
 }
 
 impl Default for CentersSettings {
@@ -108,6 +124,7 @@ impl Default for CentersSettings {
             start_gap: 0.05,
             warm_start_gap: 1e-3,
             center_gap: 1e-4,
+            path_factor: 0.1,
         }
     }
 }
@@ -141,6 +158,9 @@ impl CentersSettings {
         }
         if !(self.theta > 0.0 && self.theta < 1.0) {
             return Err(bad("theta must lie in (0, 1)"));
+        }
+        if !(self.path_factor >= 0.0 && self.path_factor < 1.0) {
+            return Err(bad("path_factor must lie in [0, 1)"));
         }
         for (v, what) in [
             (self.rel_tol, "rel_tol"),
@@ -932,6 +952,44 @@ impl<'a> Gevp<'a> {
         self.barrier(v, top, w).is_finite().then_some(top)
     }
 
+    /// The model-based next level and its predicted center (module doc), from the center
+    /// v at (level, λ_max) `at` and the one before, vp at `before`; None where the model
+    /// does not apply (ρ outside (0, 0.95), a target not below `lam_next`, or no strictly
+    /// feasible prediction after raising the target twice by a factor 3 in distance).
+    #[allow(clippy::too_many_arguments)]
+    fn path_model_step(
+        &self,
+        v: &[f64],
+        at: (f64, f64),
+        vp: &[f64],
+        before: (f64, f64),
+        lam_next: f64,
+        st: &CentersSettings,
+        w: f64,
+    ) -> Option<(Vec<f64>, f64)> {
+        let ((lam, lm), (lp, lmp)) = (at, before);
+        let rho = (lmp - lm) / (lp - lam);
+        if st.path_factor == 0.0 || !(rho > 0.0 && rho < PATH_RHO_MAX) {
+            return None;
+        }
+        let l_star = (lm - rho * lam) / (1.0 - rho);
+        if !l_star.is_finite() {
+            return None;
+        }
+        let mut target = l_star + st.path_factor * (lam - l_star);
+        for _ in 0..3 {
+            if target >= lam_next {
+                return None;
+            }
+            let vt = ahead(v, vp, (target - lam) / (lam - lp));
+            if self.barrier(&vt, target, w).is_finite() {
+                return Some((vt, target));
+            }
+            target = l_star + 3.0 * (target - l_star);
+        }
+        None
+    }
+
     /// The method of centers from v0 (must satisfy the local constraints; G is shrunk
     /// otherwise), with the first level `start_gap` (relative) above λ_max(v0).
     pub fn solve(
@@ -980,6 +1038,8 @@ impl<'a> Gevp<'a> {
         let mut status = SolveStatus::IterationLimit;
         let m = self.m;
         let mut prev: Option<(Vec<f64>, f64)> = None;
+        // the last finished center with its level and λ_max, for the path model
+        let mut last_center: Option<(Vec<f64>, f64, f64)> = None;
         let mut work = NewtonWork::new();
         let mut path_point = None;
         let use_pcg = (m as f64).powi(3) >= PCG_MIN_RATIO * (self.q.ncols() as f64).powi(3);
@@ -1088,6 +1148,18 @@ impl<'a> Gevp<'a> {
             }
             lm = l_new;
             let mut lam_next = lm + st.theta * gap;
+            let before = last_center.take();
+            if centered {
+                last_center = Some((v.clone(), lam, lm));
+                if let Some((vt, l)) = before.and_then(|(vp, lp, lmp)| {
+                    self.path_model_step(&v, (lam, lm), &vp, (lp, lmp), lam_next, st, w)
+                }) {
+                    prev = Some((v, lam));
+                    v = vt;
+                    lam = l;
+                    continue;
+                }
+            }
             // extrapolation along the last move between centers, doubling the step while
             // λ_max keeps falling: where the optimum is approached only far away (G̃ of a
             // real block growing without bound) the centers creep along a straight valley,
@@ -1254,6 +1326,10 @@ fn chol_lower_solve(l: &CMat, rhs: &mut CMat) {
 fn ahead(v: &[f64], v_prev: &[f64], t: f64) -> Vec<f64> {
     v.iter().zip(v_prev).map(|(a, b)| a + t * (a - b)).collect()
 }
+
+/// The path model is used only while its ρ is below this: near 1 the levels would barely
+/// move and its λ* estimate is ill-conditioned.
+const PATH_RHO_MAX: f64 = 0.95;
 
 /// Halvings of the distance to the top in [`Gevp::level_holding`].
 const LEVEL_HALVINGS: usize = 8;
