@@ -45,8 +45,9 @@ pub struct LowerSettings {
     /// system with real blocks [11, 1, 1, 5, 5] the real eigenvalue of QΔ found at ω = 0
     /// is lost for ω ≥ 1e-6 (real μ is discontinuous there) and the planned starts found
     /// nothing; on 100 frequencies of that system the mean (upper − lower)/upper fell from
-    /// 0.49 to 0.35 with 4 (0.33 with 8, none found with 2 at ω = 1e-3). Where no real Δ
-    /// exists nearby (analyze's μ(Q22) above 300 rad/s) the fallback costs ~0.5 s of CPU.
+    /// 0.49 to 0.35 with 4 (0.33 with 8, none found with 2 at ω = 1e-3). On analyze's
+    /// μ(Q22), where the six points above 200 rad/s stay without a Δ, the run time did not
+    /// change measurably (6.1–6.5 s of CPU in three runs each, alternated).
     pub restarts_if_none: usize,
     /// Power iterations per start (default 100).
     pub power_max_iter: usize,
