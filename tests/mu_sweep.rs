@@ -193,6 +193,32 @@ fn extrapolated_warm_start_is_closer_than_the_neighbour() {
         pred - opt < 0.5 * (plain - opt),
         "D–G: extrapolated {pred:.10} neighbour {plain:.10} optimum {opt:.10}"
     );
+    // the D–G search's central point: extrapolated, its λ_max at the new point is nearer
+    // the optimum than the neighbour's (D from X = DᴴD by Cholesky; G in Q's units)
+    let at_center = |c: &hsv_synth::mu::CentralPoint| {
+        let d: Vec<CMat> =
+            c.x.iter()
+                .map(|x| x.llt(faer::Side::Lower).unwrap().L().adjoint().to_owned())
+                .collect();
+        let g = hsv_synth::mu::GScalings {
+            blocks: c.g.clone().unwrap(),
+        };
+        let d = hsv_synth::mu::Scalings { blocks: d };
+        lmi_lambda_max(&q2, &s, &with(&d, Some(&g))).max(0.0).sqrt()
+    };
+    let plain = at_center(b[1].center.as_ref().expect("a central point"));
+    let pred = at_center(
+        ahead
+            .center
+            .as_ref()
+            .expect("an extrapolated central point"),
+    );
+    eprintln!("center at the new point: extrapolated {pred:.10}, neighbour {plain:.10}, optimum {opt:.10}");
+    assert!(pred >= opt * (1.0 - 1e-7) && plain >= opt * (1.0 - 1e-7));
+    assert!(
+        pred - opt < 0.5 * (plain - opt),
+        "center: extrapolated {pred:.10} neighbour {plain:.10} optimum {opt:.10}"
+    );
     // the predicted bounds are the line through the two proved ones
     let line = |a: f64, c: f64| c + t * (c - a);
     assert!((ahead.upper.unwrap() - line(b[0].upper, b[1].upper)).abs() < 1e-12);

@@ -326,11 +326,16 @@ fn upper_mixed_centers(
     }
     // the neighbour's central point, if its first level is no higher: it starts nearly
     // centred, where the optimum above would first be moved off its boundary
-    if let Some(c) = warm.and_then(|w| w.center.as_ref()) {
+    let centers = warm
+        .into_iter()
+        .flat_map(WarmStart::candidates)
+        .filter_map(|w| w.center.as_ref());
+    for c in centers {
         if let Some(vc) = central_start(&gevp, s, &gp, c, beta_c) {
             let lc = gevp.lambda_max(&vc)?;
             if lc * (1.0 + c.gap) <= l0 * (1.0 + gap) {
                 v0 = vc;
+                l0 = lc;
                 gap = c.gap;
             }
         }

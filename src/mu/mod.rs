@@ -166,7 +166,21 @@ impl WarmStart {
             ahead.g = g.map(|blocks| GScalings { blocks });
             ahead.upper = Some(line(b0.upper, b1.upper));
         }
-        if ahead.d.is_some() || ahead.d_complex.is_some() {
+        // the D–G search's central point, along the line through the two at (nearly) the
+        // same relative gap: where the optimum lies ever farther out (G̃ growing without
+        // bound) the optima move erratically but the centers smoothly
+        if let (Some(c0), Some(c1)) = (&b0.center, &b1.center) {
+            let x = lines(&c0.x, &c1.x, &line_of);
+            let g = match (&c0.g, &c1.g) {
+                (Some(g0), Some(g1)) => lines(g0, g1, &line_of).map(Some),
+                (None, None) => Some(None),
+                _ => None,
+            };
+            if let (Some(x), Some(g)) = (x, g) {
+                ahead.center = Some(CentralPoint { x, g, gap: c1.gap });
+            }
+        }
+        if ahead.d.is_some() || ahead.d_complex.is_some() || ahead.center.is_some() {
             w.ahead = Some(Box::new(ahead));
         }
         w
