@@ -7,7 +7,8 @@
 //! `MU_SKIP_LOWER=1` leaves the lower bound out, `MU_RTOL` sets the centers' `rel_tol`,
 //! `MU_REAL=1` makes (2)'s A, B, C, D real (a physical system: Q(−jω) = conj Q(jω)),
 //! `MU_TIMES=1` prints the mean solve time of (2)'s cold and warm-started points,
-//! `MU_PATH` sets the centers' `path_factor`, `MU_FROM=K` starts (2)'s grid at point K.
+//! `MU_PATH` sets the centers' `path_factor`, `MU_FROM=K` starts (2)'s grid at point K,
+//! `MU_RESTARTS` sets the lower bound's random restarts.
 //!
 //! (1) a random 23×23 complex Q with real blocks [11, 1, 1, 5, 5]: all bounds, cold;
 //! (2) Q(jω) = C (jωI − A)⁻¹ B + D, random stable A (n = 10), N_FREQ (default 1000)
@@ -64,6 +65,9 @@ fn settings() -> MuSettings {
     }
     if let Some(v) = env("MU_GAP") {
         st.centers.start_gap = v;
+    }
+    if let Some(v) = env("MU_RESTARTS") {
+        st.lower.restarts = v as usize;
     }
     st.skip_lower = std::env::var("MU_SKIP_LOWER").is_ok();
     st
