@@ -324,8 +324,9 @@ fn upper_mixed_centers(
             gap = st.warm_gap(lw, c.proved);
         }
     }
-    // the neighbour's central point, if its first level is no higher: it starts nearly
-    // centred, where the optimum above would first be moved off its boundary
+    // the central points (the neighbour's, and the one extrapolated from the two before
+    // it), if the first level from one is no higher: it starts nearly centred, where the
+    // optimum above would first be moved off its boundary
     let centers = warm
         .into_iter()
         .flat_map(WarmStart::candidates)
