@@ -7,8 +7,8 @@ use common::*;
 use faer::linalg::solvers::Solve;
 use hsv_synth::linalg::{c64, CMat, Tolerance};
 use hsv_synth::mu::{
-    mixed, mu_bounds, refine_peak, sweep, Block, BlockStructure, MuBounds, MuSettings, SweepResult,
-    WarmStart,
+    dscale, mixed, mu_bounds, refine_peak, sweep, Block, BlockStructure, MuBounds, MuSettings,
+    SweepResult, WarmStart,
 };
 
 /// Q(jω) = C (jωI − A)⁻¹ B of a random stable system, so μ(ω) has a peak.
@@ -257,6 +257,44 @@ fn warm_start_from_the_neighbours_center_saves_newton_steps() {
     };
     let dg = |w: &WarmStart| mixed::upper_mixed(q2.as_ref(), &s, &st, Some(w)).unwrap();
     let (from_center, from_optimum) = (dg(&warm), dg(&plain));
+    let rel = (from_center.bound / from_optimum.bound - 1.0).abs();
+    assert!(rel < 1e-7, "bounds differ by {rel:e}");
+    assert!(
+        from_center.iterations < from_optimum.iterations,
+        "Newton steps: {} from the center, {} from the optimum",
+        from_center.iterations,
+        from_optimum.iterations
+    );
+}
+
+/// The optimal-D search likewise: from the neighbour's central point of that search it
+/// needs fewer Newton steps than from the neighbour's optimal D alone, for the same bound.
+#[test]
+fn optimal_d_warm_start_from_the_neighbours_center_saves_newton_steps() {
+    let s = BlockStructure::new(
+        [4, 2, 1]
+            .iter()
+            .map(|&r| Block::RealScalar { repeat: r })
+            .collect(),
+    )
+    .unwrap();
+    let sys = System::random(31, 6, &s);
+    let st = MuSettings::default();
+    let (w1, w2) = (0.8f64, 0.8 * 10f64.powf(3.0 / 999.0));
+    let b1 = mu_bounds(sys.q(w1).as_ref(), &s, &st, None).unwrap();
+    let c = b1
+        .center_complex
+        .as_ref()
+        .expect("the optimal-D search kept a central point");
+    assert!(c.g.is_none() && c.gap > 0.0 && c.gap <= st.centers.center_gap);
+    let q2 = sys.q(w2);
+    let warm = WarmStart::from(&b1);
+    let plain = WarmStart {
+        center_complex: None,
+        ..warm.clone()
+    };
+    let od = |w: &WarmStart| dscale::upper_complex(q2.as_ref(), &s, &st, Some(w)).unwrap();
+    let (from_center, from_optimum) = (od(&warm), od(&plain));
     let rel = (from_center.bound / from_optimum.bound - 1.0).abs();
     assert!(rel < 1e-7, "bounds differ by {rel:e}");
     assert!(

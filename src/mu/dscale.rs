@@ -18,7 +18,7 @@
 use faer::{c64, MatRef};
 
 use super::bfgs::{self, BfgsSettings};
-use super::centers::{self, CentersSettings, Gevp};
+use super::centers::{self, CentersSettings, CentralPoint, Gevp};
 use super::kernels;
 use super::scaling::{self, Scalings};
 use super::structure::BlockStructure;
@@ -369,14 +369,23 @@ pub(crate) fn optimize(
     })
 }
 
-/// The D's a warm start offers (the previous upper bound's and the previous optimal
-/// complex D, then those of its `ahead`), each checked against the structure.
+/// What a warm start offers the optimal-D search: the D's (the previous upper bound's and
+/// the previous optimal complex D, then those of its `ahead`), each checked against the
+/// structure, and the central points of the previous optimal-D search.
+pub(crate) struct WarmDs<'a> {
+    pub ds: Vec<WarmD<'a>>,
+    pub centers: Vec<&'a CentralPoint>,
+}
+
+/// See [`WarmDs`].
 pub(crate) fn warm_ds<'a>(
     warm: Option<&'a WarmStart>,
     s: &BlockStructure,
-) -> Result<Vec<WarmD<'a>>, MuError> {
+) -> Result<WarmDs<'a>, MuError> {
     let mut ds = Vec::new();
+    let mut centers = Vec::new();
     for w in warm.into_iter().flat_map(WarmStart::candidates) {
+        centers.extend(w.center_complex.as_ref());
         // `d` proved `upper` as a σ̄ bound only when it is not a D–G bound's D
         if let Some(d) = &w.d {
             ds.push((d, w.upper.filter(|_| w.g.is_none())));
@@ -388,7 +397,7 @@ pub(crate) fn warm_ds<'a>(
     for (d, _) in &ds {
         d.check(s)?;
     }
-    Ok(ds)
+    Ok(WarmDs { ds, centers })
 }
 
 /// A warm-start D with the bound σ̄(D Q D⁻¹) it proved where it was computed, if known.
@@ -402,12 +411,12 @@ pub(crate) fn optimize_with(
     s: &BlockStructure,
     settings: &MuSettings,
     cold: &[&Scalings],
-    warm: &[WarmD<'_>],
+    warm: &WarmDs<'_>,
 ) -> Result<DOptimum, MuError> {
     let starts: Vec<WarmD<'_>> = cold
         .iter()
         .map(|&d| (d, None))
-        .chain(warm.iter().copied())
+        .chain(warm.ds.iter().copied())
         .collect();
     let bfgs = || {
         let ds: Vec<&Scalings> = starts.iter().map(|&(d, _)| d).collect();
@@ -416,7 +425,7 @@ pub(crate) fn optimize_with(
     match settings.upper_method {
         super::UpperMethod::Bfgs => bfgs(),
         super::UpperMethod::Centers => {
-            match optimize_centers(q, s, &settings.centers, &starts, cold.len()) {
+            match optimize_centers(q, s, &settings.centers, &starts, cold.len(), &warm.centers) {
                 Ok(Some(o)) => Ok(o),
                 // degenerate (σ̄ = 0) or numerically failed: the BFGS search
                 _ => bfgs(),
@@ -426,13 +435,16 @@ pub(crate) fn optimize_with(
 }
 
 /// The optimal D by the method of centers on the GEVP inf λ_max(QᴴXQ, X) (see `centers`),
-/// from the best of `starts`. None when Q scales to 0 (nothing to optimise).
+/// from the best of `starts`, or from one of the previous search's `centers` where its
+/// first level is no higher (as the D–G search does, see `CentralPoint`). None when Q
+/// scales to 0 (nothing to optimise).
 fn optimize_centers(
     q: MatRef<'_, c64>,
     s: &BlockStructure,
     st: &CentersSettings,
     starts: &[WarmD<'_>],
     n_cold: usize,
+    centers: &[&CentralPoint],
 ) -> Result<Option<DOptimum>, MuError> {
     let mut best: Option<(f64, Vec<CMat>)> = None;
     let mut gap = st.start_gap;
@@ -468,11 +480,37 @@ fn optimize_centers(
     let qs = q.to_owned() * faer::Scale(c64::new(1.0 / b0, 0.0));
     let gevp = Gevp::new(qs.as_ref(), s, false, st.g_bound);
     let x0: Vec<CMat> = r0.iter().map(|r| r.adjoint() * r).collect();
-    let sol = match gevp.solve(gevp.pack(&x0, None), st, gap, f64::NEG_INFINITY) {
+    let mut v0 = gevp.pack(&x0, None);
+    let mut first_level = gevp.lambda_max(&v0)? * (1.0 + gap);
+    for c in centers {
+        let shaped = c.g.is_none()
+            && (Scalings {
+                blocks: c.x.clone(),
+            })
+            .check(s)
+            .is_ok();
+        if !shaped {
+            continue;
+        }
+        let vc = gevp.pack(&c.x, None);
+        if !(vc.iter().all(|x| x.is_finite()) && gevp.locals_ok(&vc)) {
+            continue;
+        }
+        let level = gevp.lambda_max(&vc)? * (1.0 + c.gap);
+        if level <= first_level {
+            (v0, gap, first_level) = (vc, c.gap, level);
+        }
+    }
+    let sol = match gevp.solve(v0, st, gap, f64::NEG_INFINITY) {
         Ok(r) => r,
         Err(_) => return Ok(None),
     };
     let (iterations, status) = (sol.newton, sol.status);
+    let center = sol.path_point.map(|(vc, gap)| CentralPoint {
+        x: gevp.unpack(&vc).0,
+        g: None,
+        gap,
+    });
     let (x, _) = gevp.unpack(&sol.v);
     let rs: Option<Vec<CMat>> = x.iter().map(centers::factor_of_gram).collect();
     let Some(rs) = rs else { return Ok(None) };
@@ -493,7 +531,7 @@ fn optimize_centers(
     }
     Ok(Some(DOptimum {
         bound: UpperBound {
-            center: None,
+            center,
             bound,
             d,
             g: None,

@@ -71,8 +71,8 @@ pub struct UpperBound {
     pub g: Option<GScalings>,
     pub iterations: usize,
     pub status: SolveStatus,
-    /// A point on the search's path of centers, for the next warm start (D–G by the
-    /// method of centers only).
+    /// A point on the search's path of centers, for the next warm start (method of centers
+    /// only: the D–G search's, or the optimal-D search's for that bound).
     pub center: Option<CentralPoint>,
 }
 
@@ -95,6 +95,8 @@ pub struct WarmStart {
     /// A central point of the previous D–G search: that search starts there when its first
     /// level is no higher than from the other candidates (see [`CentralPoint`]).
     pub center: Option<CentralPoint>,
+    /// A central point of the previous optimal-D search, used by that search likewise.
+    pub center_complex: Option<CentralPoint>,
     /// Further candidates of the same kind, predicted for the new point (see
     /// [`WarmStart::extrapolated`]); each search starts from the best candidate.
     pub ahead: Option<Box<WarmStart>>,
@@ -110,6 +112,7 @@ impl From<&MuBounds> for WarmStart {
             upper: Some(b.upper),
             upper_complex: Some(b.upper_complex),
             center: b.center.clone(),
+            center_complex: b.center_complex.clone(),
             ahead: None,
         }
     }
@@ -166,21 +169,26 @@ impl WarmStart {
             ahead.g = g.map(|blocks| GScalings { blocks });
             ahead.upper = Some(line(b0.upper, b1.upper));
         }
-        // the D–G search's central point, along the line through the two at (nearly) the
-        // same relative gap: where the optimum lies ever farther out (G̃ growing without
+        // the searches' central points, along the line through the two at (nearly) the same
+        // relative gap: where the D–G optimum lies ever farther out (G̃ growing without
         // bound) the optima move erratically but the centers smoothly
-        if let (Some(c0), Some(c1)) = (&b0.center, &b1.center) {
-            let x = lines(&c0.x, &c1.x, &line_of);
+        let center_line = |c0: &Option<CentralPoint>, c1: &Option<CentralPoint>| {
+            let (c0, c1) = (c0.as_ref()?, c1.as_ref()?);
+            let x = lines(&c0.x, &c1.x, &line_of)?;
             let g = match (&c0.g, &c1.g) {
-                (Some(g0), Some(g1)) => lines(g0, g1, &line_of).map(Some),
-                (None, None) => Some(None),
-                _ => None,
+                (Some(g0), Some(g1)) => Some(lines(g0, g1, &line_of)?),
+                (None, None) => None,
+                _ => return None,
             };
-            if let (Some(x), Some(g)) = (x, g) {
-                ahead.center = Some(CentralPoint { x, g, gap: c1.gap });
-            }
-        }
-        if ahead.d.is_some() || ahead.d_complex.is_some() || ahead.center.is_some() {
+            Some(CentralPoint { x, g, gap: c1.gap })
+        };
+        ahead.center = center_line(&b0.center, &b1.center);
+        ahead.center_complex = center_line(&b0.center_complex, &b1.center_complex);
+        if ahead.d.is_some()
+            || ahead.d_complex.is_some()
+            || ahead.center.is_some()
+            || ahead.center_complex.is_some()
+        {
             w.ahead = Some(Box::new(ahead));
         }
         w
@@ -225,6 +233,8 @@ pub struct MuBounds {
     pub mixed_bound: bool,
     /// A point on the D–G search's path of centers, for the next warm start.
     pub center: Option<CentralPoint>,
+    /// A point on the optimal-D search's path of centers, for the next warm start.
+    pub center_complex: Option<CentralPoint>,
     pub status: MuStatus,
     pub solve_time_s: f64,
 }
@@ -386,6 +396,7 @@ pub fn mu_bounds(
         d_complex: cplx.d.clone(),
         mixed_bound,
         center,
+        center_complex: opt.bound.center.clone(),
         status: MuStatus {
             lower: lower_status,
             upper_complex: cplx.status,
