@@ -27,7 +27,8 @@
 //! `[11,1,1,5,5]` sweeps) the centers obey λ_max(v_k) − λ* ≈ ρ (λ_k − λ*) with ρ fixed by
 //! the cluster (0.55–0.65 there for θ in 0.01–0.3 and w in 5–80; 0.82–0.86 where G̃ grows
 //! without bound), so the update above gains only a factor ρ + θ(1 − ρ) per level. After
-//! two finished centerings the levels therefore follow that model instead: ρ = (λ_max(v_{k−1}) − λ_max(v_k))/(λ_{k−1} − λ_k),
+//! two finished centerings the levels therefore follow that model instead:
+//! ρ = (λ_max(v_{k−1}) − λ_max(v_k))/(λ_{k−1} − λ_k),
 //! λ* ≈ (λ_max(v_k) − ρ λ_k)/(1 − ρ), next level λ* + κ (λ_k − λ*) (κ =
 //! [`CentersSettings::path_factor`]), started from the secant predictor along the centers.
 //! That level may lie below λ_max(v_k); it is used only if the predicted point is strictly

@@ -128,10 +128,10 @@ impl WarmStart {
     /// in the sweep's variable, x₀ that of its predecessor `b0`), with as `ahead` the
     /// scalings extrapolated along the line through their two values: the Gram matrices
     /// DᴴD and the G blocks (in the LMI coordinates of D, D normalised as in [`Scalings`]),
-    /// the bounds they proved, and the D–G search's [`CentralPoint`] (X and G). Where the
-    /// optimal scalings move smoothly along the grid the extrapolated ones are off by
-    /// O(Δx²), the neighbour's by O(Δx). A part whose extrapolated Gram matrix is not
-    /// positive definite, or whose two scalings differ in shape, is not extrapolated.
+    /// the bounds they proved, and the searches' [`CentralPoint`]s (X, and G for D–G).
+    /// Where the optimal scalings move smoothly along the grid the extrapolated ones are
+    /// off by O(Δx²), the neighbour's by O(Δx). A part whose extrapolated Gram matrix is
+    /// not positive definite, or whose two scalings differ in shape, is not extrapolated.
     pub fn extrapolated(b0: &MuBounds, b1: &MuBounds, t: f64) -> Self {
         let mut w = Self::from(b1);
         if !(t.is_finite() && t > 0.0) {
