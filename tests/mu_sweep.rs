@@ -228,11 +228,9 @@ fn extrapolated_warm_start_is_closer_than_the_neighbour() {
         .is_none());
 }
 
-/// A D–G search warm-started from the neighbouring frequency's central point (see
-/// `CentralPoint`) at 1000-point spacing needs fewer Newton steps than one started from
-/// the neighbour's optimum alone, and finds the same bound.
-#[test]
-fn warm_start_from_the_neighbours_center_saves_newton_steps() {
+/// Real blocks [4, 2, 1], a random system, the bounds at ω₁ = 0.8 and Q at the next
+/// frequency ω₂ of a 1000-point grid over three decades.
+fn neighbours_at_1000_point_spacing() -> (BlockStructure, MuSettings, MuBounds, CMat) {
     let s = BlockStructure::new(
         [4, 2, 1]
             .iter()
@@ -244,12 +242,21 @@ fn warm_start_from_the_neighbours_center_saves_newton_steps() {
     let st = MuSettings::default();
     let (w1, w2) = (0.8f64, 0.8 * 10f64.powf(3.0 / 999.0));
     let b1 = mu_bounds(sys.q(w1).as_ref(), &s, &st, None).unwrap();
+    let q2 = sys.q(w2);
+    (s, st, b1, q2)
+}
+
+/// A D–G search warm-started from the neighbouring frequency's central point (see
+/// `CentralPoint`) at 1000-point spacing needs fewer Newton steps than one started from
+/// the neighbour's optimum alone, and finds the same bound.
+#[test]
+fn warm_start_from_the_neighbours_center_saves_newton_steps() {
+    let (s, st, b1, q2) = neighbours_at_1000_point_spacing();
     let c = b1
         .center
         .as_ref()
         .expect("the D–G search kept a central point");
     assert!(c.gap > 0.0 && c.gap <= st.centers.center_gap);
-    let q2 = sys.q(w2);
     let warm = WarmStart::from(&b1);
     let plain = WarmStart {
         center: None,
@@ -271,23 +278,12 @@ fn warm_start_from_the_neighbours_center_saves_newton_steps() {
 /// needs fewer Newton steps than from the neighbour's optimal D alone, for the same bound.
 #[test]
 fn optimal_d_warm_start_from_the_neighbours_center_saves_newton_steps() {
-    let s = BlockStructure::new(
-        [4, 2, 1]
-            .iter()
-            .map(|&r| Block::RealScalar { repeat: r })
-            .collect(),
-    )
-    .unwrap();
-    let sys = System::random(31, 6, &s);
-    let st = MuSettings::default();
-    let (w1, w2) = (0.8f64, 0.8 * 10f64.powf(3.0 / 999.0));
-    let b1 = mu_bounds(sys.q(w1).as_ref(), &s, &st, None).unwrap();
+    let (s, st, b1, q2) = neighbours_at_1000_point_spacing();
     let c = b1
         .center_complex
         .as_ref()
         .expect("the optimal-D search kept a central point");
     assert!(c.g.is_none() && c.gap > 0.0 && c.gap <= st.centers.center_gap);
-    let q2 = sys.q(w2);
     let warm = WarmStart::from(&b1);
     let plain = WarmStart {
         center_complex: None,

@@ -59,6 +59,7 @@ use faer::dyn_stack::{MemBuffer, MemStack};
 use faer::{c64, Mat, MatRef, Par};
 
 use super::kernels::{self, dot};
+use super::scaling::Scalings;
 use super::structure::BlockStructure;
 use super::{MuError, SolveStatus};
 use crate::linalg::CMat;
@@ -882,6 +883,14 @@ impl<'a> Gevp<'a> {
             }
         }
         v
+    }
+
+    /// The unknowns of a start at X (and G, in this problem's units): None unless X has the
+    /// structure's block shapes and the point is finite and satisfies the local constraints.
+    pub(crate) fn start_at(&self, x: &[CMat], g: Option<&[CMat]>) -> Option<Vec<f64>> {
+        (Scalings { blocks: x.to_vec() }).check(self.s).ok()?;
+        let v = self.pack(x, g);
+        (v.iter().all(|x| x.is_finite()) && self.locals_ok(&v)).then_some(v)
     }
 
     /// X blocks and G blocks of v.

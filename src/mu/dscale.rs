@@ -483,19 +483,9 @@ fn optimize_centers(
     let mut v0 = gevp.pack(&x0, None);
     let mut first_level = gevp.lambda_max(&v0)? * (1.0 + gap);
     for c in centers {
-        let shaped = c.g.is_none()
-            && (Scalings {
-                blocks: c.x.clone(),
-            })
-            .check(s)
-            .is_ok();
-        if !shaped {
+        let Some(vc) = c.g.is_none().then(|| gevp.start_at(&c.x, None)).flatten() else {
             continue;
-        }
-        let vc = gevp.pack(&c.x, None);
-        if !(vc.iter().all(|x| x.is_finite()) && gevp.locals_ok(&vc)) {
-            continue;
-        }
+        };
         let level = gevp.lambda_max(&vc)? * (1.0 + c.gap);
         if level <= first_level {
             (v0, gap, first_level) = (vc, c.gap, level);

@@ -929,11 +929,11 @@ pub(crate) fn lower_scaled(
             if k == n_planned {
                 fallback = best.is_none();
             }
-            if done(&best) || (k >= n_planned && !fallback) {
+            if done(&best)
+                || (k >= n_det && k < n_planned && good_enough(&best))
+                || (k >= n_planned && !fallback)
+            {
                 break;
-            }
-            if k >= n_det && k < n_planned && good_enough(&best) {
-                continue;
             }
             if let Some((d, lam)) = real_ascent(m, s, dir, st, &mut evals)? {
                 if lam > 0.0 {

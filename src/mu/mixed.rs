@@ -332,7 +332,7 @@ fn upper_mixed_centers(
         .flat_map(WarmStart::candidates)
         .filter_map(|w| w.center.as_ref());
     for c in centers {
-        if let Some(vc) = central_start(&gevp, s, &gp, c, beta_c) {
+        if let Some(vc) = central_start(&gevp, &gp, c, beta_c) {
             let lc = gevp.lambda_max(&vc)?;
             if lc * (1.0 + c.gap) <= l0 * (1.0 + gap) {
                 v0 = vc;
@@ -377,27 +377,13 @@ fn upper_mixed_centers(
 
 /// The central point `c` as unknowns of `gevp` (on Q/β_c), None unless it has the
 /// structure's shapes and satisfies the local constraints.
-fn central_start(
-    gevp: &Gevp<'_>,
-    s: &BlockStructure,
-    gp: &GParam,
-    c: &CentralPoint,
-    beta_c: f64,
-) -> Option<Vec<f64>> {
+fn central_start(gevp: &Gevp<'_>, gp: &GParam, c: &CentralPoint, beta_c: f64) -> Option<Vec<f64>> {
     let to_units = faer::Scale(c64::new(1.0 / beta_c, 0.0));
     let g: Vec<CMat> = c.g.as_ref()?.iter().map(|m| m * to_units).collect();
-    // X has D's block shapes
-    let shaped = (Scalings {
-        blocks: c.x.clone(),
-    })
-    .check(s)
-    .is_ok()
-        && gp.fits(&GScalings { blocks: g.clone() });
-    if !shaped {
+    if !gp.fits(&GScalings { blocks: g.clone() }) {
         return None;
     }
-    let v = gevp.pack(&c.x, Some(&g));
-    (v.iter().all(|x| x.is_finite()) && gevp.locals_ok(&v)).then_some(v)
+    gevp.start_at(&c.x, Some(&g))
 }
 
 /// γ covers the warm candidates' |G̃| with this margin (see `upper_mixed_centers`).
