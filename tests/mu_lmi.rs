@@ -711,18 +711,23 @@ fn dg_bound_on_the_mach8_q22_peak_matches_the_lmi() {
     });
     let fast = mixed::upper_mixed(q.as_ref(), &s, &MuSettings::default(), None).unwrap();
     let exact = upper_mixed_lmi(q.as_ref(), &s, &lmi_settings(), None).unwrap();
-    let rel = (fast.bound - exact.bound) / exact.bound;
+    assert_fast_matches_lmi(&q, &s, &fast, exact.bound, "fast");
+}
+
+/// The fast D–G bound `fast` is within 1e-6 (relative) of the LMI optimum `lmi`, and is
+/// what its scalings prove to 1e-9.
+fn assert_fast_matches_lmi(q: &CMat, s: &BlockStructure, fast: &UpperBound, lmi: f64, what: &str) {
+    let rel = (fast.bound - lmi) / lmi;
     assert!(
         rel.abs() <= 1e-6,
-        "fast {} vs LMI {} (rel {rel:e}, status {:?})",
+        "{what}: {} vs LMI {lmi} (rel {rel:e}, status {:?})",
         fast.bound,
-        exact.bound,
         fast.status
     );
-    let proven = recompute(&q, &s, &fast);
+    let proven = recompute(q, s, fast);
     assert!(
         (proven - fast.bound).abs() <= 1e-9 * fast.bound,
-        "reported {} but the scalings prove {proven}",
+        "{what}: reported {} but the scalings prove {proven}",
         fast.bound
     );
 }
@@ -757,16 +762,7 @@ fn path_model_keeps_the_dg_bound_of_the_lmi() {
         steps_without += b.iterations;
         let what = format!("case {case} {:?}", s.blocks());
         for (u, name) in [(&a, "with the model"), (&b, "without")] {
-            let rel = (u.bound - exact.bound) / exact.bound;
-            assert!(
-                rel.abs() <= 1e-6,
-                "{what} {name}: {} vs LMI {} (rel {rel:e}, {:?})",
-                u.bound,
-                exact.bound,
-                u.status
-            );
-            let proven = recompute(&q, &s, u);
-            assert!((proven - u.bound).abs() <= 1e-9 * u.bound, "{what} {name}");
+            assert_fast_matches_lmi(&q, &s, u, exact.bound, &format!("{what} {name}"));
         }
         assert!(
             (a.bound - b.bound).abs() <= 1e-7 * b.bound,

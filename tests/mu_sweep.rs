@@ -8,7 +8,7 @@ use faer::linalg::solvers::Solve;
 use hsv_synth::linalg::{c64, CMat, Tolerance};
 use hsv_synth::mu::{
     dscale, mixed, mu_bounds, refine_peak, sweep, Block, BlockStructure, MuBounds, MuSettings,
-    SweepResult, WarmStart,
+    SweepResult, UpperBound, WarmStart,
 };
 
 /// Q(jω) = C (jωI − A)⁻¹ B of a random stable system, so μ(ω) has a peak.
@@ -263,15 +263,7 @@ fn warm_start_from_the_neighbours_center_saves_newton_steps() {
         ..warm.clone()
     };
     let dg = |w: &WarmStart| mixed::upper_mixed(q2.as_ref(), &s, &st, Some(w)).unwrap();
-    let (from_center, from_optimum) = (dg(&warm), dg(&plain));
-    let rel = (from_center.bound / from_optimum.bound - 1.0).abs();
-    assert!(rel < 1e-7, "bounds differ by {rel:e}");
-    assert!(
-        from_center.iterations < from_optimum.iterations,
-        "Newton steps: {} from the center, {} from the optimum",
-        from_center.iterations,
-        from_optimum.iterations
-    );
+    assert_center_start_saves_steps(&dg(&warm), &dg(&plain));
 }
 
 /// The optimal-D search likewise: from the neighbour's central point of that search it
@@ -290,7 +282,12 @@ fn optimal_d_warm_start_from_the_neighbours_center_saves_newton_steps() {
         ..warm.clone()
     };
     let od = |w: &WarmStart| dscale::upper_complex(q2.as_ref(), &s, &st, Some(w)).unwrap();
-    let (from_center, from_optimum) = (od(&warm), od(&plain));
+    assert_center_start_saves_steps(&od(&warm), &od(&plain));
+}
+
+/// The search started from the neighbour's central point finds the bound of the one
+/// started from the neighbour's optimum (to 1e-7) in fewer Newton steps.
+fn assert_center_start_saves_steps(from_center: &UpperBound, from_optimum: &UpperBound) {
     let rel = (from_center.bound / from_optimum.bound - 1.0).abs();
     assert!(rel < 1e-7, "bounds differ by {rel:e}");
     assert!(
