@@ -14,8 +14,8 @@ use hsv_synth::mu::lmi::{
     LmiMuSettings,
 };
 use hsv_synth::mu::{
-    dscale, lower, mixed, Block, BlockStructure, MuError, MuSettings, Scalings, SolveStatus,
-    UpperBound, WarmStart,
+    dscale, lower, mixed, mu_bounds, Block, BlockStructure, MuError, MuSettings, Scalings,
+    SolveStatus, UpperBound, WarmStart,
 };
 use rand::Rng;
 
@@ -684,12 +684,19 @@ fn zero_and_nilpotent() {
 /// the clarabel LMI here to 1e-6 and prove what it reports.
 #[test]
 fn dg_bound_on_the_mach8_q22_peak_matches_the_lmi() {
-    let text = std::fs::read_to_string(concat!(
-        env!("CARGO_MANIFEST_DIR"),
-        "/tests/data/mach8_q22_peak.json"
-    ))
-    .unwrap();
-    let v: serde_json::Value = serde_json::from_str(&text).unwrap();
+    let (s, qs) = mach8_q22("mach8_q22_peak.json");
+    let q = qs[0].clone();
+    let fast = mixed::upper_mixed(q.as_ref(), &s, &MuSettings::default(), None).unwrap();
+    let exact = upper_mixed_lmi(q.as_ref(), &s, &lmi_settings(), None).unwrap();
+    assert_fast_matches_lmi(&q, &s, &fast, exact.bound, "fast");
+}
+
+/// The structure and matrices of a Mach 8 Q22 data file in tests/data (the `mu` command's
+/// input format, real blocks only).
+fn mach8_q22(file: &str) -> (BlockStructure, Vec<CMat>) {
+    let path = format!("{}/tests/data/{file}", env!("CARGO_MANIFEST_DIR"));
+    let v: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap();
     let s = BlockStructure::new(
         v["blocks"]
             .as_array()
@@ -701,17 +708,55 @@ fn dg_bound_on_the_mach8_q22_peak_matches_the_lmi() {
             .collect(),
     )
     .unwrap();
-    let m = &v["matrices"][0];
-    let n = m["re"].as_array().unwrap().len();
-    let q = CMat::from_fn(n, n, |i, j| {
-        c64::new(
-            m["re"][i][j].as_f64().unwrap(),
-            m["im"][i][j].as_f64().unwrap(),
-        )
-    });
-    let fast = mixed::upper_mixed(q.as_ref(), &s, &MuSettings::default(), None).unwrap();
-    let exact = upper_mixed_lmi(q.as_ref(), &s, &lmi_settings(), None).unwrap();
-    assert_fast_matches_lmi(&q, &s, &fast, exact.bound, "fast");
+    let qs = v["matrices"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|m| {
+            let n = m["re"].as_array().unwrap().len();
+            CMat::from_fn(n, n, |i, j| {
+                c64::new(
+                    m["re"][i][j].as_f64().unwrap(),
+                    m["im"][i][j].as_f64().unwrap(),
+                )
+            })
+        })
+        .collect();
+    (s, qs)
+}
+
+/// analyze's μ(Q22) sweep at 0.75 rad/s (tests/data/mach8_q22_warm_pair.json: the grid
+/// point that starts a warm-start chain and the next one), computed as the sweep does: the
+/// D–G search warm-started from the neighbour claimed convergence 5.1e-7 above the clarabel
+/// LMI optimum, because the last centering's Newton decrement came from conjugate
+/// gradients on a Hessian factored levels before, which did not see how flat the barrier
+/// had become along a valley. Convergence is now claimed only where the Hessian was
+/// factored at the last level, and the bound must match the LMI to 1e-7.
+#[test]
+fn warm_started_dg_bound_on_the_mach8_q22_matches_the_lmi() {
+    let (s, qs) = mach8_q22("mach8_q22_warm_pair.json");
+    let st = MuSettings::default();
+    let first = mu_bounds(qs[0].as_ref(), &s, &st, None).unwrap();
+    let b = mu_bounds(qs[1].as_ref(), &s, &st, Some(&WarmStart::from(&first))).unwrap();
+    assert!(b.mixed_bound);
+    assert_eq!(b.status.upper_mixed, SolveStatus::Converged);
+    let fast = UpperBound {
+        bound: b.upper,
+        d: b.d,
+        g: b.g,
+        iterations: 0,
+        status: b.status.upper_mixed,
+        center: None,
+    };
+    let exact = upper_mixed_lmi(qs[1].as_ref(), &s, &lmi_settings(), None).unwrap();
+    let rel = (fast.bound - exact.bound) / exact.bound;
+    assert!(
+        rel.abs() <= 1e-7,
+        "warm-started {} vs LMI {} (rel {rel:e})",
+        fast.bound,
+        exact.bound
+    );
+    assert!((recompute(&qs[1], &s, &fast) - fast.bound).abs() <= 1e-9 * fast.bound);
 }
 
 /// The fast D–G bound `fast` is within 1e-6 (relative) of the LMI optimum `lmi`, and is

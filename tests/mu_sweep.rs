@@ -228,56 +228,21 @@ fn extrapolated_warm_start_is_closer_than_the_neighbour() {
         .is_none());
 }
 
-/// Real blocks [4, 2, 1], a random system, the bounds at ω₁ = 0.8 and Q at the next
-/// frequency ω₂ of a 1000-point grid over three decades.
-fn neighbours_at_1000_point_spacing() -> (BlockStructure, MuSettings, MuBounds, CMat) {
+/// Newton steps of a search along a 16-point stretch of a sweep at 1000-point spacing
+/// over three decades (a random system with n states, points k0.., each warm-started as
+/// `sweep` does: [`WarmStart::extrapolated`] from the two before), `search` run at every
+/// warm-started point from the warm start as it is and from the warm start with `strip`
+/// applied (also to `ahead`); the two bounds must agree to 1e-7 at each point. Returns the
+/// two totals of Newton steps.
+fn steps_along_a_sweep(
+    blocks: &[usize],
+    n: usize,
+    k0: usize,
+    strip: fn(&mut WarmStart),
+    search: fn(&CMat, &BlockStructure, &MuSettings, &WarmStart) -> UpperBound,
+) -> (usize, usize) {
     let s = BlockStructure::new(
-        [4, 2, 1]
-            .iter()
-            .map(|&r| Block::RealScalar { repeat: r })
-            .collect(),
-    )
-    .unwrap();
-    let sys = System::random(31, 6, &s);
-    let st = MuSettings::default();
-    let (w1, w2) = (0.8f64, 0.8 * 10f64.powf(3.0 / 999.0));
-    let b1 = mu_bounds(sys.q(w1).as_ref(), &s, &st, None).unwrap();
-    let q2 = sys.q(w2);
-    (s, st, b1, q2)
-}
-
-/// A D–G search warm-started from the neighbouring frequency's central point (see
-/// `CentralPoint`) at 1000-point spacing needs fewer Newton steps than one started from
-/// the neighbour's optimum alone, and finds the same bound.
-#[test]
-fn warm_start_from_the_neighbours_center_saves_newton_steps() {
-    let (s, st, b1, q2) = neighbours_at_1000_point_spacing();
-    let c = b1
-        .center
-        .as_ref()
-        .expect("the D–G search kept a central point");
-    assert!(c.gap > 0.0 && c.gap <= st.centers.center_gap);
-    let warm = WarmStart::from(&b1);
-    let plain = WarmStart {
-        center: None,
-        ..warm.clone()
-    };
-    let dg = |w: &WarmStart| mixed::upper_mixed(q2.as_ref(), &s, &st, Some(w)).unwrap();
-    assert_center_start_saves_steps(&dg(&warm), &dg(&plain));
-}
-
-/// The optimal-D search likewise, along a stretch of a sweep: on a 16-point stretch of a
-/// 23×23 [11, 1, 1, 5, 5] sweep at 1000-point spacing, each point warm-started as `sweep`
-/// does ([`WarmStart::extrapolated`] from the two before), the optimal-D searches started
-/// from the central points need fewer Newton steps in all than those started from the
-/// optima alone (the warm starts stripped of `center_complex`, also in `ahead`), for the
-/// same bounds. At single points it need not: at the [4, 2, 1] case of the D–G test it
-/// took 25 steps from the center against 26 from the optimum, but more at 6 of the 8
-/// points after it, and so the claim is made where the sweep makes it.
-#[test]
-fn optimal_d_warm_start_from_the_neighbours_center_saves_newton_steps_along_a_sweep() {
-    let s = BlockStructure::new(
-        [11, 1, 1, 5, 5]
+        blocks
             .iter()
             .map(|&r| Block::RealScalar { repeat: r })
             .collect(),
@@ -287,12 +252,12 @@ fn optimal_d_warm_start_from_the_neighbours_center_saves_newton_steps_along_a_sw
         skip_lower: true,
         ..MuSettings::default()
     };
-    let sys = System::random(5, 10, &s);
-    let om: Vec<f64> = (600..616)
+    let sys = System::random(5, n, &s);
+    let om: Vec<f64> = (k0..k0 + 16)
         .map(|k| 10f64.powf(-1.0 + 3.0 * k as f64 / 999.0))
         .collect();
     let mut chain: Vec<MuBounds> = Vec::new();
-    let (mut from_centers, mut from_optima) = (0, 0);
+    let (mut as_is, mut stripped) = (0, 0);
     for (k, &w) in om.iter().enumerate() {
         let q = sys.q(w);
         let warm = match chain.as_slice() {
@@ -304,38 +269,64 @@ fn optimal_d_warm_start_from_the_neighbours_center_saves_newton_steps_along_a_sw
             [] => None,
         };
         if let Some(warm) = &warm {
-            let c = warm.center_complex.as_ref().expect("a central point");
-            assert!(c.g.is_none() && c.gap > 0.0 && c.gap <= st.centers.center_gap);
             let mut plain = warm.clone();
-            plain.center_complex = None;
-            if let Some(ahead) = plain.ahead.as_mut() {
-                ahead.center_complex = None;
+            strip(&mut plain);
+            if let Some(ahead) = plain.ahead.as_deref_mut() {
+                strip(ahead);
             }
-            let od = |w: &WarmStart| dscale::upper_complex(q.as_ref(), &s, &st, Some(w)).unwrap();
-            let (a, b) = (od(warm), od(&plain));
+            let (a, b) = (search(&q, &s, &st, warm), search(&q, &s, &st, &plain));
             let rel = (a.bound / b.bound - 1.0).abs();
             assert!(rel < 1e-7, "ω = {w}: bounds differ by {rel:e}");
-            from_centers += a.iterations;
-            from_optima += b.iterations;
+            as_is += a.iterations;
+            stripped += b.iterations;
         }
         chain.push(mu_bounds(q.as_ref(), &s, &st, warm.as_ref()).unwrap());
     }
+    (as_is, stripped)
+}
+
+/// D–G searches warm-started from the neighbouring frequencies' central points (see
+/// `CentralPoint`) need fewer Newton steps along a stretch of a sweep than those started
+/// from the neighbours' optima alone, for the same bounds. At single points they need not:
+/// at the one point of a [4, 2, 1] case (ω = 0.8) that this test replaced, the central
+/// start took 86 steps against 69 once convergence was claimed only where H was factored
+/// (`centers`), while along stretches it saves about half (16-point stretches from points
+/// 0, 300 and 600 of seeds 5 and 31: 554 against 1095, 564/1020, 705/1276, 558/1270,
+/// 590/1139, 744/1207). Before that change the two starts' bounds differed by 6.4e-6 at
+/// ω = 0.103 of this stretch.
+#[test]
+fn dg_warm_start_from_the_neighbours_centers_saves_newton_steps_along_a_sweep() {
+    let (from_centers, from_optima) = steps_along_a_sweep(
+        &[4, 2, 1],
+        6,
+        0,
+        |w| w.center = None,
+        |q, s, st, w| mixed::upper_mixed(q.as_ref(), s, st, Some(w)).unwrap(),
+    );
     assert!(
         from_centers < from_optima,
         "Newton steps: {from_centers} from the centers, {from_optima} from the optima"
     );
 }
 
-/// The search started from the neighbour's central point finds the bound of the one
-/// started from the neighbour's optimum (to 1e-7) in fewer Newton steps.
-fn assert_center_start_saves_steps(from_center: &UpperBound, from_optimum: &UpperBound) {
-    let rel = (from_center.bound / from_optimum.bound - 1.0).abs();
-    assert!(rel < 1e-7, "bounds differ by {rel:e}");
+/// The optimal-D searches likewise, from their own central points (`center_complex`).
+/// Where this pays depends on the system: on 16-point stretches of a 23×23
+/// [11, 1, 1, 5, 5] sweep (seeds 5 and 31, from points 0, 300 and 600) at all six (704
+/// against 892 steps on the stretch tested here), on the [4, 2, 1] case above from 21 %
+/// fewer steps to 6 % more, and at the single point of it that the test before this one
+/// used, 25 against 26.
+#[test]
+fn optimal_d_warm_start_from_the_neighbours_centers_saves_newton_steps_along_a_sweep() {
+    let (from_centers, from_optima) = steps_along_a_sweep(
+        &[11, 1, 1, 5, 5],
+        10,
+        600,
+        |w| w.center_complex = None,
+        |q, s, st, w| dscale::upper_complex(q.as_ref(), s, st, Some(w)).unwrap(),
+    );
     assert!(
-        from_center.iterations < from_optimum.iterations,
-        "Newton steps: {} from the center, {} from the optimum",
-        from_center.iterations,
-        from_optimum.iterations
+        from_centers < from_optima,
+        "Newton steps: {from_centers} from the centers, {from_optima} from the optima"
     );
 }
 

@@ -51,6 +51,11 @@
 //! H is assembled and factored anew only when
 //! [`PCG_MAX_ITER`] iterations do not reduce the preconditioned residual by [`PCG_TOL`]
 //! (an inexact Newton method; the line search and the decrement test are unchanged).
+//! Convergence, though, is claimed only where H was factored at the last level: a factor
+//! from levels before can miss how flat the barrier has grown along a valley, and the small
+//! decrement it gives then marks a point that is no center (on analyze's μ(Q22) at 0.75
+//! rad/s, warm-started, "converged" 5.1e-7 above the LMI optimum; at 100 rad/s 2.4e-6
+//! above a cold solve). Elsewhere the centering goes on from an exact Newton step.
 //!
 //! Only the returned X and G matter: the callers recompute the bound from them
 //! (σ̄(D Q D⁻¹) by SVD, or λ_max of the congruent D–G matrix), never use λ_k.
@@ -1053,6 +1058,10 @@ impl<'a> Gevp<'a> {
         let mut work = NewtonWork::new();
         let mut path_point = None;
         let use_pcg = (m as f64).powi(3) >= PCG_MIN_RATIO * (self.q.ncols() as f64).powi(3);
+        // the level at which H was last factored (see the module doc): convergence is
+        // claimed only at that level, else the centering goes on from an exact Newton step
+        let mut factored_at = f64::NAN;
+        let mut force_exact = false;
         'outer: for _ in 0..st.max_outer {
             // a centering that cannot take a Newton step leaves v where it is; the level
             // update would then pinch λ onto λ_max(v) and fake convergence
@@ -1073,7 +1082,9 @@ impl<'a> Gevp<'a> {
                 // the step by conjugate gradients preconditioned with the last factored
                 // Hessian (H d costs O(n³ + m), assembling and factoring H O(m²) and
                 // O(m³)); refactored when they do not converge quickly
-                let inexact = work.precond.as_ref().filter(|_| use_pcg).and_then(|pre| {
+                let pre = work.precond.as_ref().filter(|_| use_pcg && !force_exact);
+                force_exact = false;
+                let inexact = pre.and_then(|pre| {
                     pcg(
                         pre,
                         &g,
@@ -1097,6 +1108,7 @@ impl<'a> Gevp<'a> {
                         let mut d = pre.project_solve(&g);
                         d.iter_mut().for_each(|x| *x = -*x);
                         work.precond = Some(pre);
+                        factored_at = lam;
                         d
                     }
                 };
@@ -1143,8 +1155,12 @@ impl<'a> Gevp<'a> {
                 path_point = Some((v.clone(), gap / l_new));
             }
             if centered && gap <= st.rel_tol * l_new.abs().max(1e-300) {
-                status = SolveStatus::Converged;
-                break;
+                if factored_at == lam {
+                    status = SolveStatus::Converged;
+                    break;
+                }
+                force_exact = true;
+                continue;
             }
             if gap.is_nan() || gap <= 0.0 {
                 // the centering left the level set (round-off): restart just above
