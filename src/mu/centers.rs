@@ -26,17 +26,20 @@
 //! Near an optimum where the top eigenvalue is multiple (4-fold on the random 23×23
 //! `[11,1,1,5,5]` sweeps) the centers obey λ_max(v_k) − λ* ≈ ρ (λ_k − λ*) with ρ fixed by
 //! the cluster (0.55–0.65 there for θ in 0.01–0.3 and w in 5–80; 0.82–0.86 where G̃ grows
-//! without bound), so the update above gains only a factor ρ + θ(1 − ρ) per level. After
-//! two finished centerings the levels therefore follow that model instead:
-//! ρ = (λ_max(v_{k−1}) − λ_max(v_k))/(λ_{k−1} − λ_k),
+//! without bound), so the update above gains only a factor ρ + θ(1 − ρ) per level. From
+//! the first finished centering on, the levels therefore follow that model instead:
+//! ρ = (λ_max(v_{k−1}) − λ_max(v_k))/(λ_{k−1} − λ_k) (a fixed guess at the first center),
 //! λ* ≈ (λ_max(v_k) − ρ λ_k)/(1 − ρ), next level λ* + κ (λ_k − λ*) (κ =
-//! [`CentersSettings::path_factor`]), started from the secant predictor along the centers.
-//! That level may lie below λ_max(v_k); it is used only if the predicted point is strictly
-//! feasible there, which also proves that it lies above the optimum. Convergence is claimed
-//! only at a finished centering. The bound |G̃| ≤ γ (in D-scaled coordinates) keeps
-//! the set bounded; where it is active (on repeated real blocks whose optimum is approached
-//! only as G̃ grows, as on the random 23×23 `[11,1,1,5,5]` sweeps) the bound is merely less
-//! tight, never invalid, and a warm-started D–G search grows γ to what its start needs.
+//! [`CentersSettings::path_factor`]), started from a prediction of its center: along the
+//! path's tangent dv/dλ = −H⁻¹ ∂_λ∇Φ (by conjugate gradients with the factored Hessian as
+//! preconditioner) or along the secant through the last two centers, whichever is better
+//! centred there. That level may lie below λ_max(v_k); it is used only if the predicted
+//! point is strictly feasible there, which also proves that it lies above the optimum.
+//! Convergence is claimed only at a finished centering. The bound |G̃| ≤ γ (in D-scaled
+//! coordinates) keeps the set bounded; where it is active (on repeated real blocks whose
+//! optimum is approached only as G̃ grows, as on the random 23×23 `[11,1,1,5,5]` sweeps)
+//! the bound is merely less tight, never invalid, and a warm-started D–G search grows γ to
+//! what its start needs.
 //!
 //! The barrier's Hessian is assembled without forming the constraint matrices per unknown:
 //! every ∂S/∂v_p is a sum of terms c·U e_xy V with U ∈ {I, Qᴴ}, V ∈ {I, Q} and e_xy an
@@ -110,10 +113,14 @@ pub struct CentersSettings {
     /// (λ_k − λ_max)/λ_max is at most this (default 1e-4; see [`CentralPoint`]).
     pub center_gap: f64,
     /// κ of the model-based level update (module doc): each level aims at κ times the
-    /// previous distance to the estimated optimum (default 0.1; 0 turns the model off). On
-    /// the 1000-point random 23×23 sweep 0.1 took 114 Newton steps per frequency against
-    /// 145 without the model, with the same bounds to 4e-9 (first 48 points: 69 against 99;
-    /// 0.03 took 76, 0.05 lost up to 3e-8 on points 400–464).
+    /// previous distance to the estimated optimum (default 0.2; 0 turns the model off). On
+    /// the 1000-point random 23×23 sweep, with the secant predictor only, 0.1 took 114
+    /// Newton steps per frequency against 145 without the model, with the same bounds to
+    /// 4e-9 (first 48 points: 69 against 99; 0.03 took 76, 0.05 lost up to 3e-8 on points
+    /// 400–464). With the tangent predictor, instructions (callgrind, upper bounds only,
+    /// the 16-point chunks from points 0, 304 and 608, a cold start each) against the
+    /// secant-only 0.1: 0.2 took 0.92, 1.04 and 0.86 times as many (15.9e9 against
+    /// 17.4e9 in all), 0.4 took 1.47, 1.07 and 0.86 times.
     pub path_factor: f64,
 }
 
@@ -131,7 +138,7 @@ impl Default for CentersSettings {
             start_gap: 0.05,
             warm_start_gap: 1e-3,
             center_gap: 1e-4,
-            path_factor: 0.1,
+            path_factor: 0.2,
         }
     }
 }
@@ -860,6 +867,46 @@ impl<'a> Gevp<'a> {
         self.pmap.iter().map(|pm| pm.pick(&hv).re).collect()
     }
 
+    /// The tangent dv/dλ of the path of centers at the center v of level λ (curvature
+    /// `cur`): H dv = −∂_λ∇Φ on aᵀdv = 0, with ∂_λ∇Φ_p = w tr(W X_R W S_p) − w tr(W ∂X_R/∂v_p).
+    fn tangent(
+        &self,
+        v: &[f64],
+        cur: &Curvature,
+        lam: f64,
+        w: f64,
+        pre: &Precond,
+    ) -> Option<Vec<f64>> {
+        let wm = cur.mats.at(false, false);
+        let xr = self.s_matrix_xr(&self.elementary(v));
+        let t = wm * &xr * wm;
+        let tm = self.products(CMat::from_fn(t.nrows(), t.ncols(), |a, b| {
+            (t[(a, b)] + t[(b, a)].conj()) * 0.5
+        }));
+        let a = self.read_off(&tm, lam, w);
+        let r1 = self.read_off(&cur.mats, 1.0, w);
+        let r0 = self.read_off(&cur.mats, 0.0, w);
+        let e: Vec<c64> = a
+            .iter()
+            .zip(r1.iter().zip(&r0))
+            .map(|(a, (x, y))| a - (x - y))
+            .collect();
+        let rhs: Vec<f64> = self.pmap.iter().map(|pm| pm.pick(&e).re).collect();
+        let d = pcg(
+            pre,
+            &rhs,
+            |p| self.hessian_times(cur, lam, w, p),
+            TANGENT_PCG_TOL,
+            TANGENT_PCG_MAX_ITER,
+        )
+        .unwrap_or_else(|| {
+            let mut d = pre.project_solve(&rhs);
+            d.iter_mut().for_each(|x| *x = -*x);
+            d
+        });
+        d.iter().all(|x| x.is_finite()).then_some(d)
+    }
+
     /// Real unknowns of X blocks (one per structure block; 1×1 for a full block) and G
     /// blocks (one per real block when `with_g`).
     pub fn pack(&self, x: &[CMat], g: Option<&[CMat]>) -> Vec<f64> {
@@ -968,22 +1015,23 @@ impl<'a> Gevp<'a> {
     }
 
     /// The model-based next level and its predicted center (module doc), from the center
-    /// v at (level, λ_max) `at` and the one before, vp at `before`; None where the model
-    /// does not apply (ρ outside (0, 0.95), a target not below `lam_next`, or no strictly
-    /// feasible prediction after raising the target twice by a factor 3 in distance).
+    /// v at (level, λ_max) `at` with the path's ρ, its tangent dv/dλ and the previous
+    /// center (vp at level lp) for the secant; None where the model does not apply (ρ
+    /// outside (0, 0.95), a target not below `lam_next`, or no strictly feasible
+    /// prediction after raising the target twice by a factor 3 in distance).
     #[allow(clippy::too_many_arguments)]
     fn path_model_step(
         &self,
         v: &[f64],
         at: (f64, f64),
-        vp: &[f64],
-        before: (f64, f64),
+        rho: f64,
+        secant: Option<(&[f64], f64)>,
         lam_next: f64,
         st: &CentersSettings,
         w: f64,
+        tangent: Option<&[f64]>,
     ) -> Option<(Vec<f64>, f64)> {
-        let ((lam, lm), (lp, lmp)) = (at, before);
-        let rho = (lmp - lm) / (lp - lam);
+        let (lam, lm) = at;
         if st.path_factor == 0.0 || !(rho > 0.0 && rho < PATH_RHO_MAX) {
             return None;
         }
@@ -996,8 +1044,22 @@ impl<'a> Gevp<'a> {
             if target >= lam_next {
                 return None;
             }
-            let vt = ahead(v, vp, (target - lam) / (lam - lp));
-            if self.barrier(&vt, target, w).is_finite() {
+            // the tangent's and the secant's predictions of the center at the target; the
+            // better centred (lower barrier) of those strictly feasible there
+            let along_tangent = tangent.map(|dv| {
+                v.iter()
+                    .zip(dv)
+                    .map(|(a, b)| a + (target - lam) * b)
+                    .collect()
+            });
+            let along_secant = secant.map(|(vp, lp)| ahead(v, vp, (target - lam) / (lam - lp)));
+            let best = [along_tangent, along_secant]
+                .into_iter()
+                .flatten()
+                .map(|vt: Vec<f64>| (self.barrier(&vt, target, w), vt))
+                .filter(|(phi, _)| phi.is_finite())
+                .min_by(|a, b| a.0.total_cmp(&b.0));
+            if let Some((_, vt)) = best {
                 return Some((vt, target));
             }
             target = l_star + 3.0 * (target - l_star);
@@ -1070,6 +1132,7 @@ impl<'a> Gevp<'a> {
             // in round-off) rather than at the step limit: only at a center does a small
             // gap λ_k − λ_max(v_k) say that λ_max(v_k) is near the optimum
             let mut centered = false;
+            let mut last_cur = None;
             for _ in 0..st.max_newton_per_center {
                 if newton >= st.max_newton {
                     break 'outer;
@@ -1118,6 +1181,7 @@ impl<'a> Gevp<'a> {
                 }
                 if dec2 <= st.newton_tol {
                     centered = true;
+                    last_cur = Some(cur);
                     break;
                 }
                 let mut t = 1.0;
@@ -1134,6 +1198,7 @@ impl<'a> Gevp<'a> {
                 }
                 if !moved {
                     centered = true;
+                    last_cur = Some(cur);
                     break;
                 }
             }
@@ -1177,8 +1242,27 @@ impl<'a> Gevp<'a> {
             let before = last_center.take();
             if centered {
                 last_center = Some((v.clone(), lam, lm));
-                if let Some((vt, l)) = before.and_then(|(vp, lp, lmp)| {
-                    self.path_model_step(&v, (lam, lm), &vp, (lp, lmp), lam_next, st, w)
+                let tan = last_cur
+                    .as_ref()
+                    .zip(work.precond.as_ref())
+                    .filter(|_| st.path_factor > 0.0)
+                    .and_then(|(c, pre)| self.tangent(&v, c, lam, w, pre));
+                let rho = match &before {
+                    Some((_, lp, lmp)) => Some((lmp - lm) / (lp - lam)),
+                    None => tan.as_ref().map(|_| FIRST_RHO),
+                };
+                let secant = before.as_ref().map(|(vp, lp, _)| (vp.as_slice(), *lp));
+                if let Some((vt, l)) = rho.and_then(|rho| {
+                    self.path_model_step(
+                        &v,
+                        (lam, lm),
+                        rho,
+                        secant,
+                        lam_next,
+                        st,
+                        w,
+                        tan.as_deref(),
+                    )
                 }) {
                     prev = Some((v, lam));
                     v = vt;
@@ -1356,6 +1440,19 @@ fn ahead(v: &[f64], v_prev: &[f64], t: f64) -> Vec<f64> {
 /// The path model is used only while its ρ is below this: near 1 the levels would barely
 /// move and its λ* estimate is ill-conditioned.
 const PATH_RHO_MAX: f64 = 0.95;
+
+/// The path model's ρ at the first center, before two centers give an estimate (the
+/// tangent is then the only predictor). An underestimate only puts the first target
+/// higher: on 64-point stretches of the random 23×23 sweep from points 0, 300 and 600, 0.6
+/// took 20.2, 18.2 and 44.9 Newton steps per D–G solve, 0.8 took 22.6, – and 49.8, and
+/// without a first model step 22.6, 22.9 and 55.2 (path_factor 0.4).
+const FIRST_RHO: f64 = 0.6;
+
+/// The tangent's conjugate gradients (see [`Gevp::tangent`]): relative residual and
+/// iteration limit, then the stale factor's solve alone.
+const TANGENT_PCG_TOL: f64 = 0.01;
+/// See [`TANGENT_PCG_TOL`].
+const TANGENT_PCG_MAX_ITER: usize = 20;
 
 /// Halvings of the distance to the top in [`Gevp::level_holding`].
 const LEVEL_HALVINGS: usize = 8;
@@ -1709,6 +1806,50 @@ mod tests {
                 );
             }
         }
+    }
+
+    #[test]
+    fn tangent_solves_the_newton_system_of_the_level_derivative() {
+        // H dv = −∂_λ∇Φ on aᵀdv = 0, with ∂_λ∇Φ by central differences of the gradient
+        // in λ (the tangent forms it analytically)
+        let mut rng = ChaCha8Rng::seed_from_u64(13);
+        let (q, s) = case(&mut rng);
+        let gevp = Gevp::new(q.as_ref(), &s, true, 10.0);
+        let (v, lam) = point(&gevp, &s, &mut rng);
+        let (m, w) = (gevp.m, 2.0);
+        let (_, _, cur) = gevp.gradient(&v, lam, w).unwrap();
+        let mut work = NewtonWork::new();
+        gevp.hessian(&cur, lam, w, &mut work);
+        let h = full_hessian(&work.h, m);
+        let pre = Precond::new(
+            ScaledCholesky::new(&work.h, m, Mat::new(), &mut work.ridge_at).unwrap(),
+            &gevp.norm_a,
+        );
+        let d = gevp.tangent(&v, &cur, lam, w, &pre).unwrap();
+        let eps = 1e-6 * lam;
+        let (gp, gm) = (
+            gevp.gradient(&v, lam + eps, w).unwrap().0,
+            gevp.gradient(&v, lam - eps, w).unwrap().0,
+        );
+        let dl: Vec<f64> = gp
+            .iter()
+            .zip(&gm)
+            .map(|(a, b)| (a - b) / (2.0 * eps))
+            .collect();
+        // r = H d + ∂_λ∇Φ must be a multiple of a (the normalisation's multiplier)
+        let mut r: Vec<f64> = (0..m)
+            .map(|p| dot(&h[p * m..(p + 1) * m], &d) + dl[p])
+            .collect();
+        let a = &gevp.norm_a;
+        let nu = dot(a, &r) / dot(a, a);
+        r.iter_mut().zip(a).for_each(|(r, a)| *r -= nu * a);
+        let scale = dl.iter().fold(0.0f64, |acc, x| acc.max(x.abs()));
+        let worst = r.iter().fold(0.0f64, |acc, x| acc.max(x.abs()));
+        assert!(worst <= 1e-6 * scale, "residual {worst} (scale {scale})");
+        let ad = dot(a, &d);
+        let dscale = d.iter().fold(0.0f64, |acc, x| acc.max(x.abs()));
+        assert!(ad.abs() <= 1e-10 * dscale, "off aᵀd = 0: {ad}");
+        assert!(dscale > 0.0, "a zero tangent");
     }
 
     #[test]
