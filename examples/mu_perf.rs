@@ -8,7 +8,8 @@
 //! `MU_REAL=1` makes (2)'s A, B, C, D real (a physical system: Q(−jω) = conj Q(jω)),
 //! `MU_TIMES=1` prints the mean solve time of (2)'s cold and warm-started points,
 //! `MU_PATH` sets the centers' `path_factor`, `MU_FROM=K` starts (2)'s grid at point K,
-//! `MU_RESTARTS` sets the lower bound's random restarts.
+//! `MU_RESTARTS` sets the lower bound's random restarts, `MU_CHUNK` the sweep's chunk
+//! length (`MuSettings::sweep_chunk`).
 //!
 //! (1) a random 23×23 complex Q with real blocks [11, 1, 1, 5, 5]: all bounds, cold;
 //! (2) Q(jω) = C (jωI − A)⁻¹ B + D, random stable A (n = 10), N_FREQ (default 1000)
@@ -68,6 +69,9 @@ fn settings() -> MuSettings {
     }
     if let Some(v) = env("MU_RESTARTS") {
         st.lower.restarts = v as usize;
+    }
+    if let Some(v) = env("MU_CHUNK") {
+        st.sweep_chunk = v as usize;
     }
     st.skip_lower = std::env::var("MU_SKIP_LOWER").is_ok();
     st
