@@ -120,7 +120,8 @@ pub struct CentersSettings {
     /// 400–464). With the tangent predictor, instructions (callgrind, upper bounds only,
     /// the 16-point chunks from points 0, 304 and 608, a cold start each) against the
     /// secant-only 0.1: 0.2 took 0.92, 1.04 and 0.86 times as many (15.9e9 against
-    /// 17.4e9 in all), 0.4 took 1.47, 1.07 and 0.86 times.
+    /// 17.4e9 in all), 0.4 took 1.47, 1.07 and 0.86 times; since convergence needs H
+    /// factored at the last level (module doc), 0.2 takes 18.15e9 against 19.61e9.
     pub path_factor: f64,
 }
 
