@@ -107,6 +107,19 @@ fn analyze_mach8_writes_the_contract_files() {
         let (l, u) = (p["lower"].as_f64().unwrap(), p["upper"].as_f64().unwrap());
         assert!(l <= u * (1.0 + 1e-9), "{p}");
     }
+    // the summary names the frequencies where the D–G search did not converge, and only
+    // then says so
+    let points = mu["points"].as_array().unwrap();
+    let unconverged = points.iter().filter(|p| p["status"] != "converged").count();
+    let said = format!(
+        "did not meet its stopping test at {unconverged} of {} frequencies",
+        points.len()
+    );
+    assert_eq!(stdout.contains(&said), unconverged > 0, "{said}");
+    assert_eq!(
+        stdout.contains("did not meet its stopping test"),
+        unconverged > 0
+    );
     assert!(out.join("mu_q22.svg").is_file());
     let ns = &cl["nonsquare"];
     assert!(ns["input"]["peak"].as_f64().unwrap() > 0.0 && ns["verdict"].is_string());

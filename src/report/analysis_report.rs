@@ -487,7 +487,31 @@ fn closed_loop_text(c: &crate::uncertainty::ClosedLoopAnalysis) -> String {
             if p.stable { "stable" } else { "UNSTABLE" }
         ),
         _ => String::new(),
+    } + &unconverged_text(&c.mu)
+}
+
+/// Where the D–G search ended without meeting its stopping test (empty if nowhere): those
+/// bounds are valid, proved by their scalings, but may be less tight.
+fn unconverged_text(mu: &crate::mu::SweepResult) -> String {
+    let at: Vec<String> = mu
+        .omega_rad_s
+        .iter()
+        .zip(&mu.bounds)
+        .filter(|(_, b)| {
+            use crate::mu::SolveStatus::{Converged, NotRun};
+            !matches!(b.status.upper_mixed, Converged | NotRun)
+        })
+        .map(|(w, b)| format!("{w:.3} rad/s ({:?})", b.status.upper_mixed).to_lowercase())
+        .collect();
+    if at.is_empty() {
+        return String::new();
     }
+    format!(
+        " The D–G search did not meet its stopping test at {} of {} frequencies: {} (valid bounds, possibly less tight).",
+        at.len(),
+        mu.bounds.len(),
+        at.join(", ")
+    )
 }
 
 /// The terminal summary.
