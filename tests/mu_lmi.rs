@@ -685,10 +685,10 @@ fn zero_and_nilpotent() {
 #[test]
 fn dg_bound_on_the_mach8_q22_peak_matches_the_lmi() {
     let (s, qs) = mach8_q22("mach8_q22_peak.json");
-    let q = qs[0].clone();
+    let q = &qs[0];
     let fast = mixed::upper_mixed(q.as_ref(), &s, &MuSettings::default(), None).unwrap();
     let exact = upper_mixed_lmi(q.as_ref(), &s, &lmi_settings(), None).unwrap();
-    assert_fast_matches_lmi(&q, &s, &fast, exact.bound, "fast");
+    assert_fast_matches_lmi(q, &s, &fast, exact.bound, 1e-6, "fast");
 }
 
 /// The structure and matrices of a Mach 8 Q22 data file in tests/data (the `mu` command's
@@ -749,22 +749,22 @@ fn warm_started_dg_bound_on_the_mach8_q22_matches_the_lmi() {
         center: None,
     };
     let exact = upper_mixed_lmi(qs[1].as_ref(), &s, &lmi_settings(), None).unwrap();
-    let rel = (fast.bound - exact.bound) / exact.bound;
-    assert!(
-        rel.abs() <= 1e-7,
-        "warm-started {} vs LMI {} (rel {rel:e})",
-        fast.bound,
-        exact.bound
-    );
-    assert!((recompute(&qs[1], &s, &fast) - fast.bound).abs() <= 1e-9 * fast.bound);
+    assert_fast_matches_lmi(&qs[1], &s, &fast, exact.bound, 1e-7, "warm-started");
 }
 
-/// The fast D–G bound `fast` is within 1e-6 (relative) of the LMI optimum `lmi`, and is
+/// The fast D–G bound `fast` is within `tol` (relative) of the LMI optimum `lmi`, and is
 /// what its scalings prove to 1e-9.
-fn assert_fast_matches_lmi(q: &CMat, s: &BlockStructure, fast: &UpperBound, lmi: f64, what: &str) {
+fn assert_fast_matches_lmi(
+    q: &CMat,
+    s: &BlockStructure,
+    fast: &UpperBound,
+    lmi: f64,
+    tol: f64,
+    what: &str,
+) {
     let rel = (fast.bound - lmi) / lmi;
     assert!(
-        rel.abs() <= 1e-6,
+        rel.abs() <= tol,
         "{what}: {} vs LMI {lmi} (rel {rel:e}, status {:?})",
         fast.bound,
         fast.status
@@ -807,7 +807,7 @@ fn path_model_keeps_the_dg_bound_of_the_lmi() {
         steps_without += b.iterations;
         let what = format!("case {case} {:?}", s.blocks());
         for (u, name) in [(&a, "with the model"), (&b, "without")] {
-            assert_fast_matches_lmi(&q, &s, u, exact.bound, &format!("{what} {name}"));
+            assert_fast_matches_lmi(&q, &s, u, exact.bound, 1e-6, &format!("{what} {name}"));
         }
         assert!(
             (a.bound - b.bound).abs() <= 1e-7 * b.bound,
