@@ -7,8 +7,8 @@ use common::*;
 use faer::linalg::solvers::Solve;
 use hsv_synth::linalg::{c64, CMat, Tolerance};
 use hsv_synth::mu::{
-    dscale, mixed, mu_bounds, refine_peak, sweep, Block, BlockStructure, MuBounds, MuSettings,
-    SweepResult, UpperBound, WarmStart,
+    dscale, mixed, mu_bounds, refine_peak, sweep, Block, BlockStructure, CentralPoint, MuBounds,
+    MuSettings, SweepResult, UpperBound, WarmStart,
 };
 
 /// Q(jω) = C (jωI − A)⁻¹ B of a random stable system, so μ(ω) has a peak.
@@ -228,19 +228,21 @@ fn extrapolated_warm_start_is_closer_than_the_neighbour() {
         .is_none());
 }
 
-/// Newton steps of a search along a 16-point stretch of a sweep at 1000-point spacing
-/// over three decades (a random system with n states, points k0.., each warm-started as
-/// `sweep` does: [`WarmStart::extrapolated`] from the two before), `search` run at every
-/// warm-started point from the warm start as it is and from the warm start with `strip`
-/// applied (also to `ahead`); the two bounds must agree to 1e-7 at each point. Returns the
-/// two totals of Newton steps.
-fn steps_along_a_sweep(
+/// Along a 16-point stretch of a sweep at 1000-point spacing over three decades (a random
+/// system with n states, points k0.., each warm-started as `sweep` does:
+/// [`WarmStart::extrapolated`] from the two before), `search` is run at every warm-started
+/// point from the warm start as it is, which must hold the search's own central point
+/// (`center`: with a G exactly for the D–G search, `with_g`), and from the warm start
+/// without it (also in `ahead`). The two bounds must agree to 1e-7 at each point, and the
+/// searches from the central points must take fewer Newton steps in all.
+fn assert_center_starts_save_steps_along_a_sweep(
     blocks: &[usize],
     n: usize,
     k0: usize,
-    strip: fn(&mut WarmStart),
+    center: fn(&mut WarmStart) -> &mut Option<CentralPoint>,
+    with_g: bool,
     search: fn(&CMat, &BlockStructure, &MuSettings, &WarmStart) -> UpperBound,
-) -> (usize, usize) {
+) {
     let s = BlockStructure::new(
         blocks
             .iter()
@@ -257,7 +259,7 @@ fn steps_along_a_sweep(
         .map(|k| 10f64.powf(-1.0 + 3.0 * k as f64 / 999.0))
         .collect();
     let mut chain: Vec<MuBounds> = Vec::new();
-    let (mut as_is, mut stripped) = (0, 0);
+    let (mut from_centers, mut from_optima) = (0, 0);
     for (k, &w) in om.iter().enumerate() {
         let q = sys.q(w);
         let warm = match chain.as_slice() {
@@ -270,19 +272,23 @@ fn steps_along_a_sweep(
         };
         if let Some(warm) = &warm {
             let mut plain = warm.clone();
-            strip(&mut plain);
+            let c = center(&mut plain).take().expect("a central point");
+            assert!(c.g.is_some() == with_g && c.gap > 0.0 && c.gap <= st.centers.center_gap);
             if let Some(ahead) = plain.ahead.as_deref_mut() {
-                strip(ahead);
+                center(ahead).take();
             }
             let (a, b) = (search(&q, &s, &st, warm), search(&q, &s, &st, &plain));
             let rel = (a.bound / b.bound - 1.0).abs();
             assert!(rel < 1e-7, "ω = {w}: bounds differ by {rel:e}");
-            as_is += a.iterations;
-            stripped += b.iterations;
+            from_centers += a.iterations;
+            from_optima += b.iterations;
         }
         chain.push(mu_bounds(q.as_ref(), &s, &st, warm.as_ref()).unwrap());
     }
-    (as_is, stripped)
+    assert!(
+        from_centers < from_optima,
+        "Newton steps: {from_centers} from the centers, {from_optima} from the optima"
+    );
 }
 
 /// D–G searches warm-started from the neighbouring frequencies' central points (see
@@ -296,16 +302,13 @@ fn steps_along_a_sweep(
 /// ω = 0.103 of this stretch.
 #[test]
 fn dg_warm_start_from_the_neighbours_centers_saves_newton_steps_along_a_sweep() {
-    let (from_centers, from_optima) = steps_along_a_sweep(
+    assert_center_starts_save_steps_along_a_sweep(
         &[4, 2, 1],
         6,
         0,
-        |w| w.center = None,
+        |w| &mut w.center,
+        true,
         |q, s, st, w| mixed::upper_mixed(q.as_ref(), s, st, Some(w)).unwrap(),
-    );
-    assert!(
-        from_centers < from_optima,
-        "Newton steps: {from_centers} from the centers, {from_optima} from the optima"
     );
 }
 
@@ -317,16 +320,13 @@ fn dg_warm_start_from_the_neighbours_centers_saves_newton_steps_along_a_sweep() 
 /// used, 25 against 26.
 #[test]
 fn optimal_d_warm_start_from_the_neighbours_centers_saves_newton_steps_along_a_sweep() {
-    let (from_centers, from_optima) = steps_along_a_sweep(
+    assert_center_starts_save_steps_along_a_sweep(
         &[11, 1, 1, 5, 5],
         10,
         600,
-        |w| w.center_complex = None,
+        |w| &mut w.center_complex,
+        false,
         |q, s, st, w| dscale::upper_complex(q.as_ref(), s, st, Some(w)).unwrap(),
-    );
-    assert!(
-        from_centers < from_optima,
-        "Newton steps: {from_centers} from the centers, {from_optima} from the optima"
     );
 }
 
