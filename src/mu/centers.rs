@@ -1161,7 +1161,7 @@ impl<'a> Gevp<'a> {
                     Some(d) => d,
                     None => {
                         self.hessian(&cur, lam, w, &mut work);
-                        let storage = work.precond.take().map_or_else(Mat::new, |p| p.chol.l);
+                        let storage = work.factor_storage();
                         let Some(chol) =
                             ScaledCholesky::new(&work.h, m, storage, &mut work.ridge_at)
                         else {
@@ -1504,24 +1504,61 @@ impl RidgeAt {
 }
 
 /// The Newton step's large buffers, kept across steps: allocating them afresh (m² complex
-/// entries, 1.9 MB at m = 346) cost page faults and zeroing on every step.
+/// entries, 1.9 MB at m = 346) cost page faults and zeroing on every step. Their storage
+/// (not their contents: each solve starts from nothing, so results do not depend on
+/// which thread ran what before) also outlives the solve, in [`SPARE_BUFFERS`].
 struct NewtonWork {
     hh: Vec<c64>,
     h: Vec<f64>,
     /// The last factored Hessian, the preconditioner of the next steps.
     precond: Option<Precond>,
+    /// Storage for the first factorization while there is no `precond` to reuse.
+    spare_l: Mat<f64>,
     /// Where the next factorization starts in RIDGES (see [`RidgeAt`]).
     ridge_at: RidgeAt,
 }
 
+/// The storage of [`NewtonWork`]'s buffers (hh, h, the Cholesky factor), per thread:
+/// a sweep runs two searches per frequency, and the ~3.8 MB they took afresh at m = 346
+/// came from the system (page faults and zeroing) every time.
+type Buffers = (Vec<c64>, Vec<f64>, Mat<f64>);
+
+thread_local! {
+    /// See [`Buffers`].
+    static SPARE_BUFFERS: std::cell::Cell<Option<Buffers>> = const { std::cell::Cell::new(None) };
+}
+
 impl NewtonWork {
     fn new() -> Self {
+        let (hh, h, spare_l) = SPARE_BUFFERS
+            .take()
+            .unwrap_or_else(|| (Vec::new(), Vec::new(), Mat::new()));
         Self {
-            hh: Vec::new(),
-            h: Vec::new(),
+            hh,
+            h,
             precond: None,
+            spare_l,
             ridge_at: RidgeAt::default(),
         }
+    }
+
+    /// The storage for the next factorization: the last factor's, else the spare.
+    fn factor_storage(&mut self) -> Mat<f64> {
+        self.precond.take().map_or_else(
+            || std::mem::replace(&mut self.spare_l, Mat::new()),
+            |p| p.chol.l,
+        )
+    }
+}
+
+impl Drop for NewtonWork {
+    fn drop(&mut self) {
+        let l = self.factor_storage();
+        SPARE_BUFFERS.set(Some((
+            std::mem::take(&mut self.hh),
+            std::mem::take(&mut self.h),
+            l,
+        )));
     }
 }
 
