@@ -4,7 +4,8 @@
 //! Environment: `MU_UPPER=bfgs|centers` picks the upper-bound method (default: the
 //! crate's default), `RAYON_NUM_THREADS` the pool size, `MU_TAKE=K` keeps only the first K
 //! frequencies of (2)'s grid (its spacing unchanged, for shorter timing runs),
-//! `MU_SKIP_LOWER=1` leaves the lower bound out, `MU_RTOL` sets the centers' `rel_tol`,
+//! `MU_SKIP_LOWER=1` leaves the lower bound out, `MU_SKIP_COMPLEX=1` the optimal complex-D
+//! search (`MuSettings::skip_complex`), `MU_RTOL` sets the centers' `rel_tol`,
 //! `MU_REAL=1` makes (2)'s A, B, C, D real (a physical system: Q(−jω) = conj Q(jω)),
 //! `MU_TIMES=1` prints the mean solve time of (2)'s cold and warm-started points,
 //! `MU_PATH` sets the centers' `path_factor`, `MU_FROM=K` starts (2)'s grid at point K,
@@ -74,6 +75,7 @@ fn settings() -> MuSettings {
         st.sweep_chunk = v as usize;
     }
     st.skip_lower = std::env::var("MU_SKIP_LOWER").is_ok();
+    st.skip_complex = std::env::var("MU_SKIP_COMPLEX").is_ok();
     st
 }
 

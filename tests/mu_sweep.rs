@@ -8,7 +8,7 @@ use faer::linalg::solvers::Solve;
 use hsv_synth::linalg::{c64, CMat, Tolerance};
 use hsv_synth::mu::{
     dscale, mixed, mu_bounds, refine_peak, sweep, Block, BlockStructure, CentralPoint, MuBounds,
-    MuSettings, SweepResult, UpperBound, WarmStart,
+    MuSettings, SolveStatus, SweepResult, UpperBound, WarmStart,
 };
 
 /// Q(jω) = C (jωI − A)⁻¹ B of a random stable system, so μ(ω) has a peak.
@@ -328,6 +328,47 @@ fn optimal_d_warm_start_from_the_neighbours_centers_saves_newton_steps_along_a_s
         false,
         |q, s, st, w| dscale::upper_complex(q.as_ref(), s, st, Some(w)).unwrap(),
     );
+}
+
+/// Without the optimal complex-D search (`skip_complex`) a sweep gives the same D–G bounds,
+/// valid at every point, and says what it skipped: `upper_complex` is then the better of
+/// Osborne's and Perron's scalings, status `NotRun`. On a structure without real blocks
+/// there is no D–G bound to keep, and the setting changes nothing.
+#[test]
+fn sweep_without_the_complex_search_keeps_the_dg_bounds() {
+    let s = structure();
+    let sys = System::random(23, 6, &s);
+    let om = grid(24);
+    let qs: Vec<CMat> = om.iter().map(|&w| sys.q(w)).collect();
+    let st = MuSettings::default();
+    let skip = MuSettings {
+        skip_complex: true,
+        ..st
+    };
+    let full = sweep(&om, &qs, &s, &st, None).unwrap();
+    let part = sweep(&om, &qs, &s, &skip, None).unwrap();
+    let tol = Tolerance::new(1e-10, 1e-7);
+    for (k, (a, b)) in full.bounds.iter().zip(&part.bounds).enumerate() {
+        check_bounds(&qs[k], &s, b, tol).unwrap();
+        let rel = (b.upper / a.upper - 1.0).abs();
+        assert!(rel < 1e-7, "ω = {}: D–G bounds differ by {rel:e}", om[k]);
+        assert_eq!(b.status.upper_complex, SolveStatus::NotRun);
+        assert_ne!(a.status.upper_complex, SolveStatus::NotRun);
+        assert!(b.upper_complex <= b.upper_osborne.min(b.upper_perron));
+        assert!(b.upper_complex >= a.upper_complex * (1.0 - 1e-9));
+    }
+    let complex_only = BlockStructure::new(vec![
+        Block::ComplexScalar { repeat: 2 },
+        Block::FullComplex { rows: 2, cols: 2 },
+    ])
+    .unwrap();
+    let q = rand_mat(&mut rng(4), 4, 4);
+    let (a, b) = (
+        mu_bounds(q.as_ref(), &complex_only, &st, None).unwrap(),
+        mu_bounds(q.as_ref(), &complex_only, &skip, None).unwrap(),
+    );
+    assert_eq!(numbers(&a), numbers(&b));
+    assert_ne!(b.status.upper_complex, SolveStatus::NotRun);
 }
 
 #[test]

@@ -220,6 +220,44 @@ pub(crate) struct DOptimum {
     pub factors: Vec<CMat>,
 }
 
+impl DOptimum {
+    /// The best of the scalings of `bounds` (σ̄(D Q D⁻¹) recomputed for each) in the place
+    /// of the optimal-D search's result, with status `NotRun`.
+    pub fn best_of(
+        q: MatRef<'_, c64>,
+        s: &BlockStructure,
+        bounds: &[&UpperBound],
+    ) -> Result<Self, MuError> {
+        let mut best: Option<Self> = None;
+        for b in bounds {
+            let scaled = b.d.apply(q, s)?;
+            let bound = kernels::sigma_max_value(scaled.as_ref())?;
+            if best.as_ref().is_some_and(|o| o.bound.bound <= bound) {
+                continue;
+            }
+            let factors =
+                b.d.blocks
+                    .iter()
+                    .map(scaling::factor_from_any)
+                    .collect::<Result<_, _>>()?;
+            best = Some(Self {
+                bound: UpperBound {
+                    bound,
+                    status: SolveStatus::NotRun,
+                    center: None,
+                    ..(*b).clone()
+                },
+                scaled,
+                factors: normalized(factors),
+            });
+        }
+        best.ok_or(MuError::NoConvergence {
+            what: "scalings to start from",
+            size: 0,
+        })
+    }
+}
+
 /// The smoothed objective f_τ = τ ln Σ_i exp(ln σ_i / τ) ≥ ln σ̄ of M = D_L Q D_R⁻¹ and
 /// its gradient: with softmax weights w_i, df_τ = Σ_i w_i (Re tr(E_L u_i u_iᴴ) −
 /// Re tr(E_R v_i v_iᴴ)). Unlike σ̄ it is smooth where singular values coalesce (the weighted
