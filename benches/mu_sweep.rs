@@ -1,6 +1,7 @@
 //! A warm-started μ sweep (D–G upper and lower bounds) of a 23×23
 //! Q(jω) = C (jωI − A)⁻¹ B + D, random stable A (n = 10), repeated real blocks
-//! [11, 1, 1, 5, 5] (the shape of the seed's Eq. (8)), per upper-bound method.
+//! [11, 1, 1, 5, 5] (the shape of the seed's Eq. (8)), per upper-bound method, and with the
+//! optimal complex-D search left out (`MuSettings::skip_complex`).
 //! `cargo bench --bench mu_sweep`; the grid is short (32 frequencies) so a run stays
 //! within minutes: the per-frequency cost is what to quote.
 
@@ -55,12 +56,15 @@ fn bench(c: &mut Criterion) {
     let (om, qs, s) = problem(32);
     let mut g = c.benchmark_group("mu_sweep_23x23_real_11_1_1_5_5_32freq");
     g.sample_size(10);
-    for (name, method) in [
-        ("centers", UpperMethod::Centers),
-        ("bfgs", UpperMethod::Bfgs),
+    for (name, method, skip_complex) in [
+        ("centers", UpperMethod::Centers, false),
+        // only what the sweep target asks for: D–G and lower bounds
+        ("centers_skip_complex", UpperMethod::Centers, true),
+        ("bfgs", UpperMethod::Bfgs, false),
     ] {
         let st = MuSettings {
             upper_method: method,
+            skip_complex,
             ..MuSettings::default()
         };
         g.bench_function(name, |b| b.iter(|| sweep(&om, &qs, &s, &st, None).unwrap()));
