@@ -10,7 +10,8 @@
 //! `MU_TIMES=1` prints the mean solve time of (2)'s cold and warm-started points,
 //! `MU_PATH` sets the centers' `path_factor`, `MU_FROM=K` starts (2)'s grid at point K,
 //! `MU_RESTARTS` sets the lower bound's random restarts, `MU_CHUNK` the sweep's chunk
-//! length (`MuSettings::sweep_chunk`).
+//! length (`MuSettings::sweep_chunk`), `MU_RESWEEP=1` times the sweep once more,
+//! warm-started from the first on the same Q (as a D–K loop sweeps again).
 //!
 //! (1) a random 23×23 complex Q with real blocks [11, 1, 1, 5, 5]: all bounds, cold;
 //! (2) Q(jω) = C (jωI − A)⁻¹ B + D, random stable A (n = 10), N_FREQ (default 1000)
@@ -135,6 +136,20 @@ fn sweep_case(st: &MuSettings, nf: usize) {
     let t = Instant::now();
     let r = sweep(&om, &qs, &s, st, None).unwrap();
     let el = t.elapsed().as_secs_f64();
+    if std::env::var("MU_RESWEEP").is_ok() {
+        let t2 = Instant::now();
+        let again = sweep(&om, &qs, &s, st, Some(&r)).unwrap();
+        let moved = r
+            .bounds
+            .iter()
+            .zip(&again.bounds)
+            .map(|(a, b)| (b.upper / a.upper - 1.0).abs())
+            .fold(0.0, f64::max);
+        eprintln!(
+            "again, warm-started from the first sweep: {:.3} s against {el:.3} s; upper bounds moved ≤ {moved:.1e}",
+            t2.elapsed().as_secs_f64()
+        );
+    }
     let threads = rayon::current_num_threads();
     eprintln!(
         "sweep {nf} freq, {threads} threads: {el:.3} s total, {:.2} ms/freq/core; peak upper {:.9} at ω={:.4}",

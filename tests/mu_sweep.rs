@@ -330,6 +330,84 @@ fn optimal_d_warm_start_from_the_neighbours_centers_saves_newton_steps_along_a_s
     );
 }
 
+/// A second solve at the same point, warm-started from the first (as a D–K loop sweeping
+/// again does), starts from the center where the first claimed convergence
+/// (`CentralPoint::last`): along 8 points of a sweep the D–G search takes fewer than a
+/// third of the Newton steps it takes without that point, for the same bounds, and the
+/// optimal-D search fewer (its warm start from the optimum is already good: 8 against 16
+/// steps here). With Q moved by 1e-6 the bounds still match cold solves.
+#[test]
+fn a_second_solve_at_the_same_point_starts_from_the_last_center() {
+    let s = BlockStructure::new(
+        [4, 2, 1]
+            .iter()
+            .map(|&r| Block::RealScalar { repeat: r })
+            .collect(),
+    )
+    .unwrap();
+    let st = MuSettings {
+        skip_lower: true,
+        ..MuSettings::default()
+    };
+    let sys = System::random(5, 6, &s);
+    let om: Vec<f64> = (300..308)
+        .map(|k| 10f64.powf(-1.0 + 3.0 * k as f64 / 999.0))
+        .collect();
+    let qs: Vec<CMat> = om.iter().map(|&w| sys.q(w)).collect();
+    let first = sweep(&om, &qs, &s, &st, None).unwrap();
+    type Search = fn(&CMat, &BlockStructure, &MuSettings, Option<&WarmStart>) -> UpperBound;
+    let dg: Search = |q, s, st, w| mixed::upper_mixed(q.as_ref(), s, st, w).unwrap();
+    let opt_d: Search = |q, s, st, w| dscale::upper_complex(q.as_ref(), s, st, w).unwrap();
+    for (name, search, center, factor) in [
+        (
+            "D–G",
+            dg,
+            (|w| &mut w.center) as fn(&mut WarmStart) -> &mut Option<CentralPoint>,
+            3,
+        ),
+        ("optimal D", opt_d, |w| &mut w.center_complex, 1),
+    ] {
+        let (mut with_last, mut without) = (0, 0);
+        for (k, q) in qs.iter().enumerate() {
+            let warm = WarmStart::from(&first.bounds[k]);
+            let mut plain = warm.clone();
+            let c = center(&mut plain).as_mut().expect("a central point");
+            assert!(
+                c.last.take().is_some(),
+                "{name}, ω = {}: no last center",
+                om[k]
+            );
+            let (a, b) = (
+                search(q, &s, &st, Some(&warm)),
+                search(q, &s, &st, Some(&plain)),
+            );
+            let before = if name == "D–G" {
+                first.bounds[k].upper
+            } else {
+                first.bounds[k].upper_complex
+            };
+            for x in [a.bound, b.bound] {
+                let rel = (x / before - 1.0).abs();
+                assert!(rel < 1e-8, "{name}, ω = {}: {x} against {before}", om[k]);
+            }
+            with_last += a.iterations;
+            without += b.iterations;
+            // Q moved a little: the start is still valid, the bound that of a cold solve
+            let moved = q * faer::Scale(c64::new(1.0 + 1e-6, 0.0));
+            let (m, cold) = (
+                search(&moved, &s, &st, Some(&warm)),
+                search(&moved, &s, &st, None),
+            );
+            let rel = (m.bound / cold.bound - 1.0).abs();
+            assert!(rel < 1e-7, "{name}, ω = {}, moved: {rel:e}", om[k]);
+        }
+        assert!(
+            factor * with_last < without,
+            "{name}: {with_last} Newton steps from the last centers, {without} without"
+        );
+    }
+}
+
 /// Without the optimal complex-D search (`skip_complex`) a sweep gives the same D–G bounds,
 /// valid at every point, and says what it skipped: `upper_complex` is then the better of
 /// Osborne's and Perron's scalings, status `NotRun`. On a structure without real blocks

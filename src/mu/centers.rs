@@ -1120,6 +1120,7 @@ impl<'a> Gevp<'a> {
         let mut last_center: Option<(Vec<f64>, f64, f64)> = None;
         let mut work = NewtonWork::new();
         let mut path_point = None;
+        let mut converged_center = None;
         let use_pcg = (m as f64).powi(3) >= PCG_MIN_RATIO * (self.q.ncols() as f64).powi(3);
         // the level at which H was last factored (see the module doc): convergence is
         // claimed only at that level, else the centering goes on from an exact Newton step
@@ -1223,6 +1224,9 @@ impl<'a> Gevp<'a> {
             if centered && gap <= st.rel_tol * l_new.abs().max(1e-300) {
                 if factored_at == lam {
                     status = SolveStatus::Converged;
+                    if gap > 0.0 {
+                        converged_center = Some((v.clone(), gap / l_new, l_new));
+                    }
                     break;
                 }
                 force_exact = true;
@@ -1330,6 +1334,7 @@ impl<'a> Gevp<'a> {
             newton,
             status,
             path_point,
+            last_center: converged_center,
         })
     }
 }
@@ -1360,6 +1365,9 @@ pub(crate) struct Solution {
     /// The first center with relative gap ≤ `center_gap`, and that gap (see
     /// [`CentralPoint`]).
     pub path_point: Option<(Vec<f64>, f64)>,
+    /// The center where convergence was claimed, its relative gap and λ_max (see
+    /// [`CentralPoint::last`]).
+    pub last_center: Option<(Vec<f64>, f64, f64)>,
 }
 
 /// A point on a solve's path of centers, kept for the next warm start: X = DᴴD (one block
@@ -1371,12 +1379,34 @@ pub(crate) struct Solution {
 /// centerings, on a 23×23 `[11,1,1,5,5]` sweep at 1000-point spacing). The neighbour's
 /// center at a small gap is nearly central for the new point at the same relative gap, so
 /// the search starts there with its first centering almost done.
+///
+/// A re-solve at the same point (a D–K loop sweeping again, Q a little changed) is better
+/// served by the center where the search claimed convergence, kept in `last`: the search
+/// starts there when its first level is no higher, at a relative gap of its own gap or
+/// [`WARM_GAP_FACTOR`] times how much its λ_max moved, whichever is larger (with Q
+/// unchanged it is centred already, and converges in one Newton step).
 #[derive(Debug, Clone)]
 pub struct CentralPoint {
     pub x: Vec<CMat>,
     pub g: Option<Vec<CMat>>,
     /// (λ_k − λ_max)/λ_max at the point, λ = β².
     pub gap: f64,
+    /// λ_max (β², on Q) at the point where it was kept (for `last` points only).
+    pub lambda_max: Option<f64>,
+    /// The same search's last center (see above).
+    pub last: Option<Box<CentralPoint>>,
+}
+
+impl CentralPoint {
+    /// The first level's relative gap from this point, a `last` one, when its λ_max is
+    /// now `l_now` (β², on Q; see the type's doc).
+    pub(crate) fn last_gap(&self, l_now: f64, st: &CentersSettings) -> Option<f64> {
+        let l_then = self.lambda_max.filter(|l| *l > 0.0 && l.is_finite())?;
+        let moved = WARM_GAP_FACTOR * (l_now / l_then - 1.0).abs();
+        // centering from it lowers λ_max a little: half the tolerance leaves room for that
+        let gap = self.gap.min(0.5 * st.rel_tol).max(moved);
+        (gap.is_finite() && gap < st.warm_start_gap).then_some(gap)
+    }
 }
 
 fn logdet(l: &CMat) -> f64 {

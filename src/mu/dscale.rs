@@ -520,13 +520,28 @@ fn optimize_centers(
     let x0: Vec<CMat> = r0.iter().map(|r| r.adjoint() * r).collect();
     let mut v0 = gevp.pack(&x0, None);
     let mut first_level = gevp.lambda_max(&v0)? * (1.0 + gap);
-    for c in centers {
-        let Some(vc) = c.g.is_none().then(|| gevp.start_at(&c.x, None)).flatten() else {
+    // the central point whose `last` center the search starts from, if it does (see
+    // `mixed::upper_mixed_centers`)
+    let mut from_last: Option<&CentralPoint> = None;
+    let start = |c: &CentralPoint| c.g.is_none().then(|| gevp.start_at(&c.x, None)).flatten();
+    for &c in centers {
+        if let Some(vc) = start(c) {
+            let level = gevp.lambda_max(&vc)? * (1.0 + c.gap);
+            if level <= first_level {
+                (v0, gap, first_level, from_last) = (vc, c.gap, level, None);
+            }
+        }
+        let Some(last) = c.last.as_deref() else {
             continue;
         };
-        let level = gevp.lambda_max(&vc)? * (1.0 + c.gap);
-        if level <= first_level {
-            (v0, gap, first_level) = (vc, c.gap, level);
+        if let Some(vc) = start(last) {
+            let lc = gevp.lambda_max(&vc)?;
+            let Some(gap_last) = last.last_gap(lc * b0 * b0, st) else {
+                continue;
+            };
+            if lc * (1.0 + gap_last) <= first_level {
+                (v0, gap, first_level, from_last) = (vc, gap_last, lc * (1.0 + gap_last), Some(c));
+            }
         }
     }
     let sol = match gevp.solve(v0, st, gap, f64::NEG_INFINITY) {
@@ -534,11 +549,23 @@ fn optimize_centers(
         Err(_) => return Ok(None),
     };
     let (iterations, status) = (sol.newton, sol.status);
-    let center = sol.path_point.map(|(vc, gap)| CentralPoint {
-        x: gevp.unpack(&vc).0,
+    let point = |vc: &[f64], gap: f64, lambda_max: Option<f64>| CentralPoint {
+        x: gevp.unpack(vc).0,
         g: None,
         gap,
-    });
+        lambda_max,
+        last: None,
+    };
+    let last = sol
+        .last_center
+        .map(|(vc, gap, l)| Box::new(point(&vc, gap, Some(l * b0 * b0))));
+    let center = match from_last {
+        Some(c) => Some(CentralPoint { last, ..c.clone() }),
+        None => sol.path_point.map(|(vc, gap)| CentralPoint {
+            last,
+            ..point(&vc, gap, None)
+        }),
+    };
     let (x, _) = gevp.unpack(&sol.v);
     let rs: Option<Vec<CMat>> = x.iter().map(centers::factor_of_gram).collect();
     let Some(rs) = rs else { return Ok(None) };

@@ -331,13 +331,25 @@ fn upper_mixed_centers(
         .into_iter()
         .flat_map(WarmStart::candidates)
         .filter_map(|w| w.center.as_ref());
+    // the central point whose `last` center the search starts from, if it does
+    let mut from_last: Option<&CentralPoint> = None;
     for c in centers {
         if let Some(vc) = central_start(&gevp, &gp, c, beta_c) {
             let lc = gevp.lambda_max(&vc)?;
             if lc * (1.0 + c.gap) <= l0 * (1.0 + gap) {
-                v0 = vc;
-                l0 = lc;
-                gap = c.gap;
+                (v0, l0, gap, from_last) = (vc, lc, c.gap, None);
+            }
+        }
+        let Some(last) = c.last.as_deref() else {
+            continue;
+        };
+        if let Some(vc) = central_start(&gevp, &gp, last, beta_c) {
+            let lc = gevp.lambda_max(&vc)?;
+            let Some(gap_last) = last.last_gap(lc * beta_c * beta_c, st) else {
+                continue;
+            };
+            if lc * (1.0 + gap_last) <= l0 * (1.0 + gap) {
+                (v0, l0, gap, from_last) = (vc, lc, gap_last, Some(c));
             }
         }
     }
@@ -346,15 +358,29 @@ fn upper_mixed_centers(
         Err(_) => return Ok(None),
     };
     let (iterations, status) = (sol.newton, sol.status);
-    let center = sol.path_point.map(|(vc, gap)| {
-        let (x, g) = gevp.unpack(&vc);
-        let in_q = faer::Scale(c64::new(beta_c, 0.0));
+    let in_q = faer::Scale(c64::new(beta_c, 0.0));
+    let point = |vc: &[f64], gap: f64, lambda_max: Option<f64>| {
+        let (x, g) = gevp.unpack(vc);
         CentralPoint {
             x,
             g: Some(g.iter().map(|m| m * in_q).collect()),
             gap,
+            lambda_max,
+            last: None,
         }
-    });
+    };
+    let last = sol
+        .last_center
+        .map(|(vc, gap, l)| Box::new(point(&vc, gap, Some(l * beta_c * beta_c))));
+    // started from a last center, the search kept no central point at the usual gap: the
+    // one it started beside stays the central point for the next (moved) start
+    let center = match from_last {
+        Some(c) => Some(CentralPoint { last, ..c.clone() }),
+        None => sol.path_point.map(|(vc, gap)| CentralPoint {
+            last,
+            ..point(&vc, gap, None)
+        }),
+    };
     let (x, g) = gevp.unpack(&sol.v);
     let rs: Option<Vec<CMat>> = x.iter().map(super::centers::factor_of_gram).collect();
     let Some(rs) = rs else { return Ok(None) };

@@ -180,7 +180,13 @@ impl WarmStart {
                 (None, None) => None,
                 _ => return None,
             };
-            Some(CentralPoint { x, g, gap: c1.gap })
+            Some(CentralPoint {
+                x,
+                g,
+                gap: c1.gap,
+                lambda_max: None,
+                last: None,
+            })
         };
         ahead.center = center_line(&b0.center, &b1.center);
         ahead.center_complex = center_line(&b0.center_complex, &b1.center_complex);
