@@ -8,7 +8,8 @@
 //! scalings extrapolated in ln ω from the two before: [`WarmStart::extrapolated`]); with a
 //! previous [`SweepResult`] on the same grid
 //! (a D–K loop calling the sweep again) every point warm-starts from the previous result at
-//! the same frequency, and the chunks only batch the work.
+//! the same frequency, from the center where its searches converged where Q moved little
+//! ([`super::CentralPoint::last`]), and the chunks only batch the work.
 
 use rayon::prelude::*;
 
