@@ -1382,9 +1382,11 @@ pub(crate) struct Solution {
 ///
 /// A re-solve at the same point (a D–K loop sweeping again, Q a little changed) is better
 /// served by the center where the search claimed convergence, kept in `last`: the search
-/// starts there when its first level is no higher, at a relative gap of its own gap or
-/// [`WARM_GAP_FACTOR`] times how much its λ_max moved, whichever is larger (with Q
-/// unchanged it is centred already, and converges in one Newton step).
+/// starts there when its first level is no higher, at a relative gap of half the
+/// tolerance (or its own gap, if smaller) or [`WARM_GAP_FACTOR`] times how much its λ_max
+/// moved, whichever is larger, and not at all once that reaches `warm_start_gap`. With Q
+/// unchanged it is nearly centred: on 8 points of a `[4,2,1]` sweep the D–G re-solves
+/// took 38 Newton steps from there against 120 without it (`tests/mu_sweep.rs`).
 #[derive(Debug, Clone)]
 pub struct CentralPoint {
     pub x: Vec<CMat>,
