@@ -447,6 +447,11 @@ fn sweep_without_the_complex_search_keeps_the_dg_bounds() {
     );
     assert_eq!(numbers(&a), numbers(&b));
     assert_ne!(b.status.upper_complex, SolveStatus::NotRun);
+    // Q = 0: every bound is 0, none NaN
+    let (p, m) = s.q_shape();
+    let zero = mu_bounds(CMat::zeros(p, m).as_ref(), &s, &skip, None).unwrap();
+    check_bounds(&CMat::zeros(p, m), &s, &zero, tol).unwrap();
+    assert_eq!((zero.upper, zero.upper_complex), (0.0, 0.0));
 }
 
 #[test]
