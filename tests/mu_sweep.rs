@@ -53,6 +53,17 @@ fn structure() -> BlockStructure {
     .unwrap()
 }
 
+/// Repeated real scalar blocks of the given sizes.
+fn repeated_reals(blocks: &[usize]) -> BlockStructure {
+    BlockStructure::new(
+        blocks
+            .iter()
+            .map(|&r| Block::RealScalar { repeat: r })
+            .collect(),
+    )
+    .unwrap()
+}
+
 fn grid(n: usize) -> Vec<f64> {
     (0..n)
         .map(|k| 10f64.powf(-1.0 + 2.0 * k as f64 / (n - 1) as f64))
@@ -243,13 +254,7 @@ fn assert_center_starts_save_steps_along_a_sweep(
     with_g: bool,
     search: fn(&CMat, &BlockStructure, &MuSettings, &WarmStart) -> UpperBound,
 ) {
-    let s = BlockStructure::new(
-        blocks
-            .iter()
-            .map(|&r| Block::RealScalar { repeat: r })
-            .collect(),
-    )
-    .unwrap();
+    let s = repeated_reals(blocks);
     let st = MuSettings {
         skip_lower: true,
         ..MuSettings::default()
@@ -338,13 +343,7 @@ fn optimal_d_warm_start_from_the_neighbours_centers_saves_newton_steps_along_a_s
 /// steps here). With Q moved by 1e-6 the bounds still match cold solves.
 #[test]
 fn a_second_solve_at_the_same_point_starts_from_the_last_center() {
-    let s = BlockStructure::new(
-        [4, 2, 1]
-            .iter()
-            .map(|&r| Block::RealScalar { repeat: r })
-            .collect(),
-    )
-    .unwrap();
+    let s = repeated_reals(&[4, 2, 1]);
     let st = MuSettings {
         skip_lower: true,
         ..MuSettings::default()

@@ -1370,6 +1370,48 @@ pub(crate) struct Solution {
     pub last_center: Option<(Vec<f64>, f64, f64)>,
 }
 
+impl Solution {
+    /// The central point to keep for the next warm start, with the last center as its
+    /// `last` (see [`CentralPoint`]): the path point, or, if the search started from the
+    /// `last` of `from_last`, that point itself (the search then kept no central point at
+    /// the usual gap). `point` gives X (and G) of v in the caller's units, in which λ_max
+    /// is `lambda_unit` times the search's.
+    pub fn kept_center(
+        &self,
+        from_last: Option<&CentralPoint>,
+        lambda_unit: f64,
+        point: impl Fn(&[f64]) -> (Vec<CMat>, Option<Vec<CMat>>),
+    ) -> Option<CentralPoint> {
+        let at = |v: &[f64], gap: f64, lambda_max: Option<f64>, last| {
+            let (x, g) = point(v);
+            CentralPoint {
+                x,
+                g,
+                gap,
+                lambda_max,
+                last,
+            }
+        };
+        let last = self
+            .last_center
+            .as_ref()
+            .map(|(v, gap, l)| Box::new(at(v, *gap, Some(l * lambda_unit), None)));
+        match from_last {
+            Some(c) => Some(CentralPoint {
+                x: c.x.clone(),
+                g: c.g.clone(),
+                gap: c.gap,
+                lambda_max: c.lambda_max,
+                last,
+            }),
+            None => self
+                .path_point
+                .as_ref()
+                .map(|(v, gap)| at(v, *gap, None, last)),
+        }
+    }
+}
+
 /// A point on a solve's path of centers, kept for the next warm start: X = DᴴD (one block
 /// per structure block) and G (D–G only, in Q's units: the LMI
 /// Qᴴ X Q + j(G Q − Qᴴ G) ⪯ λ X) at the analytic center of the level λ = λ_max (1 + gap).

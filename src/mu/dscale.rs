@@ -549,23 +549,7 @@ fn optimize_centers(
         Err(_) => return Ok(None),
     };
     let (iterations, status) = (sol.newton, sol.status);
-    let point = |vc: &[f64], gap: f64, lambda_max: Option<f64>| CentralPoint {
-        x: gevp.unpack(vc).0,
-        g: None,
-        gap,
-        lambda_max,
-        last: None,
-    };
-    let last = sol
-        .last_center
-        .map(|(vc, gap, l)| Box::new(point(&vc, gap, Some(l * b0 * b0))));
-    let center = match from_last {
-        Some(c) => Some(CentralPoint { last, ..c.clone() }),
-        None => sol.path_point.map(|(vc, gap)| CentralPoint {
-            last,
-            ..point(&vc, gap, None)
-        }),
-    };
+    let center = sol.kept_center(from_last, b0 * b0, |v| (gevp.unpack(v).0, None));
     let (x, _) = gevp.unpack(&sol.v);
     let rs: Option<Vec<CMat>> = x.iter().map(centers::factor_of_gram).collect();
     let Some(rs) = rs else { return Ok(None) };

@@ -359,28 +359,10 @@ fn upper_mixed_centers(
     };
     let (iterations, status) = (sol.newton, sol.status);
     let in_q = faer::Scale(c64::new(beta_c, 0.0));
-    let point = |vc: &[f64], gap: f64, lambda_max: Option<f64>| {
-        let (x, g) = gevp.unpack(vc);
-        CentralPoint {
-            x,
-            g: Some(g.iter().map(|m| m * in_q).collect()),
-            gap,
-            lambda_max,
-            last: None,
-        }
-    };
-    let last = sol
-        .last_center
-        .map(|(vc, gap, l)| Box::new(point(&vc, gap, Some(l * beta_c * beta_c))));
-    // started from a last center, the search kept no central point at the usual gap: the
-    // one it started beside stays the central point for the next (moved) start
-    let center = match from_last {
-        Some(c) => Some(CentralPoint { last, ..c.clone() }),
-        None => sol.path_point.map(|(vc, gap)| CentralPoint {
-            last,
-            ..point(&vc, gap, None)
-        }),
-    };
+    let center = sol.kept_center(from_last, beta_c * beta_c, |v| {
+        let (x, g) = gevp.unpack(v);
+        (x, Some(g.iter().map(|m| m * in_q).collect()))
+    });
     let (x, g) = gevp.unpack(&sol.v);
     let rs: Option<Vec<CMat>> = x.iter().map(super::centers::factor_of_gram).collect();
     let Some(rs) = rs else { return Ok(None) };
