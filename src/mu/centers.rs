@@ -1684,28 +1684,66 @@ impl ScaledCholesky {
         None
     }
 
-    /// x ← H⁻¹ x: forward and back substitution on L's contiguous columns.
+    /// x ← H⁻¹ x.
     fn solve(&self, x: &mut [f64]) {
-        let m = self.scale.len();
         x.iter_mut().zip(&self.scale).for_each(|(x, s)| *x *= s);
-        let col = |j: usize| &self.l.col(j).try_as_col_major().unwrap().as_slice()[j..];
-        // L y = x
-        for j in 0..m {
-            let c = col(j);
-            let yj = x[j] / c[0];
-            x[j] = yj;
-            x[j + 1..]
-                .iter_mut()
-                .zip(&c[1..])
-                .for_each(|(x, l)| *x -= yj * l);
-        }
-        // Lᵀ x = y
-        for j in (0..m).rev() {
-            let c = col(j);
-            let t = dot_wide(&x[j + 1..], &c[1..]);
-            x[j] = (x[j] - t) / c[0];
-        }
+        substitute(&self.l, x);
         x.iter_mut().zip(&self.scale).for_each(|(x, s)| *x *= s);
+    }
+}
+
+/// x ← (L Lᵀ)⁻¹ x for the lower-triangular `l`, in the widest vector instructions this CPU
+/// has, chosen at run time: the build targets baseline x86-64 (SSE2), and these
+/// substitutions were a fifth of a D–G sweep's time. Every version runs the same loops,
+/// and Rust never fuses a product and a sum into one rounding on its own, so the results
+/// are bit-identical on every CPU.
+fn substitute(l: &Mat<f64>, x: &mut [f64]) {
+    #[cfg(target_arch = "x86_64")]
+    {
+        if std::arch::is_x86_feature_detected!("avx512f") {
+            // SAFETY: this CPU has AVX-512F (checked just above).
+            return unsafe { substitute_avx512(l, x) };
+        }
+        if std::arch::is_x86_feature_detected!("avx2") {
+            // SAFETY: this CPU has AVX2 (checked just above).
+            return unsafe { substitute_avx2(l, x) };
+        }
+    }
+    substitute_portable(l, x)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f")]
+unsafe fn substitute_avx512(l: &Mat<f64>, x: &mut [f64]) {
+    substitute_portable(l, x)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn substitute_avx2(l: &Mat<f64>, x: &mut [f64]) {
+    substitute_portable(l, x)
+}
+
+/// Forward and back substitution on L's contiguous columns.
+#[inline(always)]
+fn substitute_portable(l: &Mat<f64>, x: &mut [f64]) {
+    let m = x.len();
+    let col = |j: usize| &l.col(j).try_as_col_major().unwrap().as_slice()[j..];
+    // L y = x
+    for j in 0..m {
+        let c = col(j);
+        let yj = x[j] / c[0];
+        x[j] = yj;
+        x[j + 1..]
+            .iter_mut()
+            .zip(&c[1..])
+            .for_each(|(x, l)| *x -= yj * l);
+    }
+    // Lᵀ x = y
+    for j in (0..m).rev() {
+        let c = col(j);
+        let t = dot_wide(&x[j + 1..], &c[1..]);
+        x[j] = (x[j] - t) / c[0];
     }
 }
 
@@ -1737,6 +1775,7 @@ impl Precond {
 }
 
 /// aᵀb with eight partial sums (so that it vectorises).
+#[inline(always)]
 fn dot_wide(a: &[f64], b: &[f64]) -> f64 {
     let mut acc = [0.0; 8];
     let (ca, cb) = (a.chunks_exact(8), b.chunks_exact(8));
@@ -2007,5 +2046,50 @@ mod tests {
             pcg(&stale, &g, hv, 1e-7, 1).is_none(),
             "a stale preconditioner cannot converge to 1e-7 in one iteration"
         );
+    }
+
+    #[test]
+    fn the_substitutions_for_every_cpu_agree_bit_for_bit_and_solve_l_lt() {
+        let mut rng = ChaCha8Rng::seed_from_u64(11);
+        for m in [1, 7, 33, 346] {
+            // L with a dominant diagonal, so that L Lᵀ is well conditioned
+            let l = Mat::<f64>::from_fn(m, m, |i, j| match i.cmp(&j) {
+                std::cmp::Ordering::Less => 0.0,
+                std::cmp::Ordering::Equal => 2.0 + rng.gen::<f64>(),
+                std::cmp::Ordering::Greater => (rng.gen::<f64>() - 0.5) / (m as f64).sqrt(),
+            });
+            let b: Vec<f64> = (0..m).map(|_| rng.gen::<f64>() - 0.5).collect();
+            let mut x = b.clone();
+            substitute(&l, &mut x);
+            let mut y = b.clone();
+            substitute_portable(&l, &mut y);
+            assert_eq!(x, y, "m = {m}: the dispatched and portable versions differ");
+            #[cfg(target_arch = "x86_64")]
+            for (has, version) in [
+                (
+                    std::arch::is_x86_feature_detected!("avx2"),
+                    substitute_avx2 as unsafe fn(&Mat<f64>, &mut [f64]),
+                ),
+                (
+                    std::arch::is_x86_feature_detected!("avx512f"),
+                    substitute_avx512,
+                ),
+            ] {
+                if has {
+                    let mut z = b.clone();
+                    // SAFETY: the CPU has the feature (checked above).
+                    unsafe { version(&l, &mut z) };
+                    assert_eq!(x, z, "m = {m}: a vectorised version differs");
+                }
+            }
+            // L Lᵀ x = b
+            let lt_x: Vec<f64> = (0..m)
+                .map(|i| (i..m).map(|k| l[(k, i)] * x[k]).sum())
+                .collect();
+            for i in 0..m {
+                let r: f64 = (0..=i).map(|k| l[(i, k)] * lt_x[k]).sum::<f64>() - b[i];
+                assert!(r.abs() <= 1e-12, "m = {m}: residual {r} in row {i}");
+            }
+        }
     }
 }
