@@ -155,6 +155,34 @@ impl Dir {
         s.assemble(&self.parts)
             .expect("directions are built to fit")
     }
+
+    /// M Δ₀ for M shaped like Q. Scalar blocks make Δ₀ diagonal, so their columns of the
+    /// product are M's columns scaled: O(n²) against the O(n³) of the dense product, which
+    /// only a full block needs (a fifth of a real-block lower bound's time went to it).
+    fn applied_to(&self, m: MatRef<'_, c64>, s: &BlockStructure) -> CMat {
+        let scalars: Option<Vec<c64>> = self
+            .parts
+            .iter()
+            .map(|p| match p {
+                DeltaPart::Real(x) => Some(c64::new(*x, 0.0)),
+                DeltaPart::Complex(z) => Some(*z),
+                DeltaPart::Full(_) => None,
+            })
+            .collect();
+        let Some(scalars) = scalars else {
+            return m * &self.matrix(s);
+        };
+        let mut a = CMat::zeros(m.nrows(), s.delta_shape().1);
+        for (i, d) in scalars.into_iter().enumerate() {
+            // Δ₀[c, b] = d for the pairs (b, c) of block i's rows and columns of Q
+            for (b, c) in s.q_rows(i).zip(s.q_cols(i)) {
+                for r in 0..m.nrows() {
+                    a[(r, b)] = m[(r, c)] * d;
+                }
+            }
+        }
+        a
+    }
 }
 
 /// The unit-norm structured U aligned with (a, w) (see the module doc).
@@ -524,8 +552,7 @@ fn track(
     target: Option<c64>,
     near: Option<&Tracked>,
 ) -> Result<Option<Tracked>, MuError> {
-    let d0 = dir.matrix(s);
-    let a = m * &d0;
+    let a = dir.applied_to(m, s);
     let inverse = match (target, near) {
         (Some(t), Some(p)) => nearest_eigentriple(&a, t, &p.x, &p.y),
         _ => None,
