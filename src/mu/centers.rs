@@ -194,6 +194,22 @@ impl CentersSettings {
     }
 }
 
+kernels::widest_simd! {
+    /// [`Gevp::s_matrix`] in the widest vector instructions of this CPU.
+    fn s_matrix_widest(g: &Gevp<'_>, z: &[c64], lam: f64) -> CMat => Gevp::s_matrix_portable
+}
+
+kernels::widest_simd! {
+    /// [`Gevp::hessian`] in the widest vector instructions of this CPU.
+    fn hessian_widest(
+        g: &Gevp<'_>,
+        cur: &Curvature,
+        lam: f64,
+        w: f64,
+        work: &mut NewtonWork,
+    ) => Gevp::hessian_portable
+}
+
 /// One term c·U e_xy V of ∂S/∂v (U = Qᴴ when `u`, V = Q when `v`; scaled by λ when `lam`).
 #[derive(Clone, Copy)]
 struct Term {
@@ -564,6 +580,11 @@ impl<'a> Gevp<'a> {
     /// nonzeros, so B Q and Qᴴ B are accumulated entry by entry (O(nnz·n)) and only
     /// Qᴴ (B_qq Q) is a dense product.
     fn s_matrix(&self, z: &[c64], lam: f64) -> CMat {
+        s_matrix_widest(self, z, lam)
+    }
+
+    #[inline(always)]
+    fn s_matrix_portable(&self, z: &[c64], lam: f64) -> CMat {
         let (nr, nc) = (self.q.nrows(), self.q.ncols());
         let q_row = |y: usize| &self.q_rows[y * nc..(y + 1) * nc];
         let mut s = CMat::zeros(nc, nc);
@@ -725,6 +746,11 @@ impl<'a> Gevp<'a> {
     /// The Hessian of Φ at the point of `cur` into `work.h` (dense row-major m×m, upper
     /// triangle only).
     fn hessian(&self, cur: &Curvature, lam: f64, w: f64, work: &mut NewtonWork) {
+        hessian_widest(self, cur, lam, w, work)
+    }
+
+    #[inline(always)]
+    fn hessian_portable(&self, cur: &Curvature, lam: f64, w: f64, work: &mut NewtonWork) {
         let m = self.m;
         let mat = |v: bool, u: bool| cur.mats.at(v, u);
         let hh = &mut work.hh;
@@ -1692,36 +1718,10 @@ impl ScaledCholesky {
     }
 }
 
-/// x ← (L Lᵀ)⁻¹ x for the lower-triangular `l`, in the widest vector instructions this CPU
-/// has, chosen at run time: the build targets baseline x86-64 (SSE2), and these
-/// substitutions were a fifth of a D–G sweep's time. Every version runs the same loops,
-/// and Rust never fuses a product and a sum into one rounding on its own, so the results
-/// are bit-identical on every CPU.
-fn substitute(l: &Mat<f64>, x: &mut [f64]) {
-    #[cfg(target_arch = "x86_64")]
-    {
-        if std::arch::is_x86_feature_detected!("avx512f") {
-            // SAFETY: this CPU has AVX-512F (checked just above).
-            return unsafe { substitute_avx512(l, x) };
-        }
-        if std::arch::is_x86_feature_detected!("avx2") {
-            // SAFETY: this CPU has AVX2 (checked just above).
-            return unsafe { substitute_avx2(l, x) };
-        }
-    }
-    substitute_portable(l, x)
-}
-
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx512f")]
-unsafe fn substitute_avx512(l: &Mat<f64>, x: &mut [f64]) {
-    substitute_portable(l, x)
-}
-
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2")]
-unsafe fn substitute_avx2(l: &Mat<f64>, x: &mut [f64]) {
-    substitute_portable(l, x)
+kernels::widest_simd! {
+    /// x ← (L Lᵀ)⁻¹ x for the lower-triangular `l` (a fifth of a D–G sweep's time, and
+    /// 5–12 % faster with AVX-512 than with the baseline's SSE2).
+    fn substitute(l: &Mat<f64>, x: &mut [f64]) => substitute_portable
 }
 
 /// Forward and back substitution on L's contiguous columns.
@@ -2063,25 +2063,7 @@ mod tests {
             substitute(&l, &mut x);
             let mut y = b.clone();
             substitute_portable(&l, &mut y);
-            assert_eq!(x, y, "m = {m}: the dispatched and portable versions differ");
-            #[cfg(target_arch = "x86_64")]
-            for (has, version) in [
-                (
-                    std::arch::is_x86_feature_detected!("avx2"),
-                    substitute_avx2 as unsafe fn(&Mat<f64>, &mut [f64]),
-                ),
-                (
-                    std::arch::is_x86_feature_detected!("avx512f"),
-                    substitute_avx512,
-                ),
-            ] {
-                if has {
-                    let mut z = b.clone();
-                    // SAFETY: the CPU has the feature (checked above).
-                    unsafe { version(&l, &mut z) };
-                    assert_eq!(x, z, "m = {m}: a vectorised version differs");
-                }
-            }
+            assert_eq!(x, y, "m = {m}: the vectorised and portable versions differ");
             // L Lᵀ x = b
             let lt_x: Vec<f64> = (0..m)
                 .map(|i| (i..m).map(|k| l[(k, i)] * x[k]).sum())

@@ -2,6 +2,8 @@
 //! Hermitian eigenproblem of MᴴM), the eigen-decomposition of a general complex matrix with
 //! left and right eigenvectors, and eigenvalues alone.
 //!
+//! [`widest_simd!`] compiles a hot loop for the vector instructions of the CPU it runs on.
+//!
 //! Every call runs with `Par::Seq`: the sweep parallelises over frequencies with rayon, and
 //! faer's own parallel paths could change round-off with the thread count, which would break
 //! the promise that a sweep is identical whatever the pool size.
@@ -249,3 +251,37 @@ pub(crate) fn matvec_adj(m: MatRef<'_, c64>, x: &[c64]) -> Vec<c64> {
         })
         .collect()
 }
+
+/// `widest_simd!(fn name(args) -> R => imp)` defines `name`, which calls `imp` (a function
+/// marked `#[inline(always)]`) compiled for AVX-512F or AVX2 where this CPU has them,
+/// chosen at run time: the build targets baseline x86-64 (SSE2, two doubles per
+/// instruction). Every version runs the same code, and Rust never fuses a product and a
+/// sum into one rounding on its own, so results are bit-identical on every CPU.
+macro_rules! widest_simd {
+    ($(#[$attr:meta])* fn $name:ident($($arg:ident: $ty:ty),* $(,)?) $(-> $ret:ty)? => $imp:path) => {
+        $(#[$attr])*
+        fn $name($($arg: $ty),*) $(-> $ret)? {
+            #[cfg(target_arch = "x86_64")]
+            {
+                #[target_feature(enable = "avx512f")]
+                unsafe fn avx512($($arg: $ty),*) $(-> $ret)? {
+                    $imp($($arg),*)
+                }
+                #[target_feature(enable = "avx2")]
+                unsafe fn avx2($($arg: $ty),*) $(-> $ret)? {
+                    $imp($($arg),*)
+                }
+                if std::arch::is_x86_feature_detected!("avx512f") {
+                    // SAFETY: this CPU has AVX-512F (checked just above).
+                    return unsafe { avx512($($arg),*) };
+                }
+                if std::arch::is_x86_feature_detected!("avx2") {
+                    // SAFETY: this CPU has AVX2 (checked just above).
+                    return unsafe { avx2($($arg),*) };
+                }
+            }
+            $imp($($arg),*)
+        }
+    };
+}
+pub(crate) use widest_simd;
