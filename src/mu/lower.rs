@@ -436,8 +436,11 @@ struct Tracked {
 }
 
 /// Inverse-iteration steps tried before [`track`] falls back to the full
-/// eigen-decomposition.
-const INVERSE_STEPS: usize = 3;
+/// eigen-decomposition. On 64-point stretches of the random 23×23 `[11,1,1,5,5]` sweep
+/// (points 600 and 900) 3 steps left 808 and 543 tracks to the Schur form, 4 steps 174 and
+/// 156, 6 steps 13 and 20, while the LUs per stretch stayed at 28–32 thousand and the mean
+/// gap (upper − lower)/upper went from 0.305 and 0.255 to 0.299 and 0.251.
+const INVERSE_STEPS: usize = 6;
 
 /// The eigentriple (λ, x, y) of `a` near σ by inverse iteration from the right and left
 /// vectors x₀, y₀ of a nearby matrix, λ = yᴴ a x / yᴴ x, the first step shifted by σ and
