@@ -1719,8 +1719,8 @@ impl ScaledCholesky {
 }
 
 kernels::widest_simd! {
-    /// x ← (L Lᵀ)⁻¹ x for the lower-triangular `l` (a fifth of a D–G sweep's time, and
-    /// 5–12 % faster with AVX-512 than with the baseline's SSE2).
+    /// x ← (L Lᵀ)⁻¹ x for the lower-triangular `l`. These substitutions were a fifth of a
+    /// D–G sweep's profile in SSE2; with AVX-512 the sweep's stretches ran 4–12 % faster.
     fn substitute(l: &Mat<f64>, x: &mut [f64]) => substitute_portable
 }
 

@@ -158,7 +158,7 @@ impl Dir {
 
     /// M Δ₀ for M shaped like Q. Scalar blocks make Δ₀ diagonal, so their columns of the
     /// product are M's columns scaled: O(n²) against the O(n³) of the dense product, which
-    /// only a full block needs (a fifth of a real-block lower bound's time went to it).
+    /// only a full block needs (1–3 % of the 23×23 real-block sweep's time, measured).
     fn applied_to(&self, m: MatRef<'_, c64>, s: &BlockStructure) -> CMat {
         let scalars: Option<Vec<c64>> = self
             .parts
@@ -446,7 +446,8 @@ const INVERSE_STEPS: usize = 6;
 /// vectors x₀, y₀ of a nearby matrix, λ = yᴴ a x / yᴴ x, the first step shifted by σ and
 /// the next ones by the last λ (two-sided Rayleigh quotient iteration: with the shift fixed
 /// at a predicted σ, a third of the tracks of a 23×23 sweep's restorations did not converge
-/// in three steps, and fell back to a Schur form; 4 % do now); None unless both residuals
+/// in three steps, and fell back to a Schur form; with the Rayleigh shifts 4 % did in three
+/// steps, 0.1 % do in six); None unless both residuals
 /// ‖a x − λ x‖, ‖aᴴ y − λ̄ y‖ fell to 16 ε ‖a‖_F within [`INVERSE_STEPS`] steps.
 fn nearest_eigentriple(a: &CMat, sigma: c64, x0: &[c64], y0: &[c64]) -> Option<Eigentriple> {
     use faer::linalg::solvers::Solve;
