@@ -42,6 +42,10 @@ impl System {
         let x = jwa.partial_piv_lu().solve(&self.b);
         &self.c * &x
     }
+    /// Q(jω) at every frequency of `om`.
+    fn responses(&self, om: &[f64]) -> Vec<CMat> {
+        om.iter().map(|&w| self.q(w)).collect()
+    }
 }
 
 fn structure() -> BlockStructure {
@@ -114,7 +118,7 @@ fn sweep_is_identical_with_one_and_two_threads() {
     let s = structure();
     let sys = System::random(21, 6, &s);
     let om = grid(40);
-    let qs: Vec<CMat> = om.iter().map(|&w| sys.q(w)).collect();
+    let qs = sys.responses(&om);
     let st = MuSettings {
         sweep_chunk: 7,
         ..MuSettings::default()
@@ -142,7 +146,7 @@ fn warm_started_sweep_gives_valid_bounds_close_to_cold() {
     let s = structure();
     let sys = System::random(22, 5, &s);
     let om = grid(25);
-    let qs: Vec<CMat> = om.iter().map(|&w| sys.q(w)).collect();
+    let qs = sys.responses(&om);
     let st = MuSettings::default();
     let cold = sweep(&om, &qs, &s, &st, None).unwrap();
     let warm = sweep(&om, &qs, &s, &st, Some(&cold)).unwrap();
@@ -352,7 +356,7 @@ fn a_second_solve_at_the_same_point_starts_from_the_last_center() {
     let om: Vec<f64> = (300..308)
         .map(|k| 10f64.powf(-1.0 + 3.0 * k as f64 / 999.0))
         .collect();
-    let qs: Vec<CMat> = om.iter().map(|&w| sys.q(w)).collect();
+    let qs = sys.responses(&om);
     let first = sweep(&om, &qs, &s, &st, None).unwrap();
     type Search = fn(&CMat, &BlockStructure, &MuSettings, Option<&WarmStart>) -> UpperBound;
     let dg: Search = |q, s, st, w| mixed::upper_mixed(q.as_ref(), s, st, w).unwrap();
@@ -416,7 +420,7 @@ fn sweep_without_the_complex_search_keeps_the_dg_bounds() {
     let s = structure();
     let sys = System::random(23, 6, &s);
     let om = grid(24);
-    let qs: Vec<CMat> = om.iter().map(|&w| sys.q(w)).collect();
+    let qs = sys.responses(&om);
     let st = MuSettings::default();
     let skip = MuSettings {
         skip_complex: true,
@@ -458,7 +462,7 @@ fn refined_peak_is_at_least_the_grid_peak() {
     let s = structure();
     let sys = System::random(23, 6, &s);
     let om = grid(15);
-    let qs: Vec<CMat> = om.iter().map(|&w| sys.q(w)).collect();
+    let qs = sys.responses(&om);
     let st = MuSettings::default();
     let mut r = sweep(&om, &qs, &s, &st, None).unwrap();
     let grid_peak = r.peak.bounds.upper;
