@@ -2,6 +2,10 @@
 //! binary, and bad input with exit code 2 and a located message.
 
 use assert_cmd::Command;
+use faer::linalg::solvers::Solve;
+use hsv_synth::linalg::{c64, CMat};
+use hsv_synth::mu::sweep::sweep;
+use hsv_synth::mu::{Block, BlockStructure, MuSettings};
 use std::path::{Path, PathBuf};
 
 fn write(name: &str, text: &str) -> PathBuf {
@@ -140,6 +144,18 @@ fn bad_inputs_are_located_errors() {
         "`size` must be at least 1",
     );
     bad(
+        "omega_count.json",
+        "{\"blocks\": [{\"kind\": \"real\", \"size\": 1}],\n \"matrices\": [{\"re\": [[1]]}],\n \"omega_rad_s\": [1, 2]}",
+        3,
+        "2 frequencies for 1 matrices",
+    );
+    bad(
+        "omega_order.json",
+        "{\"blocks\": [{\"kind\": \"real\", \"size\": 1}],\n \"matrices\": [{\"re\": [[1]]}, {\"re\": [[2]]}],\n \"omega_rad_s\": [2,\n 2]}",
+        4,
+        "omega_rad_s[1]",
+    );
+    bad(
         "nomat.json",
         "{\"blocks\": [{\"kind\": \"real\", \"size\": 1}],\n \"matrices\": []}",
         2,
@@ -174,4 +190,115 @@ fn exact_lmi_bounds_are_valid_and_no_worse_than_the_fast_ones() {
     assert!(g(&e, "upper_complex") <= g(&f, "upper_complex") * (1.0 + 1e-12));
     assert!(g(&e, "lower") <= g(&e, "upper") * (1.0 + 1e-9));
     assert!(g(&e, "upper") <= g(&e, "upper_complex") * (1.0 + 1e-9));
+}
+
+/// Rows of the real or the imaginary part of `m` as JSON.
+fn json_rows(m: &CMat, part: impl Fn(c64) -> f64) -> String {
+    let rows: Vec<String> = (0..m.nrows())
+        .map(|i| {
+            let row: Vec<String> = (0..m.ncols())
+                .map(|j| format!("{:e}", part(m[(i, j)])))
+                .collect();
+            format!("[{}]", row.join(", "))
+        })
+        .collect();
+    format!("[{}]", rows.join(", "))
+}
+
+#[test]
+fn a_frequency_response_is_swept_as_the_library_sweeps_it_on_any_thread_count() {
+    // Q(jω) = C (jωI − A)⁻¹ B + D of a stable system on 20 frequencies, with real, complex
+    // and full blocks: the CLI's results are the library's sweep, bit for bit (JSON keeps
+    // every f64), with one thread or two
+    let s = BlockStructure::new(vec![
+        Block::RealScalar { repeat: 2 },
+        Block::ComplexScalar { repeat: 1 },
+        Block::FullComplex { rows: 1, cols: 1 },
+    ])
+    .unwrap();
+    let n = 4;
+    let f = |i: usize, j: usize, k: usize| ((7 * i + 3 * j + 5 * k) % 11) as f64 / 5.0 - 1.0;
+    let a = CMat::from_fn(n, n, |i, j| {
+        c64::new(f(i, j, 0) - if i == j { 3.0 } else { 0.0 }, 0.0)
+    });
+    let b = CMat::from_fn(n, 4, |i, j| c64::new(f(i, j, 1), 0.0));
+    let c = CMat::from_fn(4, n, |i, j| c64::new(f(i, j, 2), 0.0));
+    let omegas: Vec<f64> = (0..20)
+        .map(|k| 10f64.powf(-1.0 + 0.15 * k as f64))
+        .collect();
+    let qs: Vec<CMat> = omegas
+        .iter()
+        .map(|&w| {
+            let jwa = CMat::from_fn(n, n, |i, j| {
+                -a[(i, j)]
+                    + if i == j {
+                        c64::new(0.0, w)
+                    } else {
+                        c64::new(0.0, 0.0)
+                    }
+            });
+            &c * jwa.partial_piv_lu().solve(&b)
+        })
+        .collect();
+    let mats: Vec<String> = qs
+        .iter()
+        .map(|q| {
+            format!(
+                "{{\"re\": {}, \"im\": {}}}",
+                json_rows(q, |z| z.re),
+                json_rows(q, |z| z.im)
+            )
+        })
+        .collect();
+    let om: Vec<String> = omegas.iter().map(|w| format!("{w:e}")).collect();
+    let text = format!(
+        r#"{{"blocks": [{{"kind": "real", "size": 2}}, {{"kind": "complex", "size": 1}},
+                       {{"kind": "full", "rows": 1, "cols": 1}}],
+            "matrices": [{}], "omega_rad_s": [{}]}}"#,
+        mats.join(", "),
+        om.join(", ")
+    );
+    let p = write("sweep.json", &text);
+    // `{:e}` writes the shortest digits that read back as the same f64: the file holds
+    // exactly these numbers
+    let lib = sweep(&omegas, &qs, &s, &MuSettings::default(), None).unwrap();
+    for threads in ["1", "2"] {
+        let o = Command::cargo_bin("hsv-synth")
+            .unwrap()
+            .args(["mu", "--threads", threads])
+            .arg(&p)
+            .output()
+            .unwrap();
+        assert_eq!(
+            o.status.code(),
+            Some(0),
+            "{}",
+            String::from_utf8_lossy(&o.stderr)
+        );
+        let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+        let r = v["results"].as_array().unwrap();
+        assert_eq!(r.len(), lib.bounds.len());
+        for (k, (res, want)) in r.iter().zip(&lib.bounds).enumerate() {
+            for (key, x) in [
+                ("lower", want.lower),
+                ("upper", want.upper),
+                ("upper_complex", want.upper_complex),
+            ] {
+                assert_eq!(
+                    res[key].as_f64().unwrap(),
+                    x,
+                    "{threads} threads, point {k}: {key}"
+                );
+            }
+        }
+        assert_eq!(
+            v["peak"]["index"].as_u64().unwrap() as usize,
+            lib.peak.grid_index
+        );
+        assert_eq!(
+            v["peak"]["omega_rad_s"].as_f64().unwrap(),
+            lib.peak.omega_rad_s
+        );
+        assert_eq!(v["peak"]["upper"].as_f64().unwrap(), lib.peak.bounds.upper);
+    }
 }

@@ -37,9 +37,11 @@ pub enum Command {
         refine: bool,
     },
     /// μ bounds of given complex matrices for a given block structure (JSON in, JSON out;
-    /// the contract of architecture.md).
+    /// the contract of architecture.md), or of a frequency response as a warm-started
+    /// sweep when the input gives "omega_rad_s".
     Mu {
-        /// input JSON: {"blocks": [...], "matrices": [{"re": [[..]], "im": [[..]]}]}
+        /// input JSON: {"blocks": [...], "matrices": [{"re": [[..]], "im": [[..]]}],
+        /// "omega_rad_s": [..] (optional: one strictly increasing frequency per matrix)}
         input: PathBuf,
         /// write the result here instead of standard output
         #[arg(long, value_name = "FILE")]

@@ -3,14 +3,23 @@
 //! matrix from MATLAB or Python can be checked against this engine.
 //!
 //! Input: `{ "blocks": [{"kind": "real"|"complex", "size": r} | {"kind": "full", "rows": m,
-//! "cols": n}], "matrices": [{"re": [[..]], "im": [[..]]}] }` (`im` may be left out).
+//! "cols": n}], "matrices": [{"re": [[..]], "im": [[..]]}], "omega_rad_s": [..] }` (`im`
+//! and `omega_rad_s` may be left out).
 //! Output: `{ "results": [{ "lower", "upper", "upper_complex", "upper_osborne",
 //! "upper_perron", "sigma_max", "perturbation": {"re", "im"} | null, "d", "g",
-//! "solve_time_s", "status" }] }`.
+//! "solve_time_s", "status" }] }`, and `"peak": { "index", "omega_rad_s", "upper" }` with
+//! `omega_rad_s`.
+//!
+//! Without `omega_rad_s` every matrix is solved on its own (in parallel, cold). With it the
+//! matrices are a frequency response Q(jω_k) on that strictly increasing grid, and they are
+//! swept as [`crate::mu::sweep::sweep`] does: in chains of neighbouring frequencies, each
+//! point warm-started from the ones before, with results that do not depend on the number
+//! of threads, and the grid point of the largest upper bound reported as the peak.
 
 use crate::error::Error;
 use crate::linalg::{c64, CMat};
 use crate::mu::lmi::{upper_lmi, upper_mixed_lmi, LmiMuSettings};
+use crate::mu::sweep::sweep;
 use crate::mu::{
     mu_bounds, Block, BlockStructure, MuBounds, MuError, MuSettings, SolveStatus, WarmStart,
 };
@@ -26,6 +35,7 @@ use std::path::Path;
 struct RawInput {
     blocks: Vec<RawBlock>,
     matrices: Vec<RawMatrix>,
+    omega_rad_s: Option<Vec<f64>>,
 }
 
 #[derive(Deserialize)]
@@ -48,6 +58,8 @@ struct RawMatrix {
 pub struct MuInput {
     pub structure: BlockStructure,
     pub matrices: Vec<CMat>,
+    /// The frequency of each matrix (rad/s, strictly increasing), when they are a sweep.
+    pub omega_rad_s: Option<Vec<f64>>,
 }
 
 #[derive(Serialize)]
@@ -80,8 +92,17 @@ struct MuResult {
 }
 
 #[derive(Serialize)]
+struct Peak {
+    index: usize,
+    omega_rad_s: f64,
+    upper: f64,
+}
+
+#[derive(Serialize)]
 struct MuOutput {
     results: Vec<MuResult>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    peak: Option<Peak>,
 }
 
 fn status_name(s: SolveStatus) -> &'static str {
@@ -210,9 +231,40 @@ pub fn parse_input(path: &Path, text: &str) -> Result<MuInput, InputError> {
         let im = |i: usize, j: usize| m.im.as_ref().map_or(0.0, |x| x[i][j]);
         matrices.push(Mat::from_fn(qr, qc, |i, j| c64::new(m.re[i][j], im(i, j))));
     }
+    if let Some(om) = &raw.omega_rad_s {
+        let steps = [JsonStep::Key("omega_rad_s")];
+        if om.len() != matrices.len() {
+            return Err(at(
+                &steps,
+                "omega_rad_s".into(),
+                format!(
+                    "{} frequencies for {} matrices: give one frequency per matrix",
+                    om.len(),
+                    matrices.len()
+                ),
+            ));
+        }
+        for (k, w) in om.iter().enumerate() {
+            let bad = |msg: String| {
+                let esteps = [JsonStep::Key("omega_rad_s"), JsonStep::Index(k)];
+                at(&esteps, format!("omega_rad_s[{k}]"), msg)
+            };
+            if !w.is_finite() {
+                return Err(bad(format!("{w} is not a finite frequency")));
+            }
+            if k > 0 && *w <= om[k - 1] {
+                return Err(bad(format!(
+                    "{w} does not exceed omega_rad_s[{}] = {}: the frequencies of a sweep must increase strictly",
+                    k - 1,
+                    om[k - 1]
+                )));
+            }
+        }
+    }
     Ok(MuInput {
         structure,
         matrices,
+        omega_rad_s: raw.omega_rad_s,
     })
 }
 
@@ -299,23 +351,46 @@ pub fn run(input: &Path, out: Option<&Path>, exact_lmi: bool) -> Result<(), Erro
     })?;
     let parsed = parse_input(input, &text)?;
     let settings = MuSettings::default();
+    let failed = |e: MuError| Error::Analysis(format!("μ bounds failed: {e}"));
+    // the fast bounds: one by one, or as a warm-started sweep
+    let (fast, peak) = match &parsed.omega_rad_s {
+        None => {
+            let fast = parsed
+                .matrices
+                .par_iter()
+                .map(|q| mu_bounds(q.as_ref(), &parsed.structure, &settings, None))
+                .collect::<Result<Vec<_>, _>>()
+                .map_err(failed)?;
+            (fast, None)
+        }
+        Some(om) => {
+            let r =
+                sweep(om, &parsed.matrices, &parsed.structure, &settings, None).map_err(failed)?;
+            let peak = Peak {
+                index: r.peak.grid_index,
+                omega_rad_s: r.peak.omega_rad_s,
+                upper: r.peak.bounds.upper,
+            };
+            (r.bounds, Some(peak))
+        }
+    };
     let results = parsed
         .matrices
         .par_iter()
-        .map(|q| {
+        .zip(fast)
+        .map(|(q, b)| {
+            if !exact_lmi {
+                return Ok(result(b));
+            }
             let t0 = std::time::Instant::now();
-            let b = mu_bounds(q.as_ref(), &parsed.structure, &settings, None)?;
-            let mut b = if exact_lmi {
-                exact(q.as_ref(), &parsed.structure, b)?
-            } else {
-                b
-            };
-            b.solve_time_s = t0.elapsed().as_secs_f64();
+            let fast_time = b.solve_time_s;
+            let mut b = exact(q.as_ref(), &parsed.structure, b)?;
+            b.solve_time_s = fast_time + t0.elapsed().as_secs_f64();
             Ok::<_, MuError>(result(b))
         })
         .collect::<Result<Vec<_>, _>>()
-        .map_err(|e| Error::Analysis(format!("μ bounds failed: {e}")))?;
-    let json = serde_json::to_string_pretty(&MuOutput { results })
+        .map_err(failed)?;
+    let json = serde_json::to_string_pretty(&MuOutput { results, peak })
         .map_err(|e| Error::Analysis(e.to_string()))?;
     match out {
         Some(p) => std::fs::write(p, json + "\n").map_err(|source| Error::Write {
