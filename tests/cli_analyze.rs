@@ -110,6 +110,8 @@ fn analyze_mach8_writes_the_contract_files() {
     // the summary names the frequencies where the D–G search did not converge, and only
     // then says so
     let points = mu["points"].as_array().unwrap();
+    // the default μ grid of [analysis] mu_points
+    assert_eq!(points.len(), 41);
     let unconverged = points.iter().filter(|p| p["status"] != "converged").count();
     let said = format!(
         "did not meet its stopping test at {unconverged} of {} frequencies",

@@ -393,3 +393,43 @@ fn check_prints_the_stable_closed_loop() {
         "{s}"
     );
 }
+
+#[test]
+fn mu_points_out_of_range() {
+    bad(
+        "mu_points",
+        "omega_points = 500\n",
+        "omega_points = 500\nmu_points = 1\n",
+        "mu_points = 1",
+        "analysis.mu_points",
+        "between 2 and 100000, got 1",
+    );
+}
+
+#[test]
+fn mu_points_sets_the_mu_grid_and_defaults_to_41() {
+    let grid_line = |text: &str, name: &str| {
+        let path = scratch(name, text);
+        let out = Command::cargo_bin("hsv-synth")
+            .unwrap()
+            .arg("check")
+            .arg(&path)
+            .output()
+            .unwrap();
+        assert_eq!(out.status.code(), Some(0));
+        String::from_utf8_lossy(&out.stdout)
+            .lines()
+            .find(|l| l.starts_with("analysis grid:"))
+            .unwrap()
+            .to_string()
+    };
+    let text = mach8_text();
+    assert!(!text.contains("mu_points"));
+    assert!(grid_line(&text, "mu_default.toml").contains("500 frequencies (41 for μ)"));
+    let changed = text.replacen(
+        "omega_points = 500\n",
+        "omega_points = 500\nmu_points = 1000\n",
+        1,
+    );
+    assert!(grid_line(&changed, "mu_1000.toml").contains("500 frequencies (1000 for μ)"));
+}

@@ -175,8 +175,9 @@ pub fn summary(problem: &Problem, unscaled: bool) -> Result<String, Error> {
     let a = &problem.analysis;
     let _ = writeln!(
         out,
-        "\nanalysis grid: {} frequencies, {:.3e} to {:.3e} rad/s; {} samples; control power ±{:.0}%",
+        "\nanalysis grid: {} frequencies ({} for μ), {:.3e} to {:.3e} rad/s; {} samples; control power ±{:.0}%",
         a.omega_points,
+        a.mu_points,
         a.omega_min_rad_s,
         a.omega_max_rad_s,
         a.samples,

@@ -34,6 +34,9 @@ pub struct AnalysisSettings {
     pub omega_max_rad_s: f64,
     /// number of logarithmically spaced frequencies (default 500)
     pub omega_points: usize,
+    /// number of logarithmically spaced frequencies of the μ(Q22) sweep, on the same range
+    /// (default 41; its peak is refined between grid points)
+    pub mu_points: usize,
     /// number of random parameter samples (default 200, as the seed)
     pub samples: usize,
     /// control-effectiveness uncertainty of Δ_cs = G_rigid·diag(±c) (default 0.2)
@@ -46,6 +49,7 @@ impl Default for AnalysisSettings {
             omega_min_rad_s: 0.01,
             omega_max_rad_s: 1000.0,
             omega_points: 500,
+            mu_points: 41,
             samples: 200,
             control_power_uncertainty: 0.2,
         }

@@ -86,6 +86,7 @@ pub struct RawAnalysis {
     pub omega_min_rad_s: Option<Spanned<f64>>,
     pub omega_max_rad_s: Option<Spanned<f64>>,
     pub omega_points: Option<Spanned<i64>>,
+    pub mu_points: Option<Spanned<i64>>,
     pub samples: Option<Spanned<i64>>,
     pub control_power_uncertainty: Option<Spanned<f64>>,
 }

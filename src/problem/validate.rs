@@ -537,6 +537,17 @@ fn analysis_settings(src: &Source<'_>, raw: &RawProblem) -> R<AnalysisSettings> 
         }
         a.omega_points = x as usize;
     }
+    if let Some(v) = &r.mu_points {
+        let x = *v.get_ref();
+        if !(2..=100_000).contains(&x) {
+            return Err(src.error(
+                span(v),
+                "analysis.mu_points",
+                format!("the number of μ frequencies must be between 2 and 100000, got {x}"),
+            ));
+        }
+        a.mu_points = x as usize;
+    }
     if let Some(v) = &r.samples {
         let x = *v.get_ref();
         if !(1..=10_000_000).contains(&x) {

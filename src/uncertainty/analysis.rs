@@ -27,8 +27,6 @@ pub const LINEARIZATION_LIMIT: f64 = 0.1;
 /// Every how many grid frequencies the non-square criteria are evaluated (each point is a
 /// convex minimization over the 200 samples).
 pub const NONSQUARE_STRIDE: usize = 5;
-/// Number of log-spaced frequencies of the μ(Q22) sweep (plus a refinement at its peak).
-pub const MU_POINTS: usize = 41;
 
 /// What to run.
 #[derive(Debug, Clone)]
@@ -69,7 +67,7 @@ pub struct ClosedLoopAnalysis {
     pub nonsquare: NonsquareCriteria,
     /// the Eq. (8) structure of Q22 (joint factorization: the smallest exact one)
     pub structure: BlockStructure,
-    /// μ bounds of Q22·R on a MU_POINTS grid, R = diag(range_i I): μ < 1 is robust
+    /// μ bounds of Q22·R on the `mu_points` grid of the problem's [analysis], R = diag(range_i I): μ < 1 is robust
     /// stability of the first-order model over the whole parameter box
     pub mu: SweepResult,
     /// the destabilizing parameter values of the lower bound at the peak (δ_i, not
@@ -252,12 +250,12 @@ fn structured_mu(
         }
         Ok(q22)
     };
-    let mu_grid = log_grid(a.omega_min_rad_s, a.omega_max_rad_s, MU_POINTS);
+    let mu_grid = log_grid(a.omega_min_rad_s, a.omega_max_rad_s, a.mu_points);
     // six warm-start chains over the grid: the cost per frequency varies by 2× and
     // more along ω, so two long chains left one core idle for a third of the sweep
     // (the result depends on the chain length, not on the threads)
     let settings = MuSettings {
-        sweep_chunk: MU_POINTS.div_ceil(6),
+        sweep_chunk: a.mu_points.div_ceil(6),
         ..MuSettings::default()
     };
     let mut mu = sweep(&mu_grid, &q22_at(&mu_grid)?, &structure, &settings, None)
