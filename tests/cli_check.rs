@@ -31,6 +31,16 @@ fn line_of(text: &str, needle: &str) -> usize {
     text[..at].matches('\n').count() + 1
 }
 
+/// `hsv-synth check` on a file.
+fn check(path: &Path) -> std::process::Output {
+    Command::cargo_bin("hsv-synth")
+        .unwrap()
+        .arg("check")
+        .arg(path)
+        .output()
+        .unwrap()
+}
+
 /// Replaces `from` (which must occur) by `to` in the Mach 8 file, runs `check`, and
 /// expects exit code 2 with `file:line:` at the line holding `at` (in the changed text),
 /// the field name and a phrase of the message.
@@ -42,12 +52,7 @@ fn bad(case: &str, from: &str, to: &str, at: &str, field: &str, phrase: &str) {
     );
     let changed = text.replacen(from, to, 1);
     let path = scratch(&format!("{case}.toml"), &changed);
-    let out = Command::cargo_bin("hsv-synth")
-        .unwrap()
-        .arg("check")
-        .arg(&path)
-        .output()
-        .unwrap();
+    let out = check(&path);
     let stderr = String::from_utf8_lossy(&out.stderr);
     assert_eq!(
         out.status.code(),
@@ -73,14 +78,10 @@ fn bad(case: &str, from: &str, to: &str, at: &str, field: &str, phrase: &str) {
 
 #[test]
 fn check_on_mach8_prints_size_poles_and_ranks() {
-    let out = Command::cargo_bin("hsv-synth")
-        .unwrap()
-        .args([
-            "check",
-            concat!(env!("CARGO_MANIFEST_DIR"), "/problems/mach8_flex.toml"),
-        ])
-        .output()
-        .unwrap();
+    let out = check(Path::new(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/problems/mach8_flex.toml"
+    )));
     assert_eq!(out.status.code(), Some(0));
     let s = String::from_utf8_lossy(&out.stdout);
     assert!(s.contains("7 states, 3 inputs, 8 outputs"), "{s}");
@@ -229,12 +230,7 @@ fn missing_required_section() {
     let mut changed = text.clone();
     changed.replace_range(start..end, "");
     let path = scratch("missing_plant.toml", &changed);
-    let out = Command::cargo_bin("hsv-synth")
-        .unwrap()
-        .arg("check")
-        .arg(&path)
-        .output()
-        .unwrap();
+    let out = check(&path);
     let stderr = String::from_utf8_lossy(&out.stderr);
     assert_eq!(out.status.code(), Some(2), "{stderr}");
     assert!(
@@ -309,11 +305,7 @@ fn entry_given_by_two_rules() {
 
 #[test]
 fn missing_file_is_an_input_error() {
-    let out = Command::cargo_bin("hsv-synth")
-        .unwrap()
-        .args(["check", "no/such/file.toml"])
-        .output()
-        .unwrap();
+    let out = check(Path::new("no/such/file.toml"));
     assert_eq!(out.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&out.stderr).contains("no/such/file.toml:1:1"));
 }
@@ -377,14 +369,10 @@ fn controller_gain_that_is_not_finite() {
 
 #[test]
 fn check_prints_the_stable_closed_loop() {
-    let out = Command::cargo_bin("hsv-synth")
-        .unwrap()
-        .args([
-            "check",
-            concat!(env!("CARGO_MANIFEST_DIR"), "/problems/mach8_flex.toml"),
-        ])
-        .output()
-        .unwrap();
+    let out = check(Path::new(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/problems/mach8_flex.toml"
+    )));
     let s = String::from_utf8_lossy(&out.stdout);
     assert!(
         s.contains(
@@ -409,13 +397,7 @@ fn mu_points_out_of_range() {
 #[test]
 fn mu_points_sets_the_mu_grid_and_defaults_to_41() {
     let grid_line = |text: &str, name: &str| {
-        let path = scratch(name, text);
-        let out = Command::cargo_bin("hsv-synth")
-            .unwrap()
-            .arg("check")
-            .arg(&path)
-            .output()
-            .unwrap();
+        let out = check(&scratch(name, text));
         assert_eq!(out.status.code(), Some(0));
         String::from_utf8_lossy(&out.stdout)
             .lines()

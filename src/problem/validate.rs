@@ -526,34 +526,28 @@ fn analysis_settings(src: &Source<'_>, raw: &RawProblem) -> R<AnalysisSettings> 
             ),
         ));
     }
-    if let Some(v) = &r.omega_points {
+    let count = |v: &Spanned<i64>, field: &str, what: &str, lo: i64, hi: i64| -> R<usize> {
         let x = *v.get_ref();
-        if !(2..=1_000_000).contains(&x) {
+        if !(lo..=hi).contains(&x) {
             return Err(src.error(
                 span(v),
-                "analysis.omega_points",
-                format!("the number of frequencies must be between 2 and 1000000, got {x}"),
+                field,
+                format!("{what} must be between {lo} and {hi}, got {x}"),
             ));
         }
-        a.omega_points = x as usize;
+        Ok(x as usize)
+    };
+    if let Some(v) = &r.omega_points {
+        let what = "the number of frequencies";
+        a.omega_points = count(v, "analysis.omega_points", what, 2, 1_000_000)?;
     }
     if let Some(v) = &r.mu_points {
-        let x = *v.get_ref();
-        if !(2..=100_000).contains(&x) {
-            return Err(src.error(
-                span(v),
-                "analysis.mu_points",
-                format!("the number of μ frequencies must be between 2 and 100000, got {x}"),
-            ));
-        }
-        a.mu_points = x as usize;
+        let what = "the number of μ frequencies";
+        a.mu_points = count(v, "analysis.mu_points", what, 2, 100_000)?;
     }
     if let Some(v) = &r.samples {
-        let x = *v.get_ref();
-        if !(1..=10_000_000).contains(&x) {
-            return Err(src.error(span(v), "analysis.samples", format!("the number of samples must be between 1 and 10000000 (the seed uses 200), got {x}")));
-        }
-        a.samples = x as usize;
+        let what = "the number of samples (the seed uses 200)";
+        a.samples = count(v, "analysis.samples", what, 1, 10_000_000)?;
     }
     if let Some(v) = &r.control_power_uncertainty {
         let x = *v.get_ref();
