@@ -67,8 +67,9 @@ pub struct ClosedLoopAnalysis {
     pub nonsquare: NonsquareCriteria,
     /// the Eq. (8) structure of Q22 (joint factorization: the smallest exact one)
     pub structure: BlockStructure,
-    /// μ bounds of Q22·R on the `mu_points` grid of the problem's [analysis], R = diag(range_i I): μ < 1 is robust
-    /// stability of the first-order model over the whole parameter box
+    /// μ bounds of Q22·R on the `mu_points` grid of the problem's `[analysis]`,
+    /// R = diag(range_i I): μ < 1 is robust stability of the first-order model over the
+    /// whole parameter box
     pub mu: SweepResult,
     /// the destabilizing parameter values of the lower bound at the peak (δ_i, not
     /// normalized), when one was found
