@@ -60,10 +60,6 @@
 //! rad/s, warm-started, "converged" 5.1e-7 above the LMI optimum; at 100 rad/s 2.4e-6
 //! above a cold solve). Elsewhere the centering goes on from an exact Newton step.
 //!
-//! Near an optimum the assembled H can be indefinite in round-off even with a ridge; the
-//! Newton step is then found from H's square root J by least squares
-//! (`Gevp::least_squares_step`), which squares no condition number.
-//!
 //! Only the returned X and G matter: the callers recompute the bound from them
 //! (σ̄(D Q D⁻¹) by SVD, or λ_max of the congruent D–G matrix), never use λ_k.
 
@@ -898,161 +894,6 @@ impl<'a> Gevp<'a> {
         self.pmap.iter().map(|pm| pm.pick(&hv).re).collect()
     }
 
-    /// The Newton step on aᵀd = 0 without forming H, for where H cannot be factored. The
-    /// barrier's Hessian is JᵀJ with J's column p = (√w L⁻¹ S_p L⁻ᴴ; L_i⁻¹ C_i,p L_i⁻ᴴ)
-    /// (S = L Lᴴ, C_i = L_i L_iᴴ, as real vectors of their entries) and its gradient Jᵀr
-    /// with r = −(√w vec I; vec I), so the step minimises ‖J d + r‖ on aᵀd = 0: a
-    /// least-squares problem in J Z (Z an orthonormal basis of aᵀd = 0), solved by an SVD
-    /// of its equilibrated columns, in which the condition number of J enters once, not
-    /// squared as in H, and directions lost in round-off are left out. Cost: O(m n²) to
-    /// form J and O(m² n²) for its SVD (J has 2n² + Σ 2r_i² rows), against O(m²) and
-    /// O(m³) for H and its Cholesky factor; used only where that factor fails. None
-    /// outside the domain or if the step is not finite.
-    ///
-    /// Measured (session 13): on analyze's μ(Q22) with `mu_points = 1000` the D–G searches
-    /// that ended "stalled" fell from 31 to 13 (those left are levels that no longer hold
-    /// in floating point), and on the default 41 points the one at 1.334 rad/s converges;
-    /// there J's largest singular value was ~5e12 and its smallest 0 in floating point.
-    fn least_squares_step(&self, v: &[f64], lam: f64, w: f64) -> Option<Vec<f64>> {
-        let z = self.elementary(v);
-        let ls = chol(self.s_matrix(&z, lam))?;
-        let nc = ls.nrows();
-        // L⁻¹ U e_x e_yᵀ V L⁻ᴴ = a bᴴ with a = (L⁻¹U)[:, x], b = (L⁻¹Vᴴ)[:, y], U, Vᴴ ∈
-        // {I, Qᴴ}: the columns of L⁻¹ and of L⁻¹Qᴴ
-        let mut li = CMat::identity(nc, nc);
-        chol_lower_solve(&ls, &mut li);
-        let mut liqh = self.q.adjoint().to_owned();
-        chol_lower_solve(&ls, &mut liqh);
-        let side = |qh: bool| if qh { &liqh } else { &li };
-        let locals: Vec<CMat> = self
-            .locals
-            .iter()
-            .map(|l| {
-                let lc = chol(self.local_matrix(l, &z))?;
-                let r = l.dim;
-                let mut inv = CMat::identity(r, r);
-                chol_lower_solve(&lc, &mut inv);
-                Some(inv)
-            })
-            .collect::<Option<_>>()?;
-        let rows_s = 2 * nc * nc;
-        let rows = rows_s + self.locals.iter().map(|l| 2 * l.dim * l.dim).sum::<usize>();
-        // the complex columns K_e of every elementary entry, then J's real columns
-        let mut k = vec![Z; self.m * (rows / 2)];
-        let sw = w.sqrt();
-        for (e, ts) in self.terms.iter().enumerate() {
-            let col = &mut k[e * (rows / 2)..e * (rows / 2) + nc * nc];
-            for t in ts {
-                let (a, b) = (side(t.u), side(t.v));
-                let c = t.at(lam) * sw;
-                for j in 0..nc {
-                    let cb = c * b[(j, t.y)].conj();
-                    for i in 0..nc {
-                        col[j * nc + i] += a[(i, t.x)] * cb;
-                    }
-                }
-            }
-        }
-        let mut off = nc * nc;
-        for (l, inv) in self.locals.iter().zip(&locals) {
-            let r = l.dim;
-            for &(o, coef) in &l.parts {
-                for aa in 0..r {
-                    for bb in 0..r {
-                        let e = o + aa * r + bb;
-                        let col = &mut k[e * (rows / 2) + off..e * (rows / 2) + off + r * r];
-                        for j in 0..r {
-                            let cb = inv[(j, bb)].conj() * coef;
-                            for i in 0..r {
-                                col[j * r + i] += inv[(i, aa)] * cb;
-                            }
-                        }
-                    }
-                }
-            }
-            off += r * r;
-        }
-        let half = rows / 2;
-        let mut jm = Mat::<f64>::zeros(rows, self.m);
-        for (p, pm) in self.pmap.iter().enumerate() {
-            for i in 0..half {
-                let x = match *pm {
-                    Unknown::Diag(e) => k[e * half + i],
-                    Unknown::Re(a, b) => k[a * half + i] + k[b * half + i],
-                    Unknown::Im(a, b) => {
-                        let d = k[a * half + i] - k[b * half + i];
-                        c64::new(-d.im, d.re)
-                    }
-                };
-                jm[(2 * i, p)] = x.re;
-                jm[(2 * i + 1, p)] = x.im;
-            }
-        }
-        // −r: √w on the S part's diagonal, 1 on the local constraints'
-        let mut minus_r = Mat::<f64>::zeros(rows, 1);
-        for i in 0..nc {
-            minus_r[(2 * (i * nc + i), 0)] = sw;
-        }
-        let mut off = nc * nc;
-        for l in &self.locals {
-            for i in 0..l.dim {
-                minus_r[(2 * (off + i * l.dim + i), 0)] = 1.0;
-            }
-            off += l.dim * l.dim;
-        }
-        // Z from the Householder reflection H = I − 2uuᵀ/uᵀu that maps a to a multiple
-        // of e_0: its columns 1.. span aᵀd = 0
-        let a = &self.norm_a;
-        let na = a.iter().map(|x| x * x).sum::<f64>().sqrt();
-        let mut u = a.to_vec();
-        u[0] += if a[0] >= 0.0 { na } else { -na };
-        let uu = dot(&u, &u);
-        if !(uu > 0.0 && uu.is_finite()) {
-            return None;
-        }
-        let ju: Vec<f64> = (0..rows)
-            .map(|i| (0..self.m).map(|p| jm[(i, p)] * u[p]).sum())
-            .collect();
-        let jz = Mat::<f64>::from_fn(rows, self.m - 1, |i, p| {
-            jm[(i, p + 1)] - 2.0 * ju[i] * u[p + 1] / uu
-        });
-        // columns scaled to unit length, then the least-squares solution on the singular
-        // directions above LSQ_RANK_TOL of the largest: near the optimum J spans twelve
-        // decades and more (its largest singular value ~1e12 on analyze's μ(Q22) sweep,
-        // the smallest zero in floating point), where QR alone divides by zero
-        let norms: Vec<f64> = (0..self.m - 1)
-            .map(|p| {
-                let c = jz.col(p).norm_l2();
-                if c > 0.0 && c.is_finite() {
-                    c
-                } else {
-                    1.0
-                }
-            })
-            .collect();
-        let jzs = Mat::<f64>::from_fn(rows, self.m - 1, |i, p| jz[(i, p)] / norms[p]);
-        let svd = jzs.thin_svd().ok()?;
-        let sv = svd.S().column_vector();
-        let (us, vs) = (svd.U(), svd.V());
-        let mut y = vec![0.0; self.m - 1];
-        for k in (0..sv.nrows()).take_while(|&k| sv[k] > LSQ_RANK_TOL * sv[0]) {
-            let c = (0..rows).map(|i| us[(i, k)] * minus_r[(i, 0)]).sum::<f64>() / sv[k];
-            y.iter_mut()
-                .enumerate()
-                .for_each(|(p, yp)| *yp += c * vs[(p, k)]);
-        }
-        y.iter_mut().zip(&norms).for_each(|(yp, n)| *yp /= n);
-        // d = Z y
-        let uy: f64 = (0..self.m - 1).map(|p| u[p + 1] * y[p]).sum();
-        let d: Vec<f64> = (0..self.m)
-            .map(|p| {
-                let zy = if p == 0 { 0.0 } else { y[p - 1] };
-                zy - 2.0 * u[p] * uy / uu
-            })
-            .collect();
-        d.iter().all(|x| x.is_finite()).then_some(d)
-    }
-
     /// The tangent dv/dλ of the path of centers at the center v of level λ (curvature
     /// `cur`): H dv = −∂_λ∇Φ on aᵀdv = 0, with ∂_λ∇Φ_p = w tr(W X_R W S_p) − w tr(W ∂X_R/∂v_p).
     fn tangent(
@@ -1348,30 +1189,18 @@ impl<'a> Gevp<'a> {
                     None => {
                         self.hessian(&cur, lam, w, &mut work);
                         let storage = work.factor_storage();
-                        match ScaledCholesky::new(&work.h, m, storage, &mut work.ridge_at) {
-                            Some(chol) => {
-                                let pre = Precond::new(chol, &self.norm_a);
-                                let mut d = pre.project_solve(&g);
-                                d.iter_mut().for_each(|x| *x = -*x);
-                                work.precond = Some(pre);
-                                factored_at = lam;
-                                d
-                            }
-                            // near the optimum the assembled H can be indefinite in
-                            // round-off even with a ridge; the same Newton step by QR
-                            // on its square root J still is exact (and no preconditioner
-                            // is kept: the next step tries H again)
-                            None => match self.least_squares_step(&v, lam, w) {
-                                Some(d) => {
-                                    factored_at = lam;
-                                    d
-                                }
-                                None => {
-                                    centering_failed = true;
-                                    break;
-                                }
-                            },
-                        }
+                        let Some(chol) =
+                            ScaledCholesky::new(&work.h, m, storage, &mut work.ridge_at)
+                        else {
+                            centering_failed = true;
+                            break;
+                        };
+                        let pre = Precond::new(chol, &self.norm_a);
+                        let mut d = pre.project_solve(&g);
+                        d.iter_mut().for_each(|x| *x = -*x);
+                        work.precond = Some(pre);
+                        factored_at = lam;
+                        d
                     }
                 };
                 let dec2: f64 = -g.iter().zip(&d).map(|(a, b)| a * b).sum::<f64>();
@@ -1745,10 +1574,6 @@ struct ScaledCholesky {
     l: Mat<f64>,
     scale: Vec<f64>,
 }
-
-/// Singular values of the scaled J below this fraction of the largest are left out of the
-/// least-squares Newton step ([`Gevp::least_squares_step`]).
-const LSQ_RANK_TOL: f64 = 1e-13;
 
 /// Where in RIDGES a factorization starts. Consecutive Hessians are alike, so it starts at
 /// the last ridge that worked, and one below it only every [`RIDGE_RETRY_EVERY`]-th time:
@@ -2221,34 +2046,6 @@ mod tests {
             pcg(&stale, &g, hv, 1e-7, 1).is_none(),
             "a stale preconditioner cannot converge to 1e-7 in one iteration"
         );
-    }
-
-    #[test]
-    fn the_least_squares_step_is_the_newton_step_of_the_factored_hessian() {
-        // two independent routes to the same step: QR on J (never forming H) against the
-        // Cholesky factor of the assembled H, on D–G and on optimal-D problems
-        let mut rng = ChaCha8Rng::seed_from_u64(14);
-        for with_g in [true, false] {
-            let (q, s) = case(&mut rng);
-            let gevp = Gevp::new(q.as_ref(), &s, with_g, 10.0);
-            let (v, lam) = point(&gevp, &s, &mut rng);
-            let (m, w) = (gevp.m, 2.0);
-            let (g, _, cur) = gevp.gradient(&v, lam, w).unwrap();
-            let mut work = NewtonWork::new();
-            gevp.hessian(&cur, lam, w, &mut work);
-            let exact = Precond::new(
-                ScaledCholesky::new(&work.h, m, Mat::new(), &mut work.ridge_at).unwrap(),
-                &gevp.norm_a,
-            );
-            let newton: Vec<f64> = exact.project_solve(&g).iter().map(|x| -x).collect();
-            let d = gevp.least_squares_step(&v, lam, w).unwrap();
-            let scale = newton.iter().fold(0.0f64, |a, x| a.max(x.abs()));
-            assert!(scale > 1e-3, "a step worth comparing: {scale}");
-            assert!(dot(&gevp.norm_a, &d).abs() <= 1e-12 * scale, "off aᵀd = 0");
-            for (a, b) in d.iter().zip(&newton) {
-                assert!((a - b).abs() <= 1e-9 * scale, "step {a} against {b}");
-            }
-        }
     }
 
     #[test]
