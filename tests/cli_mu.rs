@@ -265,7 +265,7 @@ fn a_frequency_response_is_swept_as_the_library_sweeps_it_on_any_thread_count() 
     for threads in ["1", "2"] {
         let o = Command::cargo_bin("hsv-synth")
             .unwrap()
-            .args(["mu", "--threads", threads])
+            .args(["mu", "--quiet", "--threads", threads])
             .arg(&p)
             .output()
             .unwrap();

@@ -53,6 +53,9 @@ pub enum Command {
         /// worker threads (default: all cores)
         #[arg(long, value_name = "N", value_parser = clap::value_parser!(u16).range(1..))]
         threads: Option<u16>,
+        /// no progress bar
+        #[arg(long)]
+        quiet: bool,
     },
 }
 

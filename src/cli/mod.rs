@@ -26,9 +26,10 @@ pub fn run() -> Result<(), Error> {
             out,
             exact,
             threads,
+            quiet,
         } => {
             analyze::set_threads(threads)?;
-            mu::run(&input, out.as_deref(), exact)
+            mu::run(&input, out.as_deref(), exact, quiet)
         }
     }
 }

@@ -16,10 +16,11 @@
 //! point warm-started from the ones before, with results that do not depend on the number
 //! of threads, and the grid point of the largest upper bound reported as the peak.
 
+use crate::cli::analyze::progress_bar;
 use crate::error::Error;
 use crate::linalg::{c64, CMat};
 use crate::mu::lmi::{upper_lmi, upper_mixed_lmi, LmiMuSettings};
-use crate::mu::sweep::sweep;
+use crate::mu::sweep::sweep_with_progress;
 use crate::mu::{
     mu_bounds, Block, BlockStructure, MuBounds, MuError, MuSettings, SolveStatus, WarmStart,
 };
@@ -341,7 +342,7 @@ fn exact(
     Ok(b)
 }
 
-pub fn run(input: &Path, out: Option<&Path>, exact_lmi: bool) -> Result<(), Error> {
+pub fn run(input: &Path, out: Option<&Path>, exact_lmi: bool, quiet: bool) -> Result<(), Error> {
     let text = std::fs::read_to_string(input).map_err(|e| InputError {
         file: input.to_path_buf(),
         line: 1,
@@ -352,20 +353,42 @@ pub fn run(input: &Path, out: Option<&Path>, exact_lmi: bool) -> Result<(), Erro
     let parsed = parse_input(input, &text)?;
     let settings = MuSettings::default();
     let failed = |e: MuError| Error::Analysis(format!("μ bounds failed: {e}"));
+    let n = parsed.matrices.len() as u64;
+    let bar = progress_bar(
+        n,
+        quiet,
+        if exact_lmi {
+            "fast bounds"
+        } else {
+            "μ bounds"
+        },
+    );
     // the fast bounds: one by one, or as a warm-started sweep
     let (fast, peak) = match &parsed.omega_rad_s {
         None => {
             let fast = parsed
                 .matrices
                 .par_iter()
-                .map(|q| mu_bounds(q.as_ref(), &parsed.structure, &settings, None))
+                .map(|q| {
+                    let b = mu_bounds(q.as_ref(), &parsed.structure, &settings, None);
+                    bar.inc(1);
+                    b
+                })
                 .collect::<Result<Vec<_>, _>>()
                 .map_err(failed)?;
             (fast, None)
         }
         Some(om) => {
-            let r =
-                sweep(om, &parsed.matrices, &parsed.structure, &settings, None).map_err(failed)?;
+            let done = || bar.inc(1);
+            let r = sweep_with_progress(
+                om,
+                &parsed.matrices,
+                &parsed.structure,
+                &settings,
+                None,
+                &done,
+            )
+            .map_err(failed)?;
             let peak = Peak {
                 index: r.peak.grid_index,
                 omega_rad_s: r.peak.omega_rad_s,
@@ -374,6 +397,12 @@ pub fn run(input: &Path, out: Option<&Path>, exact_lmi: bool) -> Result<(), Erro
             (r.bounds, Some(peak))
         }
     };
+    bar.finish_and_clear();
+    let bar = progress_bar(
+        if exact_lmi { n } else { 0 },
+        quiet || !exact_lmi,
+        "LMI bounds",
+    );
     let results = parsed
         .matrices
         .par_iter()
@@ -386,10 +415,12 @@ pub fn run(input: &Path, out: Option<&Path>, exact_lmi: bool) -> Result<(), Erro
             let fast_time = b.solve_time_s;
             let mut b = exact(q.as_ref(), &parsed.structure, b)?;
             b.solve_time_s = fast_time + t0.elapsed().as_secs_f64();
+            bar.inc(1);
             Ok::<_, MuError>(result(b))
         })
         .collect::<Result<Vec<_>, _>>()
         .map_err(failed)?;
+    bar.finish_and_clear();
     let json = serde_json::to_string_pretty(&MuOutput { results, peak })
         .map_err(|e| Error::Analysis(e.to_string()))?;
     match out {

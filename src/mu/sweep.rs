@@ -66,6 +66,19 @@ pub fn sweep(
     settings: &MuSettings,
     warm: Option<&SweepResult>,
 ) -> Result<SweepResult, MuError> {
+    sweep_with_progress(omegas, q, s, settings, warm, &|| {})
+}
+
+/// [`sweep`], calling `done()` as each frequency is finished (from any worker thread), for a
+/// progress bar.
+pub fn sweep_with_progress(
+    omegas: &[f64],
+    q: &[CMat],
+    s: &BlockStructure,
+    settings: &MuSettings,
+    warm: Option<&SweepResult>,
+    done: &(dyn Fn() + Sync),
+) -> Result<SweepResult, MuError> {
     settings.validate()?;
     if omegas.len() != q.len() {
         return Err(MuError::SweepLength {
@@ -110,6 +123,7 @@ pub fn sweep(
                     (None, []) => None,
                 };
                 out.push(mu_bounds(qk.as_ref(), s, settings, ws.as_ref())?);
+                done();
             }
             Ok(out)
         })
