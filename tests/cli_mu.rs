@@ -207,7 +207,7 @@ fn json_rows(m: &CMat, part: impl Fn(c64) -> f64) -> String {
 
 #[test]
 fn a_frequency_response_is_swept_as_the_library_sweeps_it_on_any_thread_count() {
-    // Q(jω) = C (jωI − A)⁻¹ B + D of a stable system on 20 frequencies, with real, complex
+    // Q(jω) = C (jωI − A)⁻¹ B of a stable system on 20 frequencies, with real, complex
     // and full blocks: the CLI's results are the library's sweep, bit for bit (JSON keeps
     // every f64), with one thread or two
     let s = BlockStructure::new(vec![
