@@ -398,11 +398,7 @@ pub fn run(input: &Path, out: Option<&Path>, exact_lmi: bool, quiet: bool) -> Re
         }
     };
     bar.finish_and_clear();
-    let bar = progress_bar(
-        if exact_lmi { n } else { 0 },
-        quiet || !exact_lmi,
-        "LMI bounds",
-    );
+    let bar = progress_bar(n, quiet || !exact_lmi, "LMI bounds");
     let results = parsed
         .matrices
         .par_iter()
