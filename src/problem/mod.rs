@@ -5,10 +5,12 @@
 //! matrix entries depend on the multipliers 1 + δ_i, the states to residualize for the
 //! rigid-body model, the analysis grid, and optionally a constant controller.
 
+pub mod design;
 pub mod json_path;
 mod location;
 mod schema;
 mod validate;
+mod validate_design;
 
 pub use location::{InputError, Source};
 
@@ -106,6 +108,8 @@ pub struct Problem {
     pub analysis: AnalysisSettings,
     /// the `[controller]` section, if any
     pub controller: Option<Controller>,
+    /// the `[design]` section (tunable controller structures), if any
+    pub design: Option<design::DesignSpec>,
     /// things that are allowed but probably not meant (e.g. a parameter nothing depends on)
     pub warnings: Vec<InputError>,
 }

@@ -321,6 +321,8 @@ pub fn validate(src: &Source<'_>) -> R<Problem> {
         }
     };
 
+    let design = super::validate_design::design(src, raw.design.as_ref(), &inputs, &outputs)?;
+
     Ok(Problem {
         path: src.path.to_path_buf(),
         name,
@@ -333,18 +335,24 @@ pub fn validate(src: &Source<'_>) -> R<Problem> {
         rigid_states,
         analysis,
         controller,
+        design,
         warnings,
     })
 }
 
-fn list(s: &[Signal]) -> String {
+pub(super) fn list(s: &[Signal]) -> String {
     s.iter()
         .map(|x| x.name.as_str())
         .collect::<Vec<_>>()
         .join(", ")
 }
 
-fn check_identifier(src: &Source<'_>, s: &Spanned<String>, field: &str, what: &str) -> R<()> {
+pub(super) fn check_identifier(
+    src: &Source<'_>,
+    s: &Spanned<String>,
+    field: &str,
+    what: &str,
+) -> R<()> {
     let t = s.get_ref();
     let mut chars = t.chars();
     let ok = matches!(chars.next(), Some(c) if c.is_ascii_alphabetic() || c == '_')
@@ -410,7 +418,7 @@ fn signals(
     Ok(out)
 }
 
-fn matrix(
+pub(super) fn matrix(
     src: &Source<'_>,
     field: &str,
     m: &SpannedMatrix,
@@ -566,8 +574,13 @@ fn analysis_settings(src: &Source<'_>, raw: &RawProblem) -> R<AnalysisSettings> 
 /// A TOML or schema error, located, with the field guessed from the text at the span.
 fn toml_error(src: &Source<'_>, e: &toml::de::Error) -> InputError {
     let at = e.span().unwrap_or(0..0);
-    let field = field_at(src.text, at.start);
+    let field = super::validate_design::field_at(src.text, at.start)
+        .unwrap_or_else(|| field_at(src.text, at.start));
     let mut message = e.message().trim().to_string();
+    if message.contains("expected a borrowed string") {
+        // what serde's `Spanned` says of a table that has no span of its own
+        message = "this table is written with dotted keys (or only implied by a sub-table header), which this field does not accept: write it inline (`key = { .. }`) or under its own [header]".to_string();
+    }
     if let Some(rest) = message.strip_prefix("missing field ") {
         message = format!(
             "missing required field or section {rest}; see problems/mach8_flex.toml for a complete example"
