@@ -16,6 +16,10 @@ pub enum Error {
     /// code 2), or a controller whose loop is singular or ill posed (exit code 1).
     #[error(transparent)]
     Uncertainty(#[from] crate::uncertainty::UncertaintyError),
+    /// A controller structure that cannot be built (exit code 2) or a synthesis step that
+    /// failed numerically (exit code 1).
+    #[error(transparent)]
+    Synthesis(#[from] crate::synthesis::SynthesisError),
     /// A file could not be written (exit code 1).
     #[error("cannot write {path}: {source}")]
     Write {
@@ -36,6 +40,7 @@ impl Error {
         match self {
             Error::Input(_) | Error::Model(_) => 2,
             Error::Uncertainty(e) => e.exit_code(),
+            Error::Synthesis(e) => e.exit_code(),
             Error::Write { .. } | Error::Report(_) | Error::Analysis(_) => 1,
         }
     }

@@ -21,6 +21,9 @@
 //!   written atomically.
 //! - [`uncertainty`]: additive Δa* (seed Eq. (5)), Δ_rigid, Δ_cs, the structured LFT
 //!   (Eqs. (6)–(8)) with P and Q22, and the seed's assumption checks.
+//! - [`synthesis`]: fixed-structure controllers u = −K1(s) y + K2(s) e tuned against the
+//!   structured uncertainty: tunable elements, closed loops with exact gradients, nominal
+//!   stabilization, and the nonsmooth optimizer they share.
 //! - [`cli`]: the `hsv-synth` command-line program.
 
 pub mod cli;
@@ -31,6 +34,7 @@ pub mod model;
 pub mod mu;
 pub mod problem;
 pub mod report;
+pub mod synthesis;
 pub mod uncertainty;
 
 pub use error::Error;
