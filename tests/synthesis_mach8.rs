@@ -223,3 +223,46 @@ fn q22_on_100_frequencies_has_the_analysis_grid_shape() {
         .iter()
         .all(|q| (0..q.ncols()).all(|j| (0..q.nrows()).all(|i| q[(i, j)].re.is_finite()))));
 }
+
+/// `check` lists the structures; `full` starts at the file's `[controller]` gains, whose
+/// nominal abscissa the uncertainty module computes independently.
+#[test]
+fn check_prints_the_design_structures_and_their_initial_abscissa() {
+    let p = mach8();
+    let out = assert_cmd::Command::cargo_bin("hsv-synth")
+        .unwrap()
+        .arg("check")
+        .arg(&p.path)
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(0));
+    let text = String::from_utf8(out.stdout).unwrap();
+    assert!(
+        text.contains(
+            "structure `classical`: 4 elements, 9 parameters (9 tuned), 2 controller states"
+        ),
+        "{text}"
+    );
+    assert!(text
+        .contains("structure `full`: 3 elements, 24 parameters (24 tuned), 0 controller states"));
+    assert!(text.contains(
+        "structure `notched`: 4 elements, 13 parameters (13 tuned), 5 controller states"
+    ));
+    assert!(text.contains("pitch.omega_n_rad_s"));
+    let cl = hsv_synth::uncertainty::closed_loop_poles(
+        p.plant.nominal(),
+        &p.controller.as_ref().unwrap().feedback(),
+    )
+    .unwrap();
+    let alpha = cl
+        .poles
+        .iter()
+        .map(|q| q.re)
+        .fold(f64::NEG_INFINITY, f64::max);
+    let full = text.split("structure `full`").nth(1).unwrap();
+    let line = full
+        .lines()
+        .find(|l| l.contains("spectral abscissa"))
+        .unwrap();
+    assert!(line.contains(&format!("{alpha:.5}")), "{line} vs {alpha}");
+}

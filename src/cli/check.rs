@@ -46,6 +46,109 @@ fn pole_table(out: &mut String, poles: &[Pole]) {
     }
 }
 
+/// A number for a table column: fixed point where that shows it, else exponent form.
+fn num(x: f64) -> String {
+    if x == 0.0 || (1e-3..1e5).contains(&x.abs()) {
+        format!("{x:.5}")
+    } else {
+        format!("{x:.4e}")
+    }
+}
+
+fn bound(x: f64) -> String {
+    if x.is_finite() {
+        num(x)
+    } else if x > 0.0 {
+        "∞".into()
+    } else {
+        "−∞".into()
+    }
+}
+
+/// The `[design]` structures: elements, parameter counts and bounds, and the nominal
+/// closed-loop spectral abscissa at the initial values.
+fn design_summary(
+    out: &mut String,
+    problem: &Problem,
+    d: &crate::problem::design::DesignSpec,
+) -> Result<(), Error> {
+    use crate::synthesis::{stabilize::abscissa_at, TunableStructure};
+    let plant = problem.nominal_scaled()?;
+    let _ = writeln!(
+        out,
+        "\ndesign structures ({}; default `{}`, stabilization margin {} rad/s, {} random starts)",
+        d.structures.len(),
+        d.default_structure().name,
+        d.settings.stabilization_margin_rad_s,
+        d.settings.random_starts
+    );
+    let outputs = |ix: &[usize], names: &[crate::problem::Signal]| {
+        ix.iter()
+            .map(|&i| names[i].name.as_str())
+            .collect::<Vec<_>>()
+            .join(", ")
+    };
+    for spec in &d.structures {
+        let s = TunableStructure::from_spec(spec, &problem.inputs, &problem.outputs)?;
+        let x = s.initial();
+        let (alpha, _, _) = abscissa_at(&plant, &s, &x, &[])?;
+        let _ = writeln!(
+            out,
+            "\n  structure `{}`: {} elements, {} parameters ({} tuned), {} controller states",
+            s.name,
+            s.elements.len(),
+            s.n_coordinates(),
+            s.n_free(),
+            s.order()
+        );
+        if !spec.description.is_empty() {
+            let _ = writeln!(out, "    {}", spec.description);
+        }
+        for e in &spec.elements {
+            let _ = writeln!(
+                out,
+                "    {:<14} {}  {:<12} [{}] → {}",
+                e.name,
+                e.loop_kind.as_str(),
+                e.kind.as_str(),
+                outputs(&e.inputs, &problem.outputs),
+                outputs(&e.outputs, &problem.inputs),
+            );
+        }
+        let _ = writeln!(
+            out,
+            "    {:<40} {:>12} {:>12} {:>12}  fixed",
+            "parameter (physical units)", "initial", "lower", "upper"
+        );
+        for c in s.coordinates() {
+            let (lo, hi) = (c.map.to_physical(c.lower), c.map.to_physical(c.upper));
+            let (lo, hi) = if lo <= hi { (lo, hi) } else { (hi, lo) };
+            let _ = writeln!(
+                out,
+                "    {:<40} {:>12} {:>12} {:>12}  {}",
+                c.label,
+                num(c.map.to_physical(c.initial)),
+                bound(lo),
+                bound(hi),
+                if c.fixed { "yes" } else { "" }
+            );
+        }
+        if alpha.is_finite() {
+            let _ = writeln!(
+                out,
+                "    nominal closed loop at the initial values: spectral abscissa {alpha:.5} rad/s ({})",
+                if alpha < 0.0 { "stable" } else { "UNSTABLE" }
+            );
+        } else {
+            let _ = writeln!(
+                out,
+                "    nominal closed loop at the initial values: ill posed (I − D_k D singular)"
+            );
+        }
+    }
+    Ok(())
+}
+
 /// The text `check` prints (also used by tests).
 pub fn summary(problem: &Problem, unscaled: bool) -> Result<String, Error> {
     let mut out = String::new();
@@ -171,6 +274,9 @@ pub fn summary(problem: &Problem, unscaled: bool) -> Result<String, Error> {
             cl.unstable, abscissa
         );
         pole_table(&mut out, &cl.poles);
+    }
+    if let Some(d) = &problem.design {
+        design_summary(&mut out, problem, d)?;
     }
     let a = &problem.analysis;
     let _ = writeln!(

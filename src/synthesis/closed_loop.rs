@@ -103,27 +103,52 @@ pub struct ClosedLoopPoint {
 }
 
 impl ClosedLoopPoint {
-    /// ∂N for one coordinate: L[:, rows] · block · R[cols, :].
+    /// ∂N for one coordinate: L[:, rows] · block · R[cols, :], formed column by column
+    /// (an element drives one or a few plant inputs, so this is a sum of a few outer
+    /// products).
     pub fn derivative(&self, part: &ResponsePart) -> CMat {
-        let nw = self.R.ncols();
-        let t = Mat::from_fn(part.rows.len(), nw, |a, c| {
-            let mut s = c64::new(0.0, 0.0);
-            for (b, &j) in part.cols.iter().enumerate() {
-                s += part.block[(a, b)] * self.R[(j, c)];
+        let mut d = Mat::zeros(self.L.nrows(), self.R.ncols());
+        self.derivative_into(part, &mut d);
+        d
+    }
+
+    /// [`Self::derivative`] into `d` (n_z × n_w), whose storage is reused.
+    pub fn derivative_into(&self, part: &ResponsePart, d: &mut CMat) {
+        let (nz, nw, na) = (self.L.nrows(), self.R.ncols(), part.rows.len());
+        let zero = c64::new(0.0, 0.0);
+        if d.nrows() != nz || d.ncols() != nw {
+            *d = Mat::zeros(nz, nw);
+        } else {
+            d.fill(zero);
+        }
+        let mut t = [zero; 4];
+        let mut tv;
+        let t: &mut [c64] = if na <= 4 {
+            &mut t[..na]
+        } else {
+            tv = vec![zero; na];
+            &mut tv
+        };
+        for c in 0..nw {
+            let rc = self.R.col_as_slice(c);
+            for (a, ta) in t.iter_mut().enumerate() {
+                *ta = part
+                    .cols
+                    .iter()
+                    .enumerate()
+                    .map(|(b, &j)| part.block[(a, b)] * rc[j])
+                    .sum();
             }
-            s
-        });
-        let nz = self.L.nrows();
-        let mut d = Mat::zeros(nz, nw);
-        for (a, &i) in part.rows.iter().enumerate() {
-            for c in 0..nw {
-                let tc = t[(a, c)];
-                for r in 0..nz {
-                    d[(r, c)] += self.L[(r, i)] * tc;
+            let dc = d.col_as_slice_mut(c);
+            for (&i, &ta) in part.rows.iter().zip(t.iter()) {
+                if ta == zero {
+                    continue;
+                }
+                for (x, &l) in dc.iter_mut().zip(self.L.col_as_slice(i)) {
+                    *x += l * ta;
                 }
             }
         }
-        d
     }
 }
 
@@ -348,12 +373,42 @@ impl GeneralizedPlant {
         structure: &TunableStructure,
         x: &[f64],
     ) -> Result<(Vec<CMat>, Vec<Vec<CMat>>), SynthesisError> {
-        let (points, parts) = self.closed_loop_with_parts(structure, x)?;
-        let dN = points
-            .iter()
-            .zip(&parts)
-            .map(|(pt, ps)| ps.iter().map(|p| pt.derivative(p)).collect())
-            .collect();
-        Ok((points.into_iter().map(|p| p.N).collect(), dN))
+        let mut out = (Vec::new(), Vec::new());
+        self.closed_loop_gradient_into(structure, x, &mut out.0, &mut out.1)?;
+        Ok(out)
+    }
+
+    /// [`Self::closed_loop_gradient`] into `n` and `dn`, reusing their storage where the
+    /// shapes match (a D–K loop evaluates the same grid again and again: 100 frequencies
+    /// of a 19×19 Q22 with 9 coordinates are 5 MB of derivatives).
+    pub fn closed_loop_gradient_into(
+        &self,
+        structure: &TunableStructure,
+        x: &[f64],
+        n: &mut Vec<CMat>,
+        dn: &mut Vec<Vec<CMat>>,
+    ) -> Result<(), SynthesisError> {
+        let g = self.len();
+        n.truncate(g);
+        dn.truncate(g);
+        dn.resize_with(g, Vec::new);
+        for k in 0..g {
+            let w = self.omega_rad_s[k];
+            let K = structure.response(x, w)?;
+            let pt = self.point(k, &K)?;
+            let parts = structure.response_derivatives(x, w)?;
+            let d = &mut dn[k];
+            d.truncate(parts.len());
+            d.resize_with(parts.len(), || Mat::zeros(0, 0));
+            for (di, part) in d.iter_mut().zip(&parts) {
+                pt.derivative_into(part, di);
+            }
+            if k < n.len() {
+                n[k] = pt.N;
+            } else {
+                n.push(pt.N);
+            }
+        }
+        Ok(())
     }
 }
