@@ -1,4 +1,4 @@
-//! The `[controller]` of problems/mach8_flex.toml (found by examples/stabilize_mach8.rs):
+//! The `[controller]` of problems/mach8_flex.toml (found by examples/stabilize_mach8.rs, kept in the history at f075393):
 //! it stabilizes the nominal plant with margin, damps the elastic pair, and keeps every
 //! one of the 200 seeded samples of the additive set stable. Also the section's parsing:
 //! a gain left out is zero, the description is required.

@@ -16,6 +16,10 @@
 use crate::linalg::RMat;
 use serde::Serialize;
 
+/// A state-space element's eigenvalues keep Re λ ≤ −this (rad/s) during tuning (its A is
+/// tuned as S − L Lᵀ − ε I with this ε), so its initial A must decay at least as fast.
+pub const STATE_SPACE_EPSILON: f64 = 1e-6;
+
 /// Which half of the seed's control law an element belongs to.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
 #[serde(rename_all = "snake_case")]

@@ -862,15 +862,19 @@ impl Validator<'_, '_> {
                 format!("cannot compute the eigenvalues of the initial A: {err}"),
             )
         })?;
-        if let Some(l) = eig.iter().find(|l| l.re.is_nan() || l.re >= 0.0) {
+        if let Some(l) = eig
+            .iter()
+            .find(|l| l.re.is_nan() || l.re >= -super::design::STATE_SPACE_EPSILON)
+        {
             return Err(self.err(
                 at,
                 field,
                 format!(
-                    "the initial A has the eigenvalue {:.6} {} {:.6}j with real part ≥ 0: an element whose initial pole is unstable; tuning keeps the element's poles in the open left half-plane and must start there, so give a Hurwitz A",
+                    "the initial A has the eigenvalue {:.6} {} {:.6}j with real part ≥ −{eps:e} rad/s: an element whose initial pole is unstable (or too close to the axis); tuning keeps the element's poles at Re λ ≤ −{eps:e} rad/s and must start there, so give a Hurwitz A",
                     l.re,
                     if l.im < 0.0 { '−' } else { '+' },
-                    l.im.abs()
+                    l.im.abs(),
+                    eps = super::design::STATE_SPACE_EPSILON
                 ),
             ));
         }

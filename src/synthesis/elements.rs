@@ -35,8 +35,7 @@ use faer::prelude::Solve;
 use faer::Mat;
 use serde::Serialize;
 
-/// ε of A = S − L Lᵀ − ε I: the state-space element's eigenvalues have Re λ ≤ −ε (rad/s).
-pub const STATE_SPACE_EPSILON: f64 = 1e-6;
+pub use crate::problem::design::STATE_SPACE_EPSILON;
 
 /// How a tuning coordinate x maps to the parameter's physical value.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
