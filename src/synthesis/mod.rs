@@ -19,7 +19,10 @@
 //! Nothing below this module imports it.
 
 pub mod closed_loop;
+pub mod design_model;
+pub mod dk;
 pub mod elements;
+pub mod exact;
 pub mod nonsmooth;
 pub mod poles;
 pub mod stabilize;
@@ -62,6 +65,10 @@ pub enum SynthesisError {
     #[error(transparent)]
     Model(#[from] crate::model::ModelError),
     #[error(transparent)]
+    Uncertainty(#[from] crate::uncertainty::UncertaintyError),
+    #[error("μ bounds failed: {0}")]
+    Mu(#[from] crate::mu::MuError),
+    #[error(transparent)]
     Linalg(#[from] crate::linalg::LinalgError),
     #[error(transparent)]
     Optimizer(#[from] nonsmooth::NonsmoothError),
@@ -78,6 +85,7 @@ impl SynthesisError {
             | SynthesisError::CoordinateLength { .. }
             | SynthesisError::GridMismatch { .. }
             | SynthesisError::Model(_) => 2,
+            SynthesisError::Uncertainty(e) => e.exit_code(),
             _ => 1,
         }
     }

@@ -190,6 +190,13 @@ impl TunableStructure {
     pub fn initial(&self) -> Vec<f64> {
         self.coordinates().iter().map(|c| c.initial).collect()
     }
+    /// Whether an element integrates (a PI): K(s) is then unbounded at s = 0.
+    pub fn has_integrator(&self) -> bool {
+        self.elements
+            .iter()
+            .any(|e| matches!(e.kind, super::elements::Kind::Pi))
+    }
+
     /// Controller states n_k.
     pub fn order(&self) -> usize {
         self.elements.iter().map(|e| e.order()).sum()

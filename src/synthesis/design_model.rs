@@ -1,0 +1,165 @@
+//! The uncertain loop a design is made on, in scaled signals:
+//!
+//! - flexible: the structured LFT of seed Eqs. (6)–(8) (joint factorization, every
+//!   parameter including the control powers), Δ = diag(δ̃_i I_{k_i}), |δ̃_i| ≤ 1;
+//! - rigid: the residualized G_rigid with only the control powers uncertain, the seed's
+//!   Δ_cs case: u_eff = (I + diag(δ_c)) u, i.e. y = G_rigid (u + d), z = diag(range_c) u,
+//!   d = diag(δ̃_c) z.
+//!
+//! In both, the parameters are normalized to the box, δ_i = range_i δ̃_i, by scaling the
+//! columns of Q = N·R with R = diag(range_i I_{k_i}): μ(Q) < 1 at every frequency is
+//! robust stability of the model over the whole box, and 1/sup_ω μ is the fraction of
+//! the stated ranges that is guaranteed.
+
+#![allow(non_snake_case)]
+
+use super::closed_loop::GeneralizedPlant;
+use super::structure::TunableStructure;
+use super::SynthesisError;
+use crate::linalg::{c64, CMat};
+use crate::model::{FrequencyResponder, StateSpace};
+use crate::mu::{Block, BlockStructure};
+use crate::problem::Problem;
+use crate::uncertainty::{Factorization, LftModel, SignalScaling};
+use faer::Mat;
+use rayon::prelude::*;
+use serde::Serialize;
+
+/// Which model a design is made on.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ModelKind {
+    Flexible,
+    Rigid,
+}
+
+impl ModelKind {
+    pub fn as_str(self) -> &'static str {
+        match self {
+            ModelKind::Flexible => "flexible",
+            ModelKind::Rigid => "rigid",
+        }
+    }
+}
+
+/// One repeated real block of the μ structure: its parameter and size.
+#[derive(Debug, Clone, Serialize)]
+pub struct ParameterChannel {
+    /// index into the problem's parameters
+    pub parameter: usize,
+    pub name: String,
+    pub size: usize,
+    pub range: f64,
+}
+
+/// An uncertain loop to design on.
+#[derive(Debug, Clone)]
+pub struct DesignModel {
+    pub kind: ModelKind,
+    /// the nominal plant of the model (scaled signals)
+    pub nominal: StateSpace,
+    pub channels: Vec<ParameterChannel>,
+    pub structure: BlockStructure,
+    lft: Option<LftModel>,
+}
+
+impl DesignModel {
+    /// The flexible model: the Eq. (8) LFT of the problem's parametric plant.
+    pub fn flexible(problem: &Problem) -> Result<Self, SynthesisError> {
+        let scaling = SignalScaling::scaled(problem);
+        let lft = LftModel::build(&problem.plant, &scaling, Factorization::Joint)?;
+        let channels: Vec<ParameterChannel> = lft
+            .blocks
+            .iter()
+            .filter(|b| b.size > 0)
+            .map(|b| ParameterChannel {
+                parameter: b.parameter,
+                name: b.name.clone(),
+                size: b.size,
+                range: problem.plant.parameters()[b.parameter].range,
+            })
+            .collect();
+        Ok(Self {
+            kind: ModelKind::Flexible,
+            nominal: lft.nominal.clone(),
+            structure: structure_of(&channels)?,
+            channels,
+            lft: Some(lft),
+        })
+    }
+
+    /// The rigid model: G_rigid with the control powers (the parameters named in
+    /// `control_powers`, one per plant input, in input order) uncertain.
+    pub fn rigid(problem: &Problem, control_power_range: f64) -> Result<Self, SynthesisError> {
+        let names: Vec<&str> = problem.rigid_states.iter().map(|s| s.as_str()).collect();
+        let rigid = problem.nominal_scaled()?.residualize(&names)?;
+        let channels = (0..rigid.n_inputs())
+            .map(|i| ParameterChannel {
+                parameter: usize::MAX,
+                name: format!("{}_power", problem.inputs[i].name),
+                size: 1,
+                range: control_power_range,
+            })
+            .collect::<Vec<_>>();
+        Ok(Self {
+            kind: ModelKind::Rigid,
+            nominal: rigid,
+            structure: structure_of(&channels)?,
+            channels,
+            lft: None,
+        })
+    }
+
+    /// R = diag(range_i I_{k_i}), the column scaling of Q.
+    pub fn column_ranges(&self) -> Vec<f64> {
+        self.channels
+            .iter()
+            .flat_map(|c| std::iter::repeat_n(c.range, c.size))
+            .collect()
+    }
+
+    /// The generalized plant on a grid (uncertainty channels only).
+    pub fn plant_on(
+        &self,
+        structure: &TunableStructure,
+        omega_rad_s: &[f64],
+    ) -> Result<GeneralizedPlant, SynthesisError> {
+        match &self.lft {
+            Some(lft) => {
+                let r = lft.response(omega_rad_s)?;
+                GeneralizedPlant::structured(&r, structure, None)
+            }
+            None => {
+                let fr = FrequencyResponder::new(&self.nominal)?;
+                let g = omega_rad_s
+                    .par_iter()
+                    .map(|&w| fr.eval(w))
+                    .collect::<Result<Vec<_>, _>>()?;
+                let m = self.nominal.n_inputs();
+                // y = G (u + d), z = u: the ranges enter through Q = N·R as for the
+                // flexible model
+                let ident = Mat::from_fn(m, m, |i, j| c64::new((i == j) as u8 as f64, 0.0));
+                let n = omega_rad_s.len();
+                GeneralizedPlant::from_blocks(
+                    omega_rad_s,
+                    &g,
+                    &g,
+                    &vec![ident; n],
+                    &vec![CMat::zeros(m, m); n],
+                    structure,
+                    None,
+                )
+            }
+        }
+    }
+}
+
+fn structure_of(channels: &[ParameterChannel]) -> Result<BlockStructure, SynthesisError> {
+    BlockStructure::new(
+        channels
+            .iter()
+            .map(|c| Block::RealScalar { repeat: c.size })
+            .collect(),
+    )
+    .map_err(SynthesisError::Mu)
+}

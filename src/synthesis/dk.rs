@@ -1,0 +1,503 @@
+//! D–K iteration on the mixed-μ upper bound (Fan, Tits & Doyle): μ(Q) ≤ β when there are
+//! D in the commutant of Δ = diag(δ̃_i I_{k_i}) and G = Gᴴ on the repeated real blocks with
+//!
+//!   Qᴴ DᴴD Q + j(G Q − Qᴴ G) − β² DᴴD ⪯ 0,
+//!
+//! so that for FIXED scalings the bound at one frequency is β² = h(Q) with
+//!
+//!   h(Q) = λ_max(Nᴴ N + j(G̃ N − Nᴴ G̃)),   N = D Q D⁻¹,  G̃ = D⁻ᴴ G D⁻¹.
+//!
+//! Q(jω, x) = N_cl(jω, x)·R is the closed loop of the design model with the tunable
+//! controller, its columns scaled by the parameter ranges (see [`super::design_model`]).
+//!
+//! - D step: the D–G scalings of the repeated-real mixed bound (full Hermitian D and G
+//!   blocks) at every design frequency, by `mu::sweep`, warm-started from the previous
+//!   iteration's centers.
+//! - K step: minimize φ(x) = max_k h_k(Q(jω_k, x)) over the tunable coordinates with the
+//!   scalings held, by the nonsmooth BFGS of [`super::nonsmooth`]; φ is a max over
+//!   frequencies of a max eigenvalue. Its gradient at the active frequency is exact:
+//!   with v the top eigenvector, a = N v − j G̃ v and ∂Q = L ∂K R·R (closed_loop),
+//!   ∂h = 2 Re(aᴴ D ∂Q D⁻¹ v) (envelope theorem). Points where the nominal closed loop is
+//!   not stable with the margin are outside the domain (φ = +∞), so every K step keeps
+//!   the nominal loop stable.
+//!
+//! The peak of the D step's bound is the iteration's figure; the loop stops when it no
+//! longer drops. Real-μ peaks are sharp, so after convergence the bound is swept on a
+//! grid ten times denser; where that finds a higher peak between design points, the
+//! design grid grows there and the iteration goes on.
+
+#![allow(non_snake_case)]
+
+use std::time::Instant;
+
+use super::design_model::DesignModel;
+use super::nonsmooth::{minimize, BfgsSettings, BfgsStatus, Evaluation};
+use super::stabilize::abscissa_at;
+use super::structure::TunableStructure;
+use super::tuning::BoxMap;
+use super::{GeneralizedPlant, SynthesisError};
+use crate::linalg::{c64, CMat};
+use crate::model::log_grid;
+use crate::mu::{sweep, BlockStructure, MuBounds, MuSettings, SweepResult};
+use faer::linalg::solvers::DenseSolveCore;
+use faer::Mat;
+use rayon::prelude::*;
+use serde::Serialize;
+
+/// Settings of [`dk_iteration`].
+#[derive(Debug, Clone)]
+pub struct DkSettings {
+    /// design grid: this many log-spaced frequencies over [omega_min, omega_max]
+    /// (default 40 over 0.01–1000 rad/s)
+    pub grid_points: usize,
+    pub omega_min_rad_s: f64,
+    pub omega_max_rad_s: f64,
+    /// put ω = 0 on the design grid where K(0) is finite (no integrator; default true):
+    /// a real root crossing the origin is a real-μ peak at DC that no ω > 0 sees, since
+    /// real μ of a nearly real Q can drop to 0 off the axis
+    pub include_dc: bool,
+    /// D–K iterations at most per grid (default 10)
+    pub max_iterations: usize,
+    /// stop when the peak drops by less than this, relative (default 1e-3)
+    pub improvement_tolerance: f64,
+    /// the K step keeps the nominal abscissa below −this (rad/s; default 1e-3)
+    pub nominal_margin_rad_s: f64,
+    /// the K step holds G·this instead of the D step's G (default 1). On Mach 8's
+    /// `classical`, 0.9 ended at a peak of 1.24 against 1.03 with 1 (one run each,
+    /// 2026-12-21): kept as a setting, not as the default
+    pub g_relaxation: f64,
+    /// the K step works on the design frequencies whose D-step bound is at least this
+    /// fraction of the peak (default 0.5). Where real μ is small because Q is nearly
+    /// real-rank-deficient, the D–G bound is small only through a large G, and a held
+    /// large G makes the held bound jump with the smallest change of K: such frequencies
+    /// would wall the K step in without being near the peak. The next D step sees every
+    /// frequency again.
+    pub active_fraction: f64,
+    /// the K step's optimizer (default: 60 iterations)
+    pub k_step: BfgsSettings,
+    /// the D step's bound settings (default: D–G bound only, no lower bound)
+    pub mu: MuSettings,
+    /// times the grid may grow where the dense check finds a higher peak (default 3)
+    pub grid_growth_rounds: usize,
+    /// the dense check's grid is this many times denser (default 10)
+    pub dense_factor: usize,
+    /// a dense peak higher than the grid's by this (relative) grows the grid (default 0.01)
+    pub growth_threshold: f64,
+}
+
+impl Default for DkSettings {
+    fn default() -> Self {
+        Self {
+            grid_points: 40,
+            omega_min_rad_s: 0.01,
+            omega_max_rad_s: 1000.0,
+            include_dc: true,
+            max_iterations: 10,
+            improvement_tolerance: 1e-3,
+            nominal_margin_rad_s: 1e-3,
+            g_relaxation: 1.0,
+            active_fraction: 0.5,
+            k_step: BfgsSettings {
+                max_iterations: 60,
+                ..BfgsSettings::default()
+            },
+            mu: MuSettings {
+                skip_lower: true,
+                skip_complex: true,
+                ..MuSettings::default()
+            },
+            grid_growth_rounds: 3,
+            dense_factor: 10,
+            growth_threshold: 0.01,
+        }
+    }
+}
+
+/// One D–K iteration, as logged.
+#[derive(Debug, Clone, Serialize)]
+pub struct DkIteration {
+    /// 0 for the start (a D step only), then 1, 2, …
+    pub k: usize,
+    /// peak over the design grid of the D step's mixed-μ upper bound
+    pub mu_peak: f64,
+    pub omega_peak: f64,
+    /// ‖x_k − x_{k−1}‖ of the K step before this D step
+    pub step: f64,
+    /// design-grid frequencies
+    pub grid_points: usize,
+    /// BFGS iterations of the K step before this D step
+    pub k_step_iterations: usize,
+    /// how that K step ended (None for the start)
+    pub k_step_status: Option<BfgsStatus>,
+    /// seconds since the iteration started
+    pub time_s: f64,
+}
+
+/// How the D–K iteration ended.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum DkStatus {
+    /// the peak stopped dropping and the dense check found no higher peak off the grid
+    Converged,
+    /// the iteration limit was reached
+    MaxIterations,
+    /// the first K step did not improve on the start
+    NoImprovement,
+}
+
+/// The result: the best coordinates found and the log.
+#[derive(Debug, Clone)]
+pub struct DkResult {
+    pub x: Vec<f64>,
+    /// the best design-grid peak (at `x`)
+    pub mu_peak: f64,
+    pub iterations: Vec<DkIteration>,
+    pub grid: Vec<f64>,
+    pub status: DkStatus,
+    /// the D step at `x` on `grid`
+    pub sweep: SweepResult,
+}
+
+/// The held scalings of one frequency: D (block diagonal), D⁻¹ and G̃ = D⁻ᴴ G D⁻¹.
+#[derive(Debug, Clone)]
+pub struct HeldScaling {
+    pub D: CMat,
+    pub Dinv: CMat,
+    pub Gt: CMat,
+}
+
+impl HeldScaling {
+    /// From the bounds of one frequency (the D–G scalings when present, else D with G = 0).
+    pub fn of(b: &MuBounds, s: &BlockStructure) -> Self {
+        Self::relaxed(b, s, 1.0)
+    }
+
+    /// As [`Self::of`] with G scaled by `g_factor`.
+    pub fn relaxed(b: &MuBounds, s: &BlockStructure, g_factor: f64) -> Self {
+        let n = s.q_shape().0;
+        let mut D = Mat::zeros(n, n);
+        for (i, blk) in b.d.blocks.iter().enumerate() {
+            let rows = s.q_rows(i);
+            let r = blk.nrows();
+            for a in 0..r {
+                for c in 0..r {
+                    D[(rows.start + a, rows.start + c)] = blk[(a, c)];
+                }
+            }
+            if r == 1 && rows.len() > 1 {
+                for a in rows.clone() {
+                    D[(a, a)] = blk[(0, 0)];
+                }
+            }
+        }
+        let Dinv = D.partial_piv_lu().inverse();
+        let G = match &b.g {
+            Some(g) => g.embed(s),
+            None => Mat::zeros(n, n),
+        };
+        let Gt = Dinv.adjoint() * &G * &Dinv * faer::Scale(c64::new(g_factor, 0.0));
+        // Hermitian to round-off; make it exactly so
+        let Gt = Mat::from_fn(n, n, |i, j| (Gt[(i, j)] + Gt[(j, i)].conj()) * 0.5);
+        Self { D, Dinv, Gt }
+    }
+
+    /// h(Q), the top eigenvector v of the Hermitian matrix and N = D Q D⁻¹.
+    pub fn bound(&self, Q: &CMat) -> Result<(f64, Vec<c64>, CMat), SynthesisError> {
+        let N = &self.D * Q * &self.Dinv;
+        let j = c64::new(0.0, 1.0);
+        let GN = &self.Gt * &N;
+        let n = N.nrows();
+        let NN = N.adjoint() * &N;
+        let H = Mat::from_fn(n, n, |a, b| {
+            let h = NN[(a, b)] + j * GN[(a, b)] - j * GN[(b, a)].conj();
+            if a == b {
+                c64::new(h.re, 0.0)
+            } else {
+                h
+            }
+        });
+        let e = H.self_adjoint_eigen(faer::Side::Lower).map_err(|_| {
+            SynthesisError::Linalg(crate::linalg::LinalgError::NoConvergence {
+                what: "Hermitian eigendecomposition",
+                rows: n,
+                cols: n,
+            })
+        })?;
+        let top = n - 1;
+        let h = e.S()[top].re;
+        let v = (0..n).map(|i| e.U()[(i, top)]).collect();
+        Ok((h, v, N))
+    }
+}
+
+/// The K step's objective on a fixed grid with held scalings.
+pub struct HeldObjective<'a> {
+    pub model: &'a DesignModel,
+    pub structure: &'a TunableStructure,
+    pub plant: &'a GeneralizedPlant,
+    pub held: &'a [HeldScaling],
+    pub columns: Vec<f64>,
+    pub nominal_margin_rad_s: f64,
+}
+
+impl HeldObjective<'_> {
+    fn q(&self, k: usize, x: &[f64]) -> Result<(CMat, super::ClosedLoopPoint), SynthesisError> {
+        let K = self.structure.response(x, self.plant.omega_rad_s[k])?;
+        let pt = self.plant.point(k, &K)?;
+        let c = &self.columns;
+        let Q = Mat::from_fn(pt.N.nrows(), pt.N.ncols(), |a, b| pt.N[(a, b)] * c[b]);
+        Ok((Q, pt))
+    }
+
+    /// h_k at every grid frequency (+∞ where the loop is singular).
+    pub fn bounds(&self, x: &[f64]) -> Result<Vec<f64>, SynthesisError> {
+        (0..self.plant.len())
+            .into_par_iter()
+            .map(|k| match self.q(k, x) {
+                Ok((Q, _)) => Ok(self.held[k].bound(&Q)?.0),
+                Err(SynthesisError::SingularReturnDifference { .. }) => Ok(f64::INFINITY),
+                Err(e) => Err(e),
+            })
+            .collect()
+    }
+
+    /// ∂h_k/∂x at frequency k (all coordinates).
+    pub fn gradient(&self, k: usize, x: &[f64]) -> Result<Vec<f64>, SynthesisError> {
+        let (Q, pt) = self.q(k, x)?;
+        let hs = &self.held[k];
+        let (_, v, N) = hs.bound(&Q)?;
+        let n = v.len();
+        let vm = Mat::from_fn(n, 1, |i, _| v[i]);
+        let j = c64::new(0.0, 1.0);
+        let a = &N * &vm - (&hs.Gt * &vm) * faer::Scale(j);
+        // ℓ = Lᴴ Dᴴ a (m), ρ = R·diag(ranges)·D⁻¹ v (p + n_t)
+        let ell = pt.L.adjoint() * (hs.D.adjoint() * &a);
+        let dv = &hs.Dinv * &vm;
+        let cdv = Mat::from_fn(n, 1, |i, _| dv[(i, 0)] * self.columns[i]);
+        let rho = &pt.R * &cdv;
+        let mut g = vec![0.0; self.structure.n_coordinates()];
+        for part in self
+            .structure
+            .response_derivatives(x, self.plant.omega_rad_s[k])?
+        {
+            let mut s = c64::new(0.0, 0.0);
+            for (r, &i) in part.rows.iter().enumerate() {
+                for (c, &jj) in part.cols.iter().enumerate() {
+                    s += ell[(i, 0)].conj() * part.block[(r, c)] * rho[(jj, 0)];
+                }
+            }
+            g[part.coordinate] = 2.0 * s.re;
+        }
+        Ok(g)
+    }
+
+    /// φ(x) = max_k h_k with its gradient (+∞ outside the nominally stable set).
+    pub fn evaluate(&self, x: &[f64]) -> Result<(f64, Vec<f64>, usize), SynthesisError> {
+        let n = self.structure.n_coordinates();
+        let (alpha, _, _) = abscissa_at(&self.model.nominal, self.structure, x, &[])?;
+        if alpha.is_nan() || alpha >= -self.nominal_margin_rad_s {
+            return Ok((f64::INFINITY, vec![0.0; n], 0));
+        }
+        let h = self.bounds(x)?;
+        let (k, &phi) = h
+            .iter()
+            .enumerate()
+            .max_by(|a, b| a.1.total_cmp(b.1))
+            .expect("a nonempty grid");
+        if !phi.is_finite() {
+            return Ok((f64::INFINITY, vec![0.0; n], k));
+        }
+        Ok((phi, self.gradient(k, x)?, k))
+    }
+}
+
+fn q_on_grid(
+    plant: &GeneralizedPlant,
+    structure: &TunableStructure,
+    x: &[f64],
+    columns: &[f64],
+) -> Result<Vec<CMat>, SynthesisError> {
+    let n = plant.closed_loop(structure, x)?;
+    Ok(n.into_iter()
+        .map(|q| Mat::from_fn(q.nrows(), q.ncols(), |a, b| q[(a, b)] * columns[b]))
+        .collect())
+}
+
+/// μ upper bounds of the model's Q(jω, x) on a grid (D–G bound; lower bound per `mu`).
+pub fn mu_sweep(
+    model: &DesignModel,
+    structure: &TunableStructure,
+    x: &[f64],
+    grid: &[f64],
+    mu: &MuSettings,
+    warm: Option<&SweepResult>,
+) -> Result<SweepResult, SynthesisError> {
+    let plant = model.plant_on(structure, grid)?;
+    let q = q_on_grid(&plant, structure, x, &model.column_ranges())?;
+    let settings = MuSettings {
+        // four warm-start chains: enough for two cores, and fixed, so that the result
+        // does not depend on the number of threads
+        sweep_chunk: grid.len().div_ceil(4),
+        ..*mu
+    };
+    Ok(sweep(grid, &q, &model.structure, &settings, warm)?)
+}
+
+fn distance(a: &[f64], b: &[f64]) -> f64 {
+    a.iter()
+        .zip(b)
+        .map(|(x, y)| (x - y).powi(2))
+        .sum::<f64>()
+        .sqrt()
+}
+
+/// The D–K iteration from `x0` (a nominally stabilizing point), calling `on_iteration`
+/// after each D step.
+pub fn dk_iteration(
+    model: &DesignModel,
+    structure: &TunableStructure,
+    x0: &[f64],
+    settings: &DkSettings,
+    mut on_iteration: impl FnMut(&DkIteration),
+) -> Result<DkResult, SynthesisError> {
+    let start = Instant::now();
+    let coords = structure.coordinates();
+    let columns = model.column_ranges();
+    let dc = settings.include_dc && !structure.has_integrator();
+    let with_dc = |mut g: Vec<f64>| {
+        if dc {
+            g.insert(0, 0.0);
+        }
+        g
+    };
+    let mut grid = with_dc(log_grid(
+        settings.omega_min_rad_s,
+        settings.omega_max_rad_s,
+        settings.grid_points,
+    ));
+    let mut log: Vec<DkIteration> = Vec::new();
+    let mut x = x0.to_vec();
+    let mut best: Option<(f64, Vec<f64>, SweepResult)> = None;
+    let mut status = DkStatus::Converged;
+    let mut k_total = 0;
+    for round in 0..=settings.grid_growth_rounds {
+        let mut warm: Option<SweepResult> = None;
+        let (mut step, mut k_iters, mut k_status) = (0.0, 0, None);
+        let mut round_best = f64::INFINITY;
+        for it in 0..=settings.max_iterations {
+            // D step
+            let d = mu_sweep(model, structure, &x, &grid, &settings.mu, warm.as_ref())?;
+            let peak = d.peak.bounds.upper;
+            let entry = DkIteration {
+                k: k_total,
+                mu_peak: peak,
+                omega_peak: d.peak.omega_rad_s,
+                step,
+                grid_points: grid.len(),
+                k_step_iterations: k_iters,
+                k_step_status: k_status,
+                time_s: start.elapsed().as_secs_f64(),
+            };
+            on_iteration(&entry);
+            log.push(entry);
+            k_total += 1;
+            let improved = peak < round_best * (1.0 - settings.improvement_tolerance);
+            if best.as_ref().is_none_or(|b| peak < b.0) {
+                best = Some((peak, x.clone(), d.clone()));
+            }
+            if !improved {
+                if round == 0 && it == 1 {
+                    status = DkStatus::NoImprovement;
+                }
+                break;
+            }
+            round_best = peak;
+            if it == settings.max_iterations {
+                status = DkStatus::MaxIterations;
+                break;
+            }
+            // K step with the scalings held, on the active frequencies
+            let active: Vec<usize> = (0..grid.len())
+                .filter(|&k| d.bounds[k].upper >= settings.active_fraction * peak)
+                .collect();
+            let sub: Vec<f64> = active.iter().map(|&k| grid[k]).collect();
+            let plant = model.plant_on(structure, &sub)?;
+            let held: Vec<HeldScaling> = active
+                .iter()
+                .map(|&k| {
+                    HeldScaling::relaxed(&d.bounds[k], &model.structure, settings.g_relaxation)
+                })
+                .collect();
+            let objective = HeldObjective {
+                model,
+                structure,
+                plant: &plant,
+                held: &held,
+                columns: columns.clone(),
+                nominal_margin_rad_s: settings.nominal_margin_rad_s,
+            };
+            let map = BoxMap::new(&coords, &x);
+            let mut failure = None;
+            let f = |z: &[f64]| {
+                let (xz, slopes) = map.to_x(z);
+                match objective.evaluate(&xz) {
+                    Ok((v, g, _)) => Evaluation {
+                        value: v,
+                        gradient: map.chain(&g, &slopes),
+                    },
+                    Err(e) => {
+                        failure = Some(e);
+                        Evaluation {
+                            value: f64::INFINITY,
+                            gradient: vec![0.0; map.len()],
+                        }
+                    }
+                }
+            };
+            let r = minimize(f, &map.to_z(&x), &settings.k_step)?;
+            if let Some(e) = failure {
+                return Err(e);
+            }
+            let xn = map.to_x(&r.x).0;
+            step = distance(&xn, &x);
+            k_iters = r.iterations;
+            k_status = Some(r.status);
+            if r.status == BfgsStatus::LineSearchFailed && r.iterations == 0 {
+                // no descent from here with these scalings: the next D step decides
+                step = 0.0;
+            }
+            x = xn;
+            warm = Some(d);
+        }
+        let (peak, bx, _) = best.clone().expect("at least one D step");
+        x = bx;
+        if round == settings.grid_growth_rounds {
+            break;
+        }
+        // the dense check: a peak between design points grows the grid there
+        let dense = with_dc(log_grid(
+            settings.omega_min_rad_s,
+            settings.omega_max_rad_s,
+            settings.grid_points * settings.dense_factor,
+        ));
+        let ds = mu_sweep(model, structure, &x, &dense, &settings.mu, None)?;
+        if ds.peak.bounds.upper <= peak * (1.0 + settings.growth_threshold) {
+            break;
+        }
+        let k = ds.peak.grid_index;
+        grid.extend_from_slice(&dense[k.saturating_sub(1)..=(k + 1).min(dense.len() - 1)]);
+        grid.sort_by(|a, b| a.total_cmp(b));
+        grid.dedup_by(|a, b| (*a - *b).abs() <= 1e-12 * b.abs());
+        // the best point so far is judged again on the grown grid
+        best = None;
+    }
+    let (mu_peak, x, sweep) = best.expect("at least one D step");
+    Ok(DkResult {
+        x,
+        mu_peak,
+        iterations: log,
+        grid,
+        status,
+        sweep,
+    })
+}

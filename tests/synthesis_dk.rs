@@ -1,0 +1,274 @@
+//! The D–K iteration's parts: the held-scaling bound reproduces the D step's mixed-μ
+//! bound, its K-step gradient matches finite differences for every element kind, and on
+//! a problem whose best robust margin is known in closed form the iteration reaches it.
+#![allow(non_snake_case)]
+
+use hsv_synth::model::log_grid;
+use hsv_synth::mu::MuSettings;
+use hsv_synth::problem::design::{ElementKindSpec, ElementSpec, LoopKind, MatrixSpec, ParamSpec};
+use hsv_synth::problem::Problem;
+use hsv_synth::synthesis::design_model::DesignModel;
+use hsv_synth::synthesis::dk::{dk_iteration, mu_sweep, DkSettings, HeldObjective, HeldScaling};
+use hsv_synth::synthesis::{stabilize, StabilizeSettings, TunableStructure};
+use std::path::Path;
+
+fn mach8() -> Problem {
+    Problem::load(Path::new(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/problems/mach8_flex.toml"
+    )))
+    .unwrap()
+}
+
+fn structure(p: &Problem, name: &str) -> TunableStructure {
+    let spec = p.design.as_ref().unwrap().structure(name).unwrap();
+    TunableStructure::from_spec(spec, &p.inputs, &p.outputs).unwrap()
+}
+
+fn stabilized(model: &DesignModel, s: &TunableStructure) -> Vec<f64> {
+    let r = stabilize(
+        &model.nominal,
+        s,
+        &s.initial(),
+        &StabilizeSettings::default(),
+    )
+    .unwrap();
+    assert!(r.stable);
+    r.x
+}
+
+/// notched (gain blend → second-order filter, roll-off, two PIs) plus a lead/lag and a
+/// second-order state-space block on Mach 8.
+fn all_kinds(p: &Problem) -> TunableStructure {
+    let mut spec = p
+        .design
+        .as_ref()
+        .unwrap()
+        .structure("notched")
+        .unwrap()
+        .clone();
+    let idx = |n: &str| p.outputs.iter().position(|s| s.name == n).unwrap();
+    let inp = |n: &str| p.inputs.iter().position(|s| s.name == n).unwrap();
+    let pos = |v: f64| ParamSpec {
+        initial: v,
+        lower: 0.0,
+        upper: f64::INFINITY,
+        fixed: false,
+    };
+    spec.elements.push(ElementSpec {
+        name: "static".into(),
+        loop_kind: LoopKind::Feedback,
+        inputs: vec![idx("n_x")],
+        outputs: vec![inp("mdot_f")],
+        kind: ElementKindSpec::Gain {
+            gain: vec![ParamSpec::free(0.001)],
+        },
+        line: 1,
+    });
+    spec.elements.push(ElementSpec {
+        name: "lead".into(),
+        loop_kind: LoopKind::Feedback,
+        inputs: vec![idx("n_x")],
+        outputs: vec![inp("A_d")],
+        kind: ElementKindSpec::LeadLag {
+            gain: vec![ParamSpec::free(0.002)],
+            zero_rad_s: pos(1.0),
+            pole_rad_s: pos(10.0),
+        },
+        line: 1,
+    });
+    let m = |r: usize, c: usize, v: &[f64]| MatrixSpec {
+        initial: hsv_synth::linalg::RMat::from_fn(r, c, |i, j| v[i * c + j]),
+        pattern: vec![vec![true; c]; r],
+        fixed: false,
+    };
+    spec.elements.push(ElementSpec {
+        name: "dyn".into(),
+        loop_kind: LoopKind::Feedback,
+        inputs: vec![idx("q_f"), idx("q_a")],
+        outputs: vec![inp("delta_pitch")],
+        kind: ElementKindSpec::StateSpace {
+            order: 2,
+            A: m(2, 2, &[-2.0, 3.0, 0.0, -5.0]),
+            B: m(2, 2, &[0.01, -0.02, 0.03, 0.01]),
+            C: m(1, 2, &[0.05, -0.04]),
+            D: m(1, 2, &[0.0, 0.0]),
+        },
+        line: 1,
+    });
+    TunableStructure::from_spec(&spec, &p.inputs, &p.outputs).unwrap()
+}
+
+#[test]
+fn held_scalings_reproduce_the_d_step_bound() {
+    let p = mach8();
+    let model = DesignModel::flexible(&p).unwrap();
+    let s = structure(&p, "classical");
+    let x = stabilized(&model, &s);
+    let grid = log_grid(0.1, 30.0, 6);
+    let mu = MuSettings {
+        skip_lower: true,
+        skip_complex: true,
+        ..MuSettings::default()
+    };
+    let d = mu_sweep(&model, &s, &x, &grid, &mu, None).unwrap();
+    let held: Vec<HeldScaling> = d
+        .bounds
+        .iter()
+        .map(|b| HeldScaling::of(b, &model.structure))
+        .collect();
+    let plant = model.plant_on(&s, &grid).unwrap();
+    let obj = HeldObjective {
+        model: &model,
+        structure: &s,
+        plant: &plant,
+        held: &held,
+        columns: model.column_ranges(),
+        nominal_margin_rad_s: 1e-3,
+    };
+    let h = obj.bounds(&x).unwrap();
+    for (k, b) in d.bounds.iter().enumerate() {
+        let beta = h[k].max(0.0).sqrt();
+        assert!(
+            (beta - b.upper).abs() <= 1e-6 * b.upper.max(1e-3),
+            "ω = {}: held {beta} vs D step {}",
+            grid[k],
+            b.upper
+        );
+    }
+}
+
+#[test]
+fn k_step_gradient_matches_central_differences_for_every_element_kind() {
+    let p = mach8();
+    let model = DesignModel::flexible(&p).unwrap();
+    let s = all_kinds(&p);
+    let x = stabilized(&model, &s);
+    let grid = [0.3, 2.7, 17.6];
+    let mu = MuSettings {
+        skip_lower: true,
+        skip_complex: true,
+        ..MuSettings::default()
+    };
+    let d = mu_sweep(&model, &s, &x, &grid, &mu, None).unwrap();
+    // at the D–G optimum the top eigenvalues coincide and h is not differentiable;
+    // relaxed scalings (G halved) make the top eigenvalue simple, where the gradient is
+    // the derivative
+    let held: Vec<HeldScaling> = d
+        .bounds
+        .iter()
+        .map(|b| HeldScaling::relaxed(b, &model.structure, 0.5))
+        .collect();
+    let plant = model.plant_on(&s, &grid).unwrap();
+    let obj = HeldObjective {
+        model: &model,
+        structure: &s,
+        plant: &plant,
+        held: &held,
+        columns: model.column_ranges(),
+        nominal_margin_rad_s: 1e-3,
+    };
+    let kinds: Vec<&str> = s.elements.iter().map(|e| e.kind.as_str()).collect();
+    for k in [
+        "gain",
+        "pi",
+        "lead_lag",
+        "roll_off",
+        "second_order",
+        "state_space",
+    ] {
+        assert!(kinds.contains(&k), "{k} missing");
+    }
+    for (k, w) in grid.iter().enumerate() {
+        let g = obj.gradient(k, &x).unwrap();
+        let scale = g.iter().fold(1e-6f64, |m, v| m.max(v.abs()));
+        for i in 0..x.len() {
+            let mut best = f64::INFINITY;
+            for step in [1e-3, 1e-4, 1e-5, 1e-6] {
+                let h = step * x[i].abs().max(1.0);
+                let at = |t: f64| {
+                    let mut y = x.clone();
+                    y[i] += t;
+                    obj.bounds(&y).unwrap()[k]
+                };
+                let fd = (-at(2.0 * h) + 8.0 * at(h) - 8.0 * at(-h) + at(-2.0 * h)) / (12.0 * h);
+                best = best.min((fd - g[i]).abs() / scale);
+            }
+            assert!(
+                best < 1e-6,
+                "ω = {w}: ∂h/∂{}: {} (relative error {best:.2e})",
+                s.coordinates()[i].label,
+                g[i]
+            );
+        }
+    }
+}
+
+/// ẋ = a f x + b c u, y = x, u = −k y with f = 1 + δ_a, c = 1 + δ_b, |δ| ≤ 0.2: the loop
+/// a(1 + δ_a) − b(1 + δ_b) k < 0 holds on the box scaled by s iff
+/// s < (b k − a)/(0.2 (a + b k)), increasing in k, so the best gain is the upper bound
+/// k = 3 and (a = b = 1) the best margin 2/(0.2·4) = 2.5, μ = 0.4.
+const SCALAR: &str = r#"
+[problem]
+name = "scalar"
+[[states]]
+name = "x"
+[[inputs]]
+name = "u"
+[[outputs]]
+name = "y"
+[plant]
+A = [[1.0]]
+B = [[1.0]]
+C = [[1.0]]
+D = [[0.0]]
+[[parameters]]
+name = "pole"
+multiplier = "f"
+range = 0.2
+[[parameters]]
+name = "power"
+multiplier = "c"
+range = 0.2
+[[dependence]]
+matrix = "A"
+rows = ["x"]
+cols = ["x"]
+expr = "X0*f"
+[[dependence]]
+matrix = "B"
+rows = ["x"]
+cols = ["u"]
+expr = "X0*c"
+[rigid]
+residualize = []
+[design]
+[[design.structures]]
+name = "k"
+[[design.structures.elements]]
+name = "k"
+loop = "K1"
+inputs = ["y"]
+output = "u"
+kind = "gain"
+gain = { initial = [2.0], lower = 0.5, upper = 3.0 }
+"#;
+
+#[test]
+fn dk_reaches_the_closed_form_best_margin_of_a_scalar_loop() {
+    let p = Problem::parse(Path::new("scalar.toml"), SCALAR).unwrap();
+    let model = DesignModel::flexible(&p).unwrap();
+    let s = structure(&p, "k");
+    let settings = DkSettings {
+        grid_points: 20,
+        omega_min_rad_s: 1e-3,
+        omega_max_rad_s: 100.0,
+        ..DkSettings::default()
+    };
+    let r = dk_iteration(&model, &s, &s.initial(), &settings, |_| {}).unwrap();
+    let k = s.physical_parameters(&r.x)[0].1;
+    assert!((k - 3.0).abs() < 1e-3, "best gain {k}");
+    assert!((r.mu_peak - 0.4).abs() < 1e-3, "μ peak {}", r.mu_peak);
+    assert!(r.iterations.len() >= 2);
+    assert!(r.iterations[0].mu_peak > r.mu_peak);
+}
