@@ -36,6 +36,20 @@ pub enum Command {
         #[arg(long)]
         refine: bool,
     },
+    /// The analysis of `analyze`, then fixed-structure synthesis: stabilization and D–K
+    /// iteration of each structure asked on the flexible and on the rigid model, both
+    /// certified on the flexible uncertain plant and on sampled exact plants, beside the
+    /// file's [controller]; writes report.json (with `design`), report.md and SVG figures.
+    Design {
+        /// the problem file (TOML) with a [design] section
+        problem: PathBuf,
+        #[command(flatten)]
+        common: CommonArgs,
+        /// a structure of the file's [design] to design (repeatable; default: the file's
+        /// default structure)
+        #[arg(long = "structure", value_name = "NAME")]
+        structures: Vec<String>,
+    },
     /// μ bounds of given complex matrices for a given block structure (JSON in, JSON out;
     /// the contract of architecture.md), or of a frequency response as a warm-started
     /// sweep when the input gives "omega_rad_s".

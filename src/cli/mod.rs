@@ -4,6 +4,7 @@
 mod analyze;
 mod args;
 mod check;
+mod design;
 mod mu;
 
 pub use args::{Cli, Command, CommonArgs};
@@ -21,6 +22,11 @@ pub fn run() -> Result<(), Error> {
             common,
             refine,
         } => analyze::run(&problem, &common, refine),
+        Command::Design {
+            problem,
+            common,
+            structures,
+        } => design::run(&problem, &common, &structures),
         Command::Mu {
             input,
             out,

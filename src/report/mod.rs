@@ -16,6 +16,7 @@
 pub mod additive_csv;
 pub mod analysis_report;
 pub mod csv;
+pub mod design_report;
 pub mod json;
 pub mod markdown;
 pub mod svg;

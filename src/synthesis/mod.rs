@@ -18,7 +18,9 @@
 //!
 //! Nothing below this module imports it.
 
+pub mod certify;
 pub mod closed_loop;
+pub mod compare;
 pub mod design_model;
 pub mod dk;
 pub mod elements;
@@ -29,6 +31,7 @@ pub mod stabilize;
 pub mod structure;
 pub mod tuning;
 
+pub use certify::{certify, Certificate, CertifySettings};
 pub use closed_loop::{ClosedLoopPoint, GeneralizedPlant, PerformanceWeights};
 pub use elements::{Coordinate, CoordinateMap, Element, Kind, Realization};
 pub use poles::{abscissa, closed_loop_matrix, Abscissa, ActiveEigenvalue};

@@ -1,0 +1,218 @@
+//! `hsv-synth design P.toml [--structure NAME ...]`: the analysis of `analyze`, then for
+//! each structure asked a design on the flexible and on the rigid model, each certified
+//! on the flexible uncertain plant, beside the file's `[controller]`. Writes report.json
+//! (the analysis keys plus `design`), report.md, additive.csv and the SVG figures, and
+//! prints a comparison table. Exit code 1 when a design failed (a structure that cannot
+//! stabilize, or sampled exact plants inside the certified box that are unstable), with
+//! everything found written.
+
+use super::analyze::{output_dir, progress_bar, set_threads};
+use super::args::CommonArgs;
+use crate::error::Error;
+use crate::problem::Problem;
+use crate::report::additive_csv::additive_table;
+use crate::report::analysis_report::{
+    figures, mu_figure, report_json, report_markdown, terminal_summary as analysis_summary,
+};
+use crate::report::design_report::{
+    design_markdown, design_section, history_figure, mu_figure as designs_figure, terminal_summary,
+    StructureDesigns,
+};
+use crate::report::OutputDir;
+use crate::synthesis::compare::{baseline_structure, design, evaluate_on_flexible, DesignSettings};
+use crate::synthesis::design_model::ModelKind;
+use crate::synthesis::{SynthesisError, TunableStructure};
+use crate::uncertainty::{additive_sample_count, analyze, AdditiveSettings, AnalysisSettings};
+use std::path::Path;
+use std::time::Instant;
+
+pub fn run(path: &Path, common: &CommonArgs, asked: &[String]) -> Result<(), Error> {
+    set_threads(common.threads)?;
+    let start = Instant::now();
+    let problem = Problem::load(path)?;
+    for w in &problem.warnings {
+        eprintln!("warning: {w}");
+    }
+    let spec = problem.design.as_ref().ok_or(SynthesisError::NoDesign)?;
+    let names: Vec<String> = if asked.is_empty() {
+        vec![spec.default_structure().name.clone()]
+    } else {
+        asked.to_vec()
+    };
+    let valid = spec
+        .structures
+        .iter()
+        .map(|s| s.name.as_str())
+        .collect::<Vec<_>>()
+        .join(", ");
+    let mut specs = Vec::new();
+    for n in &names {
+        specs.push(
+            spec.structure(n)
+                .ok_or_else(|| SynthesisError::UnknownStructure {
+                    name: n.clone(),
+                    valid: valid.clone(),
+                })?,
+        );
+    }
+    if common.unscaled {
+        eprintln!(
+            "note: design works in scaled signals; --unscaled applies to the analysis part only"
+        );
+    }
+    let seed = common.seed.unwrap_or(problem.seed);
+    let settings = AnalysisSettings {
+        seed,
+        unscaled: common.unscaled,
+        refine: false,
+    };
+    let n = additive_sample_count(
+        &problem.plant,
+        &AdditiveSettings {
+            samples: problem.analysis.samples,
+            ..Default::default()
+        },
+    );
+    let bar = progress_bar(n, common.quiet, "analysis");
+    let analysis = analyze(&problem, &settings, &|k| bar.inc(k))?;
+    bar.finish_and_clear();
+
+    let a = &problem.analysis;
+    let mut ds = DesignSettings::default();
+    ds.stabilize.margin_rad_s = spec.settings.stabilization_margin_rad_s;
+    ds.stabilize.random_starts = spec.settings.random_starts;
+    ds.stabilize.seed = seed;
+    ds.dk.omega_min_rad_s = a.omega_min_rad_s;
+    ds.dk.omega_max_rad_s = a.omega_max_rad_s;
+    ds.certify.omega_min_rad_s = a.omega_min_rad_s;
+    ds.certify.omega_max_rad_s = a.omega_max_rad_s;
+    ds.certify.points = ds.dk.grid_points * ds.dk.dense_factor;
+    ds.certify.exact.seed = seed;
+
+    let stages = 2 * specs.len() as u64 + u64::from(problem.controller.is_some());
+    let bar = progress_bar(stages, common.quiet, "designs");
+    let note = |m: &str| bar.set_message(m.to_string());
+    let mut results = Vec::new();
+    let mut failures = Vec::new();
+    for s in &specs {
+        let flexible = design(&problem, s, ModelKind::Flexible, &ds, &note)?;
+        bar.inc(1);
+        let rigid = design(&problem, s, ModelKind::Rigid, &ds, &note)?;
+        bar.inc(1);
+        for d in [&flexible, &rigid] {
+            if !d.stabilization.stable {
+                failures.push(format!(
+                    "structure `{}` cannot stabilize the {} model: best nominal spectral abscissa {:.4} rad/s after {} starts (needed < −{})",
+                    s.name,
+                    d.model.as_str(),
+                    d.stabilization.abscissa,
+                    d.stabilization.starts.len(),
+                    d.stabilization.margin_rad_s
+                ));
+            }
+        }
+        if let Some(c) = &flexible.certificate {
+            if c.sampled.unstable > 0 {
+                failures.push(format!(
+                    "structure `{}` (flexible design): {} of {} sampled exact plants inside the certified box (scale {:.3} of the ranges) are unstable: the first-order LFT's linearization error; the μ margin does not hold for the exact plant",
+                    s.name, c.sampled.unstable, c.sampled.count, c.sampled.box_scale
+                ));
+            }
+        }
+        if flexible.iterations.len() > 1
+            && flexible
+                .iterations
+                .iter()
+                .skip(1)
+                .all(|i| i.mu_peak >= flexible.iterations[0].mu_peak)
+        {
+            eprintln!(
+                "note: the D–K iteration of `{}` did not improve on its start ({:.4})",
+                s.name, flexible.iterations[0].mu_peak
+            );
+        }
+        results.push(StructureDesigns {
+            name: s.name.clone(),
+            flexible,
+            rigid,
+        });
+    }
+    let baseline = match &problem.controller {
+        Some(c) => {
+            note("[controller]: certifying");
+            let spec = baseline_structure(&problem, c);
+            let st = TunableStructure::from_spec(&spec, &problem.inputs, &problem.outputs)?;
+            let x = st.initial();
+            let (nominal, certificate) = evaluate_on_flexible(&problem, &st, &x, &ds.certify)?;
+            bar.inc(1);
+            let stab = crate::synthesis::stabilize::Stabilization {
+                x: x.clone(),
+                abscissa: crate::synthesis::stabilize::abscissa_at(
+                    &problem.nominal_scaled()?,
+                    &st,
+                    &x,
+                    &[],
+                )?
+                .0,
+                stable: nominal,
+                margin_rad_s: 0.0,
+                start: 0,
+                starts: Vec::new(),
+                active: Vec::new(),
+            };
+            Some(crate::synthesis::compare::Design {
+                model: ModelKind::Flexible,
+                structure: "[controller]".into(),
+                gains: crate::synthesis::compare::Gains {
+                    K1: crate::linalg::to_rows(c.K1.as_ref()),
+                    K2: crate::linalg::to_rows(c.K2.as_ref()),
+                },
+                parameters: Vec::new(),
+                controller: st.physical(&x)?,
+                stabilization: stab,
+                iterations: Vec::new(),
+                dk_status: None,
+                design_peak: None,
+                nominally_stable_on_flexible: nominal,
+                certificate,
+            })
+        }
+        None => None,
+    };
+    bar.finish_and_clear();
+
+    let mut out = OutputDir::create(output_dir(path, common.out.as_deref()))?;
+    out.write_csv(
+        "additive.csv",
+        &additive_table(&analysis.additive, &analysis.rigid)?,
+    )?;
+    for (name, plot) in figures(&analysis) {
+        out.write_svg(name, &plot)?;
+    }
+    if let Some(p) = mu_figure(&analysis) {
+        out.write_svg("mu_q22.svg", &p)?;
+    }
+    out.write_svg(
+        "mu_designs.svg",
+        &designs_figure(&results, baseline.as_ref()),
+    )?;
+    out.write_svg("dk_history.svg", &history_figure(&results))?;
+    let md = report_markdown(&problem, &analysis) + &design_markdown(&results, baseline.as_ref());
+    out.write_str("report.md", &md)?;
+    let mut json = report_json(&problem, &analysis);
+    json["design"] = design_section(&results, baseline.as_ref());
+    json["design"]["failures"] = serde_json::json!(failures);
+    json["design"]["time_s"] = serde_json::json!(start.elapsed().as_secs_f64());
+    out.write_json("report.json", &json)?;
+    print!("{}", analysis_summary(&analysis));
+    print!("{}", terminal_summary(&results, baseline.as_ref()));
+    print!("{}", out.summary());
+    println!("design finished in {:.1} s", start.elapsed().as_secs_f64());
+    if !failures.is_empty() {
+        return Err(Error::Analysis(format!(
+            "design failed (everything found is written):\n  {}",
+            failures.join("\n  ")
+        )));
+    }
+    Ok(())
+}

@@ -1,0 +1,273 @@
+//! The face of `hsv-synth design`: the `design` section of report.json (the contract of
+//! architecture.md: `Design` per model and structure, every μ figure on the FLEXIBLE
+//! plant), the Markdown and terminal tables, and the SVG figures (μ against frequency
+//! for each design and the baseline, the D–K history).
+
+use super::markdown::{Border, Table};
+use super::svg::{LinePlot, Series};
+use crate::synthesis::compare::Design;
+use crate::synthesis::Certificate;
+use serde_json::{json, Map, Value};
+
+/// The designs of one structure.
+#[derive(Debug, Clone)]
+pub struct StructureDesigns {
+    pub name: String,
+    pub flexible: Design,
+    pub rigid: Design,
+}
+
+fn finite(x: f64) -> Value {
+    if x.is_finite() {
+        json!(x)
+    } else {
+        Value::Null
+    }
+}
+
+/// One `Design` of the contract, plus the full record of how it was reached.
+pub fn design_json(d: &Design) -> Value {
+    let c = d.certificate.as_ref();
+    json!({
+        "model": d.model.as_str(),
+        "structure": d.structure,
+        "gains": d.gains,
+        "parameters": d.parameters.iter().map(|(l, v)| json!({"name": l, "value": finite(*v)})).collect::<Vec<_>>(),
+        "controller": d.controller.feedback,
+        "controller_tracking": d.controller.tracking,
+        "tracked_outputs": d.controller.tracked,
+        "iterations": d.iterations.iter().map(|i| json!({
+            "k": i.k, "mu_peak": finite(i.mu_peak), "omega_peak": i.omega_peak,
+            "step": i.step, "grid_points": i.grid_points, "k_step_iterations": i.k_step_iterations,
+            "k_step_status": i.k_step_status, "time_s": i.time_s,
+        })).collect::<Vec<_>>(),
+        "dk_status": d.dk_status,
+        "design_model_peak": d.design_peak.map(finite),
+        "stabilization": {
+            "stable": d.stabilization.stable,
+            "abscissa": finite(d.stabilization.abscissa),
+            "margin_rad_s": d.stabilization.margin_rad_s,
+            "start": d.stabilization.start,
+            "starts": d.stabilization.starts.len(),
+        },
+        "nominally_stable_on_flexible": d.nominally_stable_on_flexible,
+        "mu_peak_upper": c.map(|c| finite(c.mu_peak_upper)),
+        "mu_peak_lower": c.map(|c| finite(c.mu_peak_lower)),
+        "omega_peak": c.map(|c| c.omega_peak),
+        "stability_margin": c.and_then(|c| c.stability_margin).map(finite),
+        "worst_delta": c.map(|c| c.worst_delta.iter().map(|(n, v)| (n.clone(), json!(v))).collect::<Map<_, _>>()),
+        "worst_delta_exact_closed_loop": c.and_then(|c| c.worst_exact.as_ref()).map(|l| json!({"stable": l.stable, "abscissa": l.abscissa})),
+        "certified_on_grid": c.map(|c| c.certified_on_grid),
+        "lower_below_upper": c.map(|c| c.lower_below_upper),
+        "sampled_exact_plants": c.map(|c| json!({
+            "count": c.sampled.count,
+            "box_scale": c.sampled.box_scale,
+            "all_stable": c.sampled.all_stable,
+            "unstable": c.sampled.unstable,
+            "unstable_deltas": c.sampled.unstable_deltas,
+            "worst_abscissa": c.sampled.worst_abscissa,
+        })),
+        "exact_destabilizing_scale": c.map(|c| json!({
+            "smallest": c.destabilizing.smallest.as_ref().and_then(|s| s.scale),
+            "along_lower_bound": c.destabilizing.along_lower_bound.as_ref().and_then(|s| s.scale),
+            "vertices": c.destabilizing.vertices.as_ref().and_then(|s| s.scale),
+            "random": c.destabilizing.random.as_ref().and_then(|s| s.scale),
+            "directions_searched": c.destabilizing.directions_searched,
+        })),
+        "mu_points": c.map(|c| c.omega_rad_s.iter().zip(&c.mu_upper).zip(&c.mu_lower).map(|((w, u), l)| json!({"omega_rad_s": w, "upper": finite(*u), "lower": finite(*l)})).collect::<Vec<_>>()),
+    })
+}
+
+/// The `design` key of report.json.
+pub fn design_section(structures: &[StructureDesigns], baseline: Option<&Design>) -> Value {
+    let first = &structures[0];
+    let mut all = Map::new();
+    for s in structures {
+        all.insert(
+            s.name.clone(),
+            json!({"flexible": design_json(&s.flexible), "rigid": design_json(&s.rigid)}),
+        );
+    }
+    json!({
+        "flexible": design_json(&first.flexible),
+        "rigid": design_json(&first.rigid),
+        "structures": all,
+        "baseline": baseline.map(design_json),
+    })
+}
+
+fn opt(x: Option<f64>, digits: usize) -> String {
+    match x {
+        Some(v) if v.is_finite() => format!("{v:.digits$}"),
+        _ => "—".into(),
+    }
+}
+
+/// The comparison table: one row per design and the baseline.
+pub fn comparison_table(structures: &[StructureDesigns], baseline: Option<&Design>) -> Table {
+    let mut t = Table::new([
+        "design",
+        "model",
+        "nominal (flexible)",
+        "μ upper",
+        "μ lower",
+        "ω peak (rad/s)",
+        "margin",
+        "exact plants in box",
+        "exact destab. scale",
+    ]);
+    let mut row = |name: &str, d: &Design| {
+        let c: Option<&Certificate> = d.certificate.as_ref();
+        t.push_row([
+            name.to_string(),
+            d.model.as_str().to_string(),
+            if d.nominally_stable_on_flexible {
+                "stable".into()
+            } else {
+                "UNSTABLE".into()
+            },
+            opt(c.map(|c| c.mu_peak_upper), 4),
+            opt(c.map(|c| c.mu_peak_lower), 4),
+            opt(c.map(|c| c.omega_peak), 3),
+            opt(c.and_then(|c| c.stability_margin), 3),
+            c.map(|c| {
+                format!(
+                    "{}/{} unstable (box {:.3})",
+                    c.sampled.unstable, c.sampled.count, c.sampled.box_scale
+                )
+            })
+            .unwrap_or_else(|| "—".into()),
+            opt(
+                c.and_then(|c| c.destabilizing.smallest.as_ref().and_then(|s| s.scale)),
+                3,
+            ),
+        ]);
+    };
+    for s in structures {
+        row(&s.name, &s.flexible);
+        row(&s.name, &s.rigid);
+    }
+    if let Some(b) = baseline {
+        row("[controller]", b);
+    }
+    t
+}
+
+/// μ upper and lower bounds against frequency for each certified design.
+pub fn mu_figure(structures: &[StructureDesigns], baseline: Option<&Design>) -> LinePlot {
+    let mut p = LinePlot::new(
+        "μ of Q22 on the flexible uncertain plant (Eq. (8) structure, box-normalized)",
+        "frequency ω (rad/s)",
+        "μ",
+    );
+    p.x_log = true;
+    let mut add = |name: &str, d: &Design| {
+        if let Some(c) = &d.certificate {
+            // ω = 0 has no place on a log axis
+            let pts: Vec<(f64, f64, f64)> = c
+                .omega_rad_s
+                .iter()
+                .zip(&c.mu_upper)
+                .zip(&c.mu_lower)
+                .filter(|((w, _), _)| **w > 0.0)
+                .map(|((w, u), l)| (*w, *u, *l))
+                .collect();
+            let w: Vec<f64> = pts.iter().map(|t| t.0).collect();
+            p.series.push(Series::new(
+                format!("{name}: upper"),
+                w.clone(),
+                pts.iter().map(|t| t.1).collect(),
+            ));
+            p.series.push(Series::new(
+                format!("{name}: lower"),
+                w,
+                pts.iter().map(|t| t.2).collect(),
+            ));
+        }
+    };
+    for s in structures {
+        add(&format!("{} flexible", s.name), &s.flexible);
+        add(&format!("{} rigid", s.name), &s.rigid);
+    }
+    if let Some(b) = baseline {
+        add("[controller]", b);
+    }
+    p
+}
+
+/// The D–K history: the design-grid peak against iteration.
+pub fn history_figure(structures: &[StructureDesigns]) -> LinePlot {
+    let mut p = LinePlot::new(
+        "D–K iteration: peak of the mixed-μ upper bound on the design grid",
+        "iteration",
+        "μ peak (design model)",
+    );
+    for s in structures {
+        for d in [&s.flexible, &s.rigid] {
+            if d.iterations.is_empty() {
+                continue;
+            }
+            p.series.push(Series::new(
+                format!("{} {}", s.name, d.model.as_str()),
+                d.iterations.iter().map(|i| i.k as f64).collect(),
+                d.iterations.iter().map(|i| i.mu_peak).collect(),
+            ));
+        }
+    }
+    p
+}
+
+/// The design part of report.md.
+pub fn design_markdown(structures: &[StructureDesigns], baseline: Option<&Design>) -> String {
+    let mut s = String::from("\n## Designs\n\n");
+    s += "Every μ figure is on the FLEXIBLE uncertain plant (first-order Eq. (8) LFT, box-normalized: margin = fraction of the stated ranges guaranteed); the exact-plant columns test the parametric model itself.\n\n";
+    s += &comparison_table(structures, baseline).to_markdown();
+    s += "\n![μ of each design](mu_designs.svg)\n\n![D–K history](dk_history.svg)\n";
+    for st in structures {
+        for d in [&st.flexible, &st.rigid] {
+            s += &format!(
+                "\n### {} designed on the {} model\n\n",
+                st.name,
+                d.model.as_str()
+            );
+            if !d.stabilization.stable {
+                s += &format!(
+                    "Stabilization FAILED: best nominal abscissa {:.4} rad/s (needed < −{}).\n",
+                    d.stabilization.abscissa, d.stabilization.margin_rad_s
+                );
+                continue;
+            }
+            let mut t = Table::new(["parameter", "value (physical units)"]);
+            for (l, v) in &d.parameters {
+                t.push_row([l.clone(), format!("{v:.6}")]);
+            }
+            s += &t.to_markdown();
+            let mut h = Table::new(["k", "μ peak", "ω (rad/s)", "step", "time (s)"]);
+            for i in &d.iterations {
+                h.push_row([
+                    i.k.to_string(),
+                    format!("{:.4}", i.mu_peak),
+                    format!("{:.3}", i.omega_peak),
+                    format!("{:.2e}", i.step),
+                    format!("{:.1}", i.time_s),
+                ]);
+            }
+            s += "\n";
+            s += &h.to_markdown();
+            if let Some(c) = &d.certificate {
+                if c.sampled.unstable > 0 {
+                    s += &format!(
+                        "\n**{} of {} sampled exact plants inside the certified box are unstable**: the first-order LFT's linearization error shows here; the μ margin does not hold for the exact plant.\n",
+                        c.sampled.unstable, c.sampled.count
+                    );
+                }
+            }
+        }
+    }
+    s
+}
+
+/// The terminal summary of the designs.
+pub fn terminal_summary(structures: &[StructureDesigns], baseline: Option<&Design>) -> String {
+    comparison_table(structures, baseline).to_terminal(Border::Box)
+}

@@ -1,0 +1,205 @@
+//! Certification of a designed controller on the FLEXIBLE uncertain plant, never on the
+//! design grid alone:
+//!
+//! - μ of Q = Q22·R (seed Eq. (8) structure, R = diag(range_i I_{k_i})) on a grid at least
+//!   ten times denser than the design grid, with the peak refined between points: mixed
+//!   (D–G) upper and lower bounds, and the margin 1/μ_peak_upper, the fraction of the
+//!   stated ranges over which the first-order model is guaranteed robustly stable;
+//! - the lower bound's destabilizing Δ̃ as parameter values δ_i = range_i Δ̃_i, and the
+//!   EXACT plant's closed loop there;
+//! - closed-loop poles of seeded sampled EXACT plants inside the margin box, and the
+//!   smallest scale of the ranges at which the exact plant loses stability (along the
+//!   lower bound's δ, the vertices and random directions; [`super::exact`]).
+//!
+//! An exact plant inside the certified box that is unstable is the linearization error
+//! of the first-order LFT showing; it is reported, not hidden.
+
+use super::design_model::DesignModel;
+use super::dk::mu_sweep;
+use super::exact::{
+    closed_loop_at, destabilizing_scale, sample_exact, DestabilizingScale, ExactLoop,
+    ExactSettings, SampledPlants,
+};
+use super::structure::TunableStructure;
+use super::SynthesisError;
+use crate::linalg::CMat;
+use crate::model::log_grid;
+use crate::mu::{refine_peak, MuSettings};
+use crate::problem::Problem;
+use crate::uncertainty::SignalScaling;
+use faer::Mat;
+use serde::Serialize;
+
+/// Settings of [`certify`].
+#[derive(Debug, Clone)]
+pub struct CertifySettings {
+    /// frequencies of the dense grid (default 400: ten times the default design grid)
+    pub points: usize,
+    pub omega_min_rad_s: f64,
+    pub omega_max_rad_s: f64,
+    /// add ω = 0 where K(0) is finite (default true)
+    pub include_dc: bool,
+    pub exact: ExactSettings,
+}
+
+impl Default for CertifySettings {
+    fn default() -> Self {
+        Self {
+            points: 400,
+            omega_min_rad_s: 0.01,
+            omega_max_rad_s: 1000.0,
+            include_dc: true,
+            exact: ExactSettings::default(),
+        }
+    }
+}
+
+/// What the certification found.
+#[derive(Debug, Clone, Serialize)]
+pub struct Certificate {
+    pub omega_rad_s: Vec<f64>,
+    pub mu_upper: Vec<f64>,
+    pub mu_lower: Vec<f64>,
+    pub mu_peak_upper: f64,
+    pub mu_peak_lower: f64,
+    pub omega_peak: f64,
+    /// 1/μ_peak_upper (None when the bound is 0: no destabilizing δ of any size)
+    pub stability_margin: Option<f64>,
+    /// lower ≤ upper at every point
+    pub lower_below_upper: bool,
+    pub certified_on_grid: usize,
+    /// the nominal closed loop (δ = 0) of the exact plant
+    pub nominal: ExactLoop,
+    /// the lower bound's destabilizing δ, parameter by parameter (relative variations)
+    pub worst_delta: Vec<(String, f64)>,
+    /// the exact plant's closed loop at `worst_delta`
+    pub worst_exact: Option<ExactLoop>,
+    /// sampled exact plants inside the box scaled by min(margin, 1)
+    pub sampled: SampledPlants,
+    pub destabilizing: DestabilizingScale,
+}
+
+/// Certifies `x` on the flexible model `model` of `problem`.
+pub fn certify(
+    problem: &Problem,
+    model: &DesignModel,
+    structure: &TunableStructure,
+    x: &[f64],
+    settings: &CertifySettings,
+) -> Result<Certificate, SynthesisError> {
+    let mut grid = log_grid(
+        settings.omega_min_rad_s,
+        settings.omega_max_rad_s,
+        settings.points,
+    );
+    if settings.include_dc && !structure.has_integrator() {
+        grid.insert(0, 0.0);
+    }
+    let mu = MuSettings::default();
+    let mut sweep = mu_sweep(model, structure, x, &grid, &mu, None)?;
+    let columns = model.column_ranges();
+    let plant_at = |w: f64| -> Result<CMat, SynthesisError> {
+        let gp = model.plant_on(structure, &[w])?;
+        let n = gp.closed_loop(structure, x)?.remove(0);
+        Ok(Mat::from_fn(n.nrows(), n.ncols(), |a, b| {
+            n[(a, b)] * columns[b]
+        }))
+    };
+    let (nr, nc) = model.structure.q_shape();
+    refine_peak(
+        &mut sweep,
+        |w| plant_at(w).unwrap_or_else(|_| CMat::zeros(nr, nc)),
+        &model.structure,
+        &mu,
+    )?;
+    let peak = &sweep.peak.bounds;
+    let margin = (peak.upper > 0.0).then(|| 1.0 / peak.upper);
+    let mu_upper: Vec<f64> = sweep.bounds.iter().map(|b| b.upper).collect();
+    let mu_lower: Vec<f64> = sweep.bounds.iter().map(|b| b.lower).collect();
+    let lower_below_upper = sweep
+        .bounds
+        .iter()
+        .chain(std::iter::once(peak))
+        .all(|b| b.lower <= b.upper * (1.0 + 1e-6) + 1e-12);
+
+    let scaling = SignalScaling::scaled(problem);
+    let params = problem.plant.parameters();
+    let nominal = closed_loop_at(
+        &problem.plant,
+        &scaling,
+        structure,
+        x,
+        &vec![0.0; params.len()],
+    )?;
+    // the lower bound's Δ̃ (σ̄ = 1/lower) as δ_i = range_i Δ̃_i: on the first-order model it
+    // puts a closed-loop pole at jω_peak
+    let mut delta = vec![0.0; params.len()];
+    let mut direction = None;
+    if let Some(p) = &peak.perturbation {
+        let mut row = 0;
+        for c in &model.channels {
+            delta[c.parameter] = c.range * p[(row, row)].re;
+            row += c.size;
+        }
+        let d: Vec<f64> = model
+            .channels
+            .iter()
+            .scan(0, |row, c| {
+                let v = p[(*row, *row)].re;
+                *row += c.size;
+                Some((c.parameter, v))
+            })
+            .fold(vec![0.0; params.len()], |mut acc, (i, v)| {
+                acc[i] = v;
+                acc
+            });
+        direction = Some(d);
+    }
+    let worst_exact = match peak.perturbation {
+        Some(_) => Some(closed_loop_at(
+            &problem.plant,
+            &scaling,
+            structure,
+            x,
+            &delta,
+        )?),
+        None => None,
+    };
+    let box_scale = margin.unwrap_or(1.0).min(1.0) * (1.0 - 1e-6);
+    let sampled = sample_exact(
+        &problem.plant,
+        &scaling,
+        structure,
+        x,
+        box_scale,
+        &settings.exact,
+    )?;
+    let destabilizing = destabilizing_scale(
+        &problem.plant,
+        &scaling,
+        structure,
+        x,
+        direction.as_deref(),
+        &settings.exact,
+    )?;
+    Ok(Certificate {
+        mu_peak_upper: peak.upper,
+        mu_peak_lower: peak.lower,
+        omega_peak: sweep.peak.omega_rad_s,
+        stability_margin: margin,
+        lower_below_upper,
+        certified_on_grid: grid.len(),
+        omega_rad_s: sweep.omega_rad_s.clone(),
+        mu_upper,
+        mu_lower,
+        nominal,
+        worst_delta: params
+            .iter()
+            .zip(&delta)
+            .map(|(p, &d)| (p.name.clone(), d))
+            .collect(),
+        worst_exact,
+        sampled,
+        destabilizing,
+    })
+}

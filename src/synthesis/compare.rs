@@ -1,0 +1,197 @@
+//! One design, start to end, and the seed's comparison of design models: the same method
+//! (stabilization, then the D–K iteration) on the flexible model (Eq. (8) LFT, every
+//! parameter) and on the rigid model (G_rigid, control powers only: the Δ_cs case), both
+//! certified on the FLEXIBLE uncertain plant, beside the file's `[controller]`.
+
+use super::certify::{certify, Certificate, CertifySettings};
+use super::design_model::{DesignModel, ModelKind};
+use super::dk::{dk_iteration, DkIteration, DkSettings, DkStatus};
+use super::exact::closed_loop_at;
+use super::stabilize::{stabilize, Stabilization, StabilizeSettings};
+use super::structure::{PhysicalController, TunableStructure};
+use super::SynthesisError;
+use crate::problem::design::{ElementKindSpec, ElementSpec, LoopKind, ParamSpec, StructureSpec};
+use crate::problem::{Controller, Problem};
+use crate::uncertainty::SignalScaling;
+use serde::Serialize;
+
+/// Settings of a design.
+#[derive(Debug, Clone, Default)]
+pub struct DesignSettings {
+    pub stabilize: StabilizeSettings,
+    pub dk: DkSettings,
+    pub certify: CertifySettings,
+}
+
+/// The blend gains of a structure placed in m×p matrices, physical units, with the law's
+/// signs (u = −K1 y + K2 e): a gain element's gains, a PI's kp, a filter's gain (every
+/// filter kind has unit DC gain), and a state-space element's D.
+#[derive(Debug, Clone, Serialize)]
+#[allow(non_snake_case)]
+pub struct Gains {
+    pub K1: Vec<Vec<f64>>,
+    pub K2: Vec<Vec<f64>>,
+}
+
+/// One finished design.
+#[derive(Debug, Clone, Serialize)]
+pub struct Design {
+    pub model: ModelKind,
+    pub structure: String,
+    pub gains: Gains,
+    /// every tuned parameter in physical units
+    pub parameters: Vec<(String, f64)>,
+    pub controller: PhysicalController,
+    pub stabilization: Stabilization,
+    pub iterations: Vec<DkIteration>,
+    pub dk_status: Option<DkStatus>,
+    /// the design model's own peak on its design grid (the rigid design: on the rigid model)
+    pub design_peak: Option<f64>,
+    /// the exact flexible plant's nominal closed loop with this controller is stable
+    pub nominally_stable_on_flexible: bool,
+    /// certification on the flexible uncertain plant (absent when the nominal flexible
+    /// loop is unstable: μ then certifies nothing)
+    pub certificate: Option<Certificate>,
+}
+
+fn gains(s: &TunableStructure, x: &[f64]) -> Gains {
+    let (m, p) = (s.n_inputs, s.n_outputs);
+    let mut k1 = vec![vec![0.0; p]; m];
+    let mut k2 = vec![vec![0.0; p]; m];
+    let mut off = 0;
+    for e in &s.elements {
+        let c = &e.coordinates;
+        let phys = |i: usize| c[i].map.to_physical(x[off + i]);
+        let target = match e.loop_kind {
+            LoopKind::Feedback => &mut k1,
+            LoopKind::Tracking => &mut k2,
+        };
+        match &e.kind {
+            super::elements::Kind::StateSpace(_) => {}
+            _ => {
+                for (j, &y) in e.inputs.iter().enumerate() {
+                    target[e.outputs[0]][y] += phys(j);
+                }
+            }
+        }
+        off += e.n_coordinates();
+    }
+    Gains { K1: k1, K2: k2 }
+}
+
+/// Designs `spec` on the model `kind` and certifies it on the flexible plant.
+pub fn design(
+    problem: &Problem,
+    spec: &StructureSpec,
+    kind: ModelKind,
+    settings: &DesignSettings,
+    progress: &(dyn Fn(&str) + Sync),
+) -> Result<Design, SynthesisError> {
+    let structure = TunableStructure::from_spec(spec, &problem.inputs, &problem.outputs)?;
+    let model = match kind {
+        ModelKind::Flexible => DesignModel::flexible(problem)?,
+        ModelKind::Rigid => {
+            DesignModel::rigid(problem, problem.analysis.control_power_uncertainty)?
+        }
+    };
+    progress(&format!(
+        "{} on the {} model: stabilizing",
+        spec.name,
+        kind.as_str()
+    ));
+    let st = stabilize(
+        &model.nominal,
+        &structure,
+        &structure.initial(),
+        &settings.stabilize,
+    )?;
+    let mut out = Design {
+        model: kind,
+        structure: spec.name.clone(),
+        gains: gains(&structure, &st.x),
+        parameters: structure.physical_parameters(&st.x),
+        controller: structure.physical(&st.x)?,
+        stabilization: st.clone(),
+        iterations: Vec::new(),
+        dk_status: None,
+        design_peak: None,
+        nominally_stable_on_flexible: false,
+        certificate: None,
+    };
+    if !st.stable {
+        return Ok(out);
+    }
+    let r = dk_iteration(&model, &structure, &st.x, &settings.dk, |it| {
+        progress(&format!(
+            "{} on the {} model: D–K {} peak {:.4} at {:.3} rad/s",
+            spec.name,
+            kind.as_str(),
+            it.k,
+            it.mu_peak,
+            it.omega_peak
+        ))
+    })?;
+    out.gains = gains(&structure, &r.x);
+    out.parameters = structure.physical_parameters(&r.x);
+    out.controller = structure.physical(&r.x)?;
+    out.iterations = r.iterations.clone();
+    out.dk_status = Some(r.status);
+    out.design_peak = Some(r.mu_peak);
+    progress(&format!(
+        "{} on the {} model: certifying",
+        spec.name,
+        kind.as_str()
+    ));
+    let (nominal, cert) = evaluate_on_flexible(problem, &structure, &r.x, &settings.certify)?;
+    out.nominally_stable_on_flexible = nominal;
+    out.certificate = cert;
+    Ok(out)
+}
+
+/// The nominal flexible loop's stability and, where it is stable, the certificate.
+pub fn evaluate_on_flexible(
+    problem: &Problem,
+    structure: &TunableStructure,
+    x: &[f64],
+    settings: &CertifySettings,
+) -> Result<(bool, Option<Certificate>), SynthesisError> {
+    let scaling = SignalScaling::scaled(problem);
+    let zero = vec![0.0; problem.plant.parameters().len()];
+    let nominal = closed_loop_at(&problem.plant, &scaling, structure, x, &zero)?;
+    if !nominal.stable {
+        return Ok((false, None));
+    }
+    let flexible = DesignModel::flexible(problem)?;
+    Ok((
+        true,
+        Some(certify(problem, &flexible, structure, x, settings)?),
+    ))
+}
+
+/// The file's `[controller]` as a fixed structure (u = −(K1 + K2) y), for the comparison.
+pub fn baseline_structure(problem: &Problem, c: &Controller) -> StructureSpec {
+    let k = c.feedback();
+    let p = problem.outputs.len();
+    StructureSpec {
+        name: "baseline".into(),
+        description: c.description.clone(),
+        elements: (0..problem.inputs.len())
+            .map(|i| ElementSpec {
+                name: format!("row{}", i + 1),
+                loop_kind: LoopKind::Feedback,
+                inputs: (0..p).collect(),
+                outputs: vec![i],
+                kind: ElementKindSpec::Gain {
+                    gain: (0..p)
+                        .map(|j| ParamSpec {
+                            fixed: true,
+                            ..ParamSpec::free(k[(i, j)])
+                        })
+                        .collect(),
+                },
+                line: 0,
+            })
+            .collect(),
+        line: 0,
+    }
+}
