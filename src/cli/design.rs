@@ -154,7 +154,7 @@ pub fn run(path: &Path, common: &CommonArgs, asked: &[String]) -> Result<(), Err
                     &[],
                 )?
                 .0,
-                stable: nominal,
+                stable: nominal.stable,
                 margin_rad_s: 0.0,
                 start: 0,
                 starts: Vec::new(),
@@ -173,7 +173,8 @@ pub fn run(path: &Path, common: &CommonArgs, asked: &[String]) -> Result<(), Err
                 iterations: Vec::new(),
                 dk_status: None,
                 design_peak: None,
-                nominally_stable_on_flexible: nominal,
+                nominally_stable_on_flexible: nominal.stable,
+                nominal_flexible: Some(nominal),
                 certificate,
             })
         }

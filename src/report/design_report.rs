@@ -51,6 +51,7 @@ pub fn design_json(d: &Design) -> Value {
             "starts": d.stabilization.starts.len(),
         },
         "nominally_stable_on_flexible": d.nominally_stable_on_flexible,
+        "closed_loop_poles": d.nominal_flexible.as_ref().map(|l| l.poles.iter().map(|p| json!({"re": p[0], "im": p[1]})).collect::<Vec<_>>()),
         "mu_peak_upper": c.map(|c| finite(c.mu_peak_upper)),
         "mu_peak_lower": c.map(|c| finite(c.mu_peak_lower)),
         "omega_peak": c.map(|c| c.omega_peak),

@@ -6,7 +6,7 @@
 use super::certify::{certify, Certificate, CertifySettings};
 use super::design_model::{DesignModel, ModelKind};
 use super::dk::{dk_iteration, DkIteration, DkSettings, DkStatus};
-use super::exact::closed_loop_at;
+use super::exact::{closed_loop_at, ExactLoop};
 use super::stabilize::{stabilize, Stabilization, StabilizeSettings};
 use super::structure::{PhysicalController, TunableStructure};
 use super::SynthesisError;
@@ -49,6 +49,8 @@ pub struct Design {
     pub design_peak: Option<f64>,
     /// the exact flexible plant's nominal closed loop with this controller is stable
     pub nominally_stable_on_flexible: bool,
+    /// that closed loop (poles of the physical plant with the reported realization)
+    pub nominal_flexible: Option<ExactLoop>,
     /// certification on the flexible uncertain plant (absent when the nominal flexible
     /// loop is unstable: μ then certifies nothing)
     pub certificate: Option<Certificate>,
@@ -116,6 +118,7 @@ pub fn design(
         dk_status: None,
         design_peak: None,
         nominally_stable_on_flexible: false,
+        nominal_flexible: None,
         certificate: None,
     };
     if !st.stable {
@@ -143,29 +146,28 @@ pub fn design(
         kind.as_str()
     ));
     let (nominal, cert) = evaluate_on_flexible(problem, &structure, &r.x, &settings.certify)?;
-    out.nominally_stable_on_flexible = nominal;
+    out.nominally_stable_on_flexible = nominal.stable;
+    out.nominal_flexible = Some(nominal);
     out.certificate = cert;
     Ok(out)
 }
 
-/// The nominal flexible loop's stability and, where it is stable, the certificate.
+/// The nominal flexible loop and, where it is stable, the certificate.
 pub fn evaluate_on_flexible(
     problem: &Problem,
     structure: &TunableStructure,
     x: &[f64],
     settings: &CertifySettings,
-) -> Result<(bool, Option<Certificate>), SynthesisError> {
+) -> Result<(ExactLoop, Option<Certificate>), SynthesisError> {
     let scaling = SignalScaling::scaled(problem);
     let zero = vec![0.0; problem.plant.parameters().len()];
     let nominal = closed_loop_at(&problem.plant, &scaling, structure, x, &zero)?;
     if !nominal.stable {
-        return Ok((false, None));
+        return Ok((nominal, None));
     }
     let flexible = DesignModel::flexible(problem)?;
-    Ok((
-        true,
-        Some(certify(problem, &flexible, structure, x, settings)?),
-    ))
+    let cert = certify(problem, &flexible, structure, x, settings)?;
+    Ok((nominal, Some(cert)))
 }
 
 /// The file's `[controller]` as a fixed structure (u = −(K1 + K2) y), for the comparison.

@@ -66,8 +66,12 @@ pub struct DkSettings {
     /// `classical`, 0.9 ended at a peak of 1.24 against 1.03 with 1 (one run each,
     /// 2026-12-21): kept as a setting, not as the default
     pub g_relaxation: f64,
+    /// see [`quiet_scaling`]: frequencies whose held bound may stay up to this fraction of
+    /// the peak get a shrunk G (default 0.7)
+    pub quiet_level: f64,
     /// the K step works on the design frequencies whose D-step bound is at least this
-    /// fraction of the peak (default 0.5). Where real μ is small because Q is nearly
+    /// fraction of the peak (default 0: all; see `quiet_level` for what keeps the far
+    /// ones from walling the K step in). Where real μ is small because Q is nearly
     /// real-rank-deficient, the D–G bound is small only through a large G, and a held
     /// large G makes the held bound jump with the smallest change of K: such frequencies
     /// would wall the K step in without being near the peak. The next D step sees every
@@ -96,7 +100,8 @@ impl Default for DkSettings {
             improvement_tolerance: 1e-3,
             nominal_margin_rad_s: 1e-3,
             g_relaxation: 1.0,
-            active_fraction: 0.5,
+            active_fraction: 0.0,
+            quiet_level: 0.7,
             k_step: BfgsSettings {
                 max_iterations: 60,
                 ..BfgsSettings::default()
@@ -343,6 +348,150 @@ pub fn mu_sweep(
     Ok(sweep(grid, &q, &model.structure, &settings, warm)?)
 }
 
+/// Replaces the D step's bound at every frequency where the K step's held scalings
+/// (kept with the bounds they came from) prove less at the new x, and recomputes the peak.
+fn keep_held(
+    d: &mut SweepResult,
+    held: &[(MuBounds, HeldScaling)],
+    x: &[f64],
+    model: &DesignModel,
+    structure: &TunableStructure,
+    columns: &[f64],
+    grid: &[f64],
+) -> Result<(), SynthesisError> {
+    if held.len() != grid.len() {
+        return Ok(());
+    }
+    let plant = model.plant_on(structure, grid)?;
+    let q = q_on_grid(&plant, structure, x, columns)?;
+    let s = &model.structure;
+    for (k, (b0, h)) in held.iter().enumerate() {
+        let beta = h.bound(&q[k])?.0.max(0.0).sqrt();
+        if beta < d.bounds[k].upper {
+            let b = &mut d.bounds[k];
+            b.upper = beta;
+            b.d = b0.d.clone();
+            // G in the LMI's coordinates: G = Dᴴ G̃ D
+            let g = h.D.adjoint() * &h.Gt * &h.D;
+            b.g = b0.g.as_ref().map(|g0| crate::mu::GScalings {
+                blocks: g0
+                    .blocks
+                    .iter()
+                    .enumerate()
+                    .map(|(i, blk)| {
+                        let rows = s.q_rows(real_block_index(s, i));
+                        Mat::from_fn(blk.nrows(), blk.ncols(), |a, c| {
+                            g[(rows.start + a, rows.start + c)]
+                        })
+                    })
+                    .collect(),
+            });
+            b.center = None;
+            b.mixed_bound = true;
+        }
+    }
+    let k = (0..d.bounds.len())
+        .max_by(|&a, &b| d.bounds[a].upper.total_cmp(&d.bounds[b].upper))
+        .unwrap_or(0);
+    d.peak = crate::mu::PeakInfo {
+        grid_index: k,
+        omega_rad_s: grid[k],
+        bounds: d.bounds[k].clone(),
+        refined: false,
+    };
+    Ok(())
+}
+
+/// The structure index of the i-th real block.
+fn real_block_index(s: &BlockStructure, i: usize) -> usize {
+    (0..s.len())
+        .filter(|&j| s.blocks()[j].is_real())
+        .nth(i)
+        .expect("a real block")
+}
+
+fn k_index(active: &[usize], k: usize) -> usize {
+    active.iter().position(|&a| a == k).expect("k is active")
+}
+
+/// The held scaling of one frequency with G shrunk as far as the bound allows: the
+/// smallest t ∈ [0, 1] (bisection, 12 steps) with h(Q(x); D, t·G) ≤ max(h(Q(x); D, G), level).
+#[allow(clippy::too_many_arguments)]
+fn quiet_scaling(
+    plant: &GeneralizedPlant,
+    k: usize,
+    structure: &TunableStructure,
+    x: &[f64],
+    columns: &[f64],
+    b: &MuBounds,
+    s: &BlockStructure,
+    level: f64,
+) -> Result<HeldScaling, SynthesisError> {
+    let full = HeldScaling::of(b, s);
+    if b.g.is_none() {
+        return Ok(full);
+    }
+    let K = structure.response(x, plant.omega_rad_s[k])?;
+    let n = match plant.point(k, &K) {
+        Ok(pt) => pt.N,
+        Err(_) => return Ok(full),
+    };
+    let Q = Mat::from_fn(n.nrows(), n.ncols(), |a, c| n[(a, c)] * columns[c]);
+    let h1 = full.bound(&Q)?.0;
+    let target = h1.max(level);
+    let with = |t: f64| HeldScaling {
+        D: full.D.clone(),
+        Dinv: full.Dinv.clone(),
+        Gt: &full.Gt * faer::Scale(c64::new(t, 0.0)),
+    };
+    if with(0.0).bound(&Q)?.0 <= target {
+        return Ok(with(0.0));
+    }
+    let (mut lo, mut hi) = (0.0, 1.0);
+    for _ in 0..12 {
+        let t = 0.5 * (lo + hi);
+        if with(t).bound(&Q)?.0 <= target {
+            hi = t;
+        } else {
+            lo = t;
+        }
+    }
+    Ok(with(hi))
+}
+
+/// One K step: BFGS on the held objective over the free coordinates, from x. Returns
+/// the new x, the iterations, the status and the value reached.
+fn k_step(
+    objective: &HeldObjective<'_>,
+    coords: &[&super::elements::Coordinate],
+    x: &[f64],
+    bfgs: &BfgsSettings,
+) -> Result<(Vec<f64>, usize, BfgsStatus, f64), SynthesisError> {
+    let map = BoxMap::new(coords, x);
+    let mut failure = None;
+    let f = |z: &[f64]| {
+        let (xz, slopes) = map.to_x(z);
+        match objective.evaluate(&xz) {
+            Ok((v, g, _)) => Evaluation {
+                value: v,
+                gradient: map.chain(&g, &slopes),
+            },
+            Err(e) => {
+                failure = Some(e);
+                Evaluation {
+                    value: f64::INFINITY,
+                    gradient: vec![0.0; map.len()],
+                }
+            }
+        }
+    };
+    let r = minimize(f, &map.to_z(x), bfgs)?;
+    if let Some(e) = failure {
+        return Err(e);
+    }
+    Ok((map.to_x(&r.x).0, r.iterations, r.status, r.value))
+}
+
 fn distance(a: &[f64], b: &[f64]) -> f64 {
     a.iter()
         .zip(b)
@@ -382,11 +531,17 @@ pub fn dk_iteration(
     let mut k_total = 0;
     for round in 0..=settings.grid_growth_rounds {
         let mut warm: Option<SweepResult> = None;
+        let mut held_last: Option<Vec<(MuBounds, HeldScaling)>> = None;
         let (mut step, mut k_iters, mut k_status) = (0.0, 0, None);
         let mut round_best = f64::INFINITY;
         for it in 0..=settings.max_iterations {
-            // D step
-            let d = mu_sweep(model, structure, &x, &grid, &settings.mu, warm.as_ref())?;
+            // D step; where its search ends above what the K step's held scalings prove
+            // at the new K, those scalings stand (both are certificates: the iteration's
+            // figure never rises because a search stalled)
+            let mut d = mu_sweep(model, structure, &x, &grid, &settings.mu, warm.as_ref())?;
+            if let Some(h) = &held_last {
+                keep_held(&mut d, h, &x, model, structure, &columns, &grid)?;
+            }
             let peak = d.peak.bounds.upper;
             let entry = DkIteration {
                 k: k_total,
@@ -422,12 +577,27 @@ pub fn dk_iteration(
                 .collect();
             let sub: Vec<f64> = active.iter().map(|&k| grid[k]).collect();
             let plant = model.plant_on(structure, &sub)?;
+            // every design frequency holds the D step's D and the smallest multiple t·G
+            // (t ∈ [0, 1]) whose bound at the current K stays below
+            // max(its own D-step bound, (settings.quiet_level·peak)²): where real μ is
+            // small only through a large G, the held bound with that G rises steeply as
+            // soon as K moves, and would wall the K step in without being near the peak;
+            // a smaller G gives a valid bound there that is less steep. Near the peak t = 1.
             let held: Vec<HeldScaling> = active
                 .iter()
                 .map(|&k| {
-                    HeldScaling::relaxed(&d.bounds[k], &model.structure, settings.g_relaxation)
+                    quiet_scaling(
+                        &plant,
+                        k_index(&active, k),
+                        structure,
+                        &x,
+                        &columns,
+                        &d.bounds[k],
+                        &model.structure,
+                        (settings.quiet_level * peak).powi(2),
+                    )
                 })
-                .collect();
+                .collect::<Result<_, _>>()?;
             let objective = HeldObjective {
                 model,
                 structure,
@@ -436,36 +606,18 @@ pub fn dk_iteration(
                 columns: columns.clone(),
                 nominal_margin_rad_s: settings.nominal_margin_rad_s,
             };
-            let map = BoxMap::new(&coords, &x);
-            let mut failure = None;
-            let f = |z: &[f64]| {
-                let (xz, slopes) = map.to_x(z);
-                match objective.evaluate(&xz) {
-                    Ok((v, g, _)) => Evaluation {
-                        value: v,
-                        gradient: map.chain(&g, &slopes),
-                    },
-                    Err(e) => {
-                        failure = Some(e);
-                        Evaluation {
-                            value: f64::INFINITY,
-                            gradient: vec![0.0; map.len()],
-                        }
-                    }
-                }
-            };
-            let r = minimize(f, &map.to_z(&x), &settings.k_step)?;
-            if let Some(e) = failure {
-                return Err(e);
-            }
-            let xn = map.to_x(&r.x).0;
+            let r = k_step(&objective, &coords, &x, &settings.k_step)?;
+            held_last = Some(
+                active
+                    .iter()
+                    .map(|&k| d.bounds[k].clone())
+                    .zip(held.iter().cloned())
+                    .collect::<Vec<_>>(),
+            );
+            k_iters = r.1;
+            k_status = Some(r.2);
+            let xn = r.0;
             step = distance(&xn, &x);
-            k_iters = r.iterations;
-            k_status = Some(r.status);
-            if r.status == BfgsStatus::LineSearchFailed && r.iterations == 0 {
-                // no descent from here with these scalings: the next D step decides
-                step = 0.0;
-            }
             x = xn;
             warm = Some(d);
         }
