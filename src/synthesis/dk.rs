@@ -70,8 +70,9 @@ pub struct DkSettings {
     /// the peak get a shrunk G (default 0.7)
     pub quiet_level: f64,
     /// the K step works on the design frequencies whose D-step bound is at least this
-    /// fraction of the peak (default 0: all; see `quiet_level` for what keeps the far
-    /// ones from walling the K step in). Where real μ is small because Q is nearly
+    /// fraction of the peak (default 0.5; once a K step on them raises the peak elsewhere,
+    /// the step is undone and taken on every frequency for the rest of the grid round,
+    /// with `quiet_level` keeping the far ones from walling it in). Where real μ is small because Q is nearly
     /// real-rank-deficient, the D–G bound is small only through a large G, and a held
     /// large G makes the held bound jump with the smallest change of K: such frequencies
     /// would wall the K step in without being near the peak. The next D step sees every
@@ -100,7 +101,7 @@ impl Default for DkSettings {
             improvement_tolerance: 1e-3,
             nominal_margin_rad_s: 1e-3,
             g_relaxation: 1.0,
-            active_fraction: 0.0,
+            active_fraction: 0.5,
             quiet_level: 0.7,
             k_step: BfgsSettings {
                 max_iterations: 60,
@@ -532,6 +533,8 @@ pub fn dk_iteration(
     for round in 0..=settings.grid_growth_rounds {
         let mut warm: Option<SweepResult> = None;
         let mut held_last: Option<Vec<(MuBounds, HeldScaling)>> = None;
+        let (mut partial, mut all_frequencies) = (false, false);
+        let mut previous: Option<(Vec<f64>, SweepResult)> = None;
         let (mut step, mut k_iters, mut k_status) = (0.0, 0, None);
         let mut round_best = f64::INFINITY;
         for it in 0..=settings.max_iterations {
@@ -560,21 +563,43 @@ pub fn dk_iteration(
             if best.as_ref().is_none_or(|b| peak < b.0) {
                 best = Some((peak, x.clone(), d.clone()));
             }
+            let mut d = d;
+            let mut peak = peak;
             if !improved {
-                if round == 0 && it == 1 {
-                    status = DkStatus::NoImprovement;
+                match (partial, previous.take()) {
+                    // a K step on the near-peak frequencies only raised the peak elsewhere:
+                    // back to where it started, and the step again on every frequency
+                    (true, Some((xp, dp))) => {
+                        x = xp;
+                        d = dp;
+                        peak = round_best;
+                        all_frequencies = true;
+                    }
+                    _ => {
+                        if round == 0 && it == 1 {
+                            status = DkStatus::NoImprovement;
+                        }
+                        break;
+                    }
                 }
-                break;
             }
             round_best = peak;
             if it == settings.max_iterations {
                 status = DkStatus::MaxIterations;
                 break;
             }
-            // K step with the scalings held, on the active frequencies
+            // K step with the scalings held, on the active frequencies (all of them once
+            // the near-peak ones alone have failed in this round)
+            let fraction = if all_frequencies {
+                0.0
+            } else {
+                settings.active_fraction
+            };
             let active: Vec<usize> = (0..grid.len())
-                .filter(|&k| d.bounds[k].upper >= settings.active_fraction * peak)
+                .filter(|&k| d.bounds[k].upper >= fraction * peak)
                 .collect();
+            partial = active.len() < grid.len();
+            previous = Some((x.clone(), d.clone()));
             let sub: Vec<f64> = active.iter().map(|&k| grid[k]).collect();
             let plant = model.plant_on(structure, &sub)?;
             // every design frequency holds the D step's D and the smallest multiple t·G
