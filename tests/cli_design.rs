@@ -172,7 +172,12 @@ fn design_of_mach8_certifies_the_flexible_design_and_evaluates_the_rigid_one() {
     }
     let md = std::fs::read_to_string(out.join("report.md")).unwrap();
     assert!(md.contains("## Designs"));
-    for svg in ["mu_designs.svg", "dk_history.svg"] {
+    for svg in [
+        "mu_designs.svg",
+        "dk_history.svg",
+        "poles_classical_flexible.svg",
+        "steps_classical_flexible.svg",
+    ] {
         roxmltree::Document::parse(&std::fs::read_to_string(out.join(svg)).unwrap()).unwrap();
     }
 }

@@ -15,8 +15,8 @@ use crate::report::analysis_report::{
     figures, mu_figure, report_json, report_markdown, terminal_summary as analysis_summary,
 };
 use crate::report::design_report::{
-    design_markdown, design_section, history_figure, mu_figure as designs_figure, terminal_summary,
-    StructureDesigns,
+    design_markdown, design_section, history_figure, mu_figure as designs_figure, pole_figure,
+    step_figure, terminal_summary, StructureDesigns,
 };
 use crate::report::OutputDir;
 use crate::synthesis::compare::{baseline_structure, design, evaluate_on_flexible, DesignSettings};
@@ -176,6 +176,7 @@ pub fn run(path: &Path, common: &CommonArgs, asked: &[String]) -> Result<(), Err
                 nominally_stable_on_flexible: nominal.stable,
                 nominal_flexible: Some(nominal),
                 certificate,
+                steps: None,
             })
         }
         None => None,
@@ -198,6 +199,17 @@ pub fn run(path: &Path, common: &CommonArgs, asked: &[String]) -> Result<(), Err
         &designs_figure(&results, baseline.as_ref()),
     )?;
     out.write_svg("dk_history.svg", &history_figure(&results))?;
+    for st in &results {
+        for d in [&st.flexible, &st.rigid] {
+            let tag = format!("{}_{}", st.name, d.model.as_str());
+            if let Some(p) = pole_figure(d) {
+                out.write_svg(&format!("poles_{tag}.svg"), &p)?;
+            }
+            if let Some(p) = step_figure(d) {
+                out.write_svg(&format!("steps_{tag}.svg"), &p)?;
+            }
+        }
+    }
     let md = report_markdown(&problem, &analysis) + &design_markdown(&results, baseline.as_ref());
     out.write_str("report.md", &md)?;
     let mut json = report_json(&problem, &analysis);

@@ -218,12 +218,138 @@ pub fn history_figure(structures: &[StructureDesigns]) -> LinePlot {
     p
 }
 
+/// Crosses at (re, im) of half-size (hx, hy), as one series broken by NaN between them.
+fn crosses(points: &[[f64; 2]], hx: f64, hy: f64) -> (Vec<f64>, Vec<f64>) {
+    let (mut x, mut y) = (Vec::new(), Vec::new());
+    for p in points {
+        for (dx, dy) in [(-hx, 0.0), (hx, 0.0)] {
+            x.push(p[0] + dx);
+            y.push(p[1] + dy);
+        }
+        x.push(f64::NAN);
+        y.push(f64::NAN);
+        for (dx, dy) in [(0.0, -hy), (0.0, hy)] {
+            x.push(p[0] + dx);
+            y.push(p[1] + dy);
+        }
+        x.push(f64::NAN);
+        y.push(f64::NAN);
+    }
+    (x, y)
+}
+
+/// Sampled exact plants drawn in the pole map (of the 1000 certified).
+pub const POLE_MAP_SAMPLES: usize = 200;
+
+/// The closed-loop pole map of one design: its nominal flexible loop and sampled exact
+/// plants inside the margin box.
+pub fn pole_figure(d: &Design) -> Option<LinePlot> {
+    let nominal = d.nominal_flexible.as_ref()?;
+    let mut p = LinePlot::new(
+        format!(
+            "closed-loop poles: {}, {} design, on the flexible plant",
+            d.structure,
+            d.model.as_str()
+        ),
+        "real part (1/s)",
+        "imaginary part (rad/s)",
+    );
+    let all: Vec<[f64; 2]> = nominal
+        .poles
+        .iter()
+        .chain(
+            d.certificate
+                .iter()
+                .flat_map(|c| c.sampled.poles.iter().take(POLE_MAP_SAMPLES).flatten()),
+        )
+        .copied()
+        .collect();
+    let span = |k: usize| {
+        let (lo, hi) = all
+            .iter()
+            .map(|q| q[k])
+            .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| {
+                (a.min(v), b.max(v))
+            });
+        (hi - lo).max(1e-3)
+    };
+    let (hx, hy) = (0.006 * span(0), 0.006 * span(1));
+    if let Some(c) = &d.certificate {
+        let pts: Vec<[f64; 2]> = c
+            .sampled
+            .poles
+            .iter()
+            .take(POLE_MAP_SAMPLES)
+            .flatten()
+            .copied()
+            .collect();
+        let (x, y) = crosses(&pts, hx, hy);
+        p.series.push(Series::new(
+            format!(
+                "{} sampled exact plants (box {:.3} of the ranges)",
+                c.sampled.poles.len().min(POLE_MAP_SAMPLES),
+                c.sampled.box_scale
+            ),
+            x,
+            y,
+        ));
+    }
+    let (x, y) = crosses(&nominal.poles, 2.5 * hx, 2.5 * hy);
+    p.series.push(Series::new("nominal flexible plant", x, y));
+    p.vertical_markers = vec![super::svg::Marker::new(0.0, "Re = 0")];
+    Some(p)
+}
+
+/// Step responses of the tracked outputs (unit step on each one's reference, scaled
+/// signals): nominal and sampled exact plants.
+pub fn step_figure(d: &Design) -> Option<LinePlot> {
+    let steps = d.steps.as_ref()?;
+    let mut p = LinePlot::new(
+        format!(
+            "tracked outputs' step responses: {}, {} design, flexible plant",
+            d.structure,
+            d.model.as_str()
+        ),
+        "time (s)",
+        "output / its scale (step r = 1 scale)",
+    );
+    for (name, y) in &steps.nominal.outputs {
+        p.series.push(Series::new(
+            format!("{name}, nominal"),
+            steps.nominal.t_s.clone(),
+            y.clone(),
+        ));
+    }
+    for (k, (_, s)) in steps.sampled.iter().enumerate() {
+        for (name, y) in &s.outputs {
+            let label = if k == 0 {
+                format!("{name}, {} sampled exact plants", steps.sampled.len())
+            } else {
+                String::new()
+            };
+            p.series.push(Series::new(label, s.t_s.clone(), y.clone()));
+        }
+    }
+    Some(p)
+}
+
 /// The design part of report.md.
 pub fn design_markdown(structures: &[StructureDesigns], baseline: Option<&Design>) -> String {
     let mut s = String::from("\n## Designs\n\n");
     s += "Every μ figure is on the FLEXIBLE uncertain plant (first-order Eq. (8) LFT, box-normalized: margin = fraction of the stated ranges guaranteed); the exact-plant columns test the parametric model itself.\n\n";
     s += &comparison_table(structures, baseline).to_markdown();
     s += "\n![μ of each design](mu_designs.svg)\n\n![D–K history](dk_history.svg)\n";
+    for st in structures {
+        for d in [&st.flexible, &st.rigid] {
+            let tag = format!("{}_{}", st.name, d.model.as_str());
+            if d.nominal_flexible.is_some() {
+                s += &format!("\n![closed-loop poles](poles_{tag}.svg)\n");
+            }
+            if d.steps.is_some() {
+                s += &format!("\n![step responses](steps_{tag}.svg)\n");
+            }
+        }
+    }
     for st in structures {
         for d in [&st.flexible, &st.rigid] {
             s += &format!(

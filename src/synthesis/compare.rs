@@ -7,6 +7,7 @@ use super::certify::{certify, Certificate, CertifySettings};
 use super::design_model::{DesignModel, ModelKind};
 use super::dk::{dk_iteration, DkIteration, DkSettings, DkStatus};
 use super::exact::{closed_loop_at, ExactLoop};
+use super::response::{step_responses, StepResponses};
 use super::stabilize::{stabilize, Stabilization, StabilizeSettings};
 use super::structure::{PhysicalController, TunableStructure};
 use super::SynthesisError;
@@ -54,6 +55,56 @@ pub struct Design {
     /// certification on the flexible uncertain plant (absent when the nominal flexible
     /// loop is unstable: μ then certifies nothing)
     pub certificate: Option<Certificate>,
+    /// step responses of the tracked outputs on the nominal flexible plant and on
+    /// sampled exact plants inside the margin box (absent without tracked outputs)
+    pub steps: Option<StepSet>,
+}
+
+/// Step responses, nominal and sampled.
+#[derive(Debug, Clone, Serialize)]
+pub struct StepSet {
+    pub nominal: StepResponses,
+    /// (δ, responses) for each sampled exact plant
+    pub sampled: Vec<(Vec<f64>, StepResponses)>,
+}
+
+/// Sampled exact plants shown in the step-response figure.
+pub const STEP_SAMPLES: usize = 20;
+
+/// Nominal and sampled step responses of the flexible plant with the structure at x,
+/// 0–20 s; the samples are uniform in the box scaled by `box_scale`.
+pub fn step_set(
+    problem: &Problem,
+    structure: &TunableStructure,
+    x: &[f64],
+    box_scale: f64,
+    seed: u64,
+) -> Result<Option<StepSet>, SynthesisError> {
+    use rand::{Rng, SeedableRng};
+    if structure.tracked.is_empty() {
+        return Ok(None);
+    }
+    let scaling = SignalScaling::scaled(problem);
+    let (t_end, points) = (20.0, 401);
+    let Some(nominal) = step_responses(&problem.nominal_scaled()?, structure, x, t_end, points)?
+    else {
+        return Ok(None);
+    };
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+    let mut sampled = Vec::new();
+    for _ in 0..STEP_SAMPLES {
+        let delta: Vec<f64> = problem
+            .plant
+            .parameters()
+            .iter()
+            .map(|p| box_scale * p.range * (2.0 * rng.gen::<f64>() - 1.0))
+            .collect();
+        let g = scaling.apply(&problem.plant.at(&delta)?)?;
+        if let Some(s) = step_responses(&g, structure, x, t_end, points)? {
+            sampled.push((delta, s));
+        }
+    }
+    Ok(Some(StepSet { nominal, sampled }))
 }
 
 fn gains(s: &TunableStructure, x: &[f64]) -> Gains {
@@ -120,6 +171,7 @@ pub fn design(
         nominally_stable_on_flexible: false,
         nominal_flexible: None,
         certificate: None,
+        steps: None,
     };
     if !st.stable {
         return Ok(out);
@@ -148,7 +200,21 @@ pub fn design(
     let (nominal, cert) = evaluate_on_flexible(problem, &structure, &r.x, &settings.certify)?;
     out.nominally_stable_on_flexible = nominal.stable;
     out.nominal_flexible = Some(nominal);
+    let box_scale = cert
+        .as_ref()
+        .and_then(|c| c.stability_margin)
+        .unwrap_or(1.0)
+        .min(1.0);
     out.certificate = cert;
+    if out.nominally_stable_on_flexible {
+        out.steps = step_set(
+            problem,
+            &structure,
+            &r.x,
+            box_scale,
+            settings.certify.exact.seed,
+        )?;
+    }
     Ok(out)
 }
 

@@ -27,6 +27,7 @@ pub mod elements;
 pub mod exact;
 pub mod nonsmooth;
 pub mod poles;
+pub mod response;
 pub mod stabilize;
 pub mod structure;
 pub mod tuning;
