@@ -15,7 +15,7 @@
 //! of the first-order LFT showing; it is reported, not hidden.
 
 use super::design_model::DesignModel;
-use super::dk::mu_sweep;
+use super::dk::{mu_sweep, scale_columns};
 use super::exact::{
     closed_loop_at, destabilizing_scale, sample_exact, DestabilizingScale, ExactLoop,
     ExactSettings, SampledPlants,
@@ -27,7 +27,6 @@ use crate::model::log_grid;
 use crate::mu::{refine_peak, MuSettings};
 use crate::problem::Problem;
 use crate::uncertainty::SignalScaling;
-use faer::Mat;
 use serde::Serialize;
 
 /// Settings of [`certify`].
@@ -100,10 +99,7 @@ pub fn certify(
     let columns = model.column_ranges();
     let plant_at = |w: f64| -> Result<CMat, SynthesisError> {
         let gp = model.plant_on(structure, &[w])?;
-        let n = gp.closed_loop(structure, x)?.remove(0);
-        Ok(Mat::from_fn(n.nrows(), n.ncols(), |a, b| {
-            n[(a, b)] * columns[b]
-        }))
+        Ok(scale_columns(&gp.closed_loop(structure, x)?[0], &columns))
     };
     let (nr, nc) = model.structure.q_shape();
     refine_peak(
@@ -136,23 +132,15 @@ pub fn certify(
     let mut delta = vec![0.0; params.len()];
     let mut direction = None;
     if let Some(p) = &peak.perturbation {
+        let mut d = vec![0.0; params.len()];
         let mut row = 0;
         for c in &model.channels {
-            delta[c.parameter] = c.range * p[(row, row)].re;
+            if let Some(i) = c.parameter {
+                d[i] = p[(row, row)].re;
+                delta[i] = c.range * d[i];
+            }
             row += c.size;
         }
-        let d: Vec<f64> = model
-            .channels
-            .iter()
-            .scan(0, |row, c| {
-                let v = p[(*row, *row)].re;
-                *row += c.size;
-                Some((c.parameter, v))
-            })
-            .fold(vec![0.0; params.len()], |mut acc, (i, v)| {
-                acc[i] = v;
-                acc
-            });
         direction = Some(d);
     }
     let worst_exact = match peak.perturbation {

@@ -297,6 +297,19 @@ impl GeneralizedPlant {
     pub fn len(&self) -> usize {
         self.omega_rad_s.len()
     }
+
+    /// The plant at the grid points `indices` only.
+    pub fn select(&self, indices: &[usize]) -> Self {
+        let pick = |v: &[CMat]| indices.iter().map(|&k| v[k].clone()).collect();
+        Self {
+            omega_rad_s: indices.iter().map(|&k| self.omega_rad_s[k]).collect(),
+            P_zw: pick(&self.P_zw),
+            P_zu: pick(&self.P_zu),
+            P_vw: pick(&self.P_vw),
+            P_vu: pick(&self.P_vu),
+            ..*self
+        }
+    }
     pub fn is_empty(&self) -> bool {
         self.omega_rad_s.is_empty()
     }

@@ -45,8 +45,9 @@ impl ModelKind {
 /// One repeated real block of the μ structure: its parameter and size.
 #[derive(Debug, Clone, Serialize)]
 pub struct ParameterChannel {
-    /// index into the problem's parameters
-    pub parameter: usize,
+    /// index into the problem's parameters (None for the rigid model's control powers,
+    /// which stand for the plant's inputs rather than for a parameter of the file)
+    pub parameter: Option<usize>,
     pub name: String,
     pub size: usize,
     pub range: f64,
@@ -73,7 +74,7 @@ impl DesignModel {
             .iter()
             .filter(|b| b.size > 0)
             .map(|b| ParameterChannel {
-                parameter: b.parameter,
+                parameter: Some(b.parameter),
                 name: b.name.clone(),
                 size: b.size,
                 range: problem.plant.parameters()[b.parameter].range,
@@ -95,7 +96,7 @@ impl DesignModel {
         let rigid = problem.nominal_scaled()?.residualize(&names)?;
         let channels = (0..rigid.n_inputs())
             .map(|i| ParameterChannel {
-                parameter: usize::MAX,
+                parameter: None,
                 name: format!("{}_power", problem.inputs[i].name),
                 size: 1,
                 range: control_power_range,

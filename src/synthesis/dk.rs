@@ -31,10 +31,10 @@
 use std::time::Instant;
 
 use super::design_model::DesignModel;
-use super::nonsmooth::{minimize, BfgsSettings, BfgsStatus, Evaluation};
+use super::nonsmooth::{BfgsSettings, BfgsStatus};
 use super::stabilize::abscissa_at;
 use super::structure::TunableStructure;
-use super::tuning::BoxMap;
+use super::tuning::{minimize_in_box, BoxMap};
 use super::{GeneralizedPlant, SynthesisError};
 use crate::linalg::{c64, CMat};
 use crate::model::log_grid;
@@ -62,10 +62,6 @@ pub struct DkSettings {
     pub improvement_tolerance: f64,
     /// the K step keeps the nominal abscissa below −this (rad/s; default 1e-3)
     pub nominal_margin_rad_s: f64,
-    /// the K step holds G·this instead of the D step's G (default 1). On Mach 8's
-    /// `classical`, 0.9 ended at a peak of 1.24 against 1.03 with 1 (one run each,
-    /// 2026-12-21): kept as a setting, not as the default
-    pub g_relaxation: f64,
     /// see [`quiet_scaling`]: frequencies whose held bound may stay up to this fraction of
     /// the peak get a shrunk G (default 0.7)
     pub quiet_level: f64,
@@ -100,7 +96,6 @@ impl Default for DkSettings {
             max_iterations: 10,
             improvement_tolerance: 1e-3,
             nominal_margin_rad_s: 1e-3,
-            g_relaxation: 1.0,
             active_fraction: 0.5,
             quiet_level: 0.7,
             k_step: BfgsSettings {
@@ -250,9 +245,7 @@ impl HeldObjective<'_> {
     fn q(&self, k: usize, x: &[f64]) -> Result<(CMat, super::ClosedLoopPoint), SynthesisError> {
         let K = self.structure.response(x, self.plant.omega_rad_s[k])?;
         let pt = self.plant.point(k, &K)?;
-        let c = &self.columns;
-        let Q = Mat::from_fn(pt.N.nrows(), pt.N.ncols(), |a, b| pt.N[(a, b)] * c[b]);
-        Ok((Q, pt))
+        Ok((scale_columns(&pt.N, &self.columns), pt))
     }
 
     /// h_k at every grid frequency (+∞ where the loop is singular).
@@ -317,6 +310,11 @@ impl HeldObjective<'_> {
     }
 }
 
+/// Q = N·diag(columns): the closed loop with its columns scaled by the parameter ranges.
+pub fn scale_columns(n: &CMat, columns: &[f64]) -> CMat {
+    Mat::from_fn(n.nrows(), n.ncols(), |a, b| n[(a, b)] * columns[b])
+}
+
 fn q_on_grid(
     plant: &GeneralizedPlant,
     structure: &TunableStructure,
@@ -324,9 +322,7 @@ fn q_on_grid(
     columns: &[f64],
 ) -> Result<Vec<CMat>, SynthesisError> {
     let n = plant.closed_loop(structure, x)?;
-    Ok(n.into_iter()
-        .map(|q| Mat::from_fn(q.nrows(), q.ncols(), |a, b| q[(a, b)] * columns[b]))
-        .collect())
+    Ok(n.iter().map(|q| scale_columns(q, columns)).collect())
 }
 
 /// μ upper bounds of the model's Q(jω, x) on a grid (D–G bound; lower bound per `mu`).
@@ -340,13 +336,23 @@ pub fn mu_sweep(
 ) -> Result<SweepResult, SynthesisError> {
     let plant = model.plant_on(structure, grid)?;
     let q = q_on_grid(&plant, structure, x, &model.column_ranges())?;
+    sweep_q(grid, &q, &model.structure, mu, warm)
+}
+
+/// μ bounds of given Q on a grid, in four warm-start chains: enough for two cores, and
+/// fixed, so that the result does not depend on the number of threads.
+fn sweep_q(
+    grid: &[f64],
+    q: &[CMat],
+    s: &BlockStructure,
+    mu: &MuSettings,
+    warm: Option<&SweepResult>,
+) -> Result<SweepResult, SynthesisError> {
     let settings = MuSettings {
-        // four warm-start chains: enough for two cores, and fixed, so that the result
-        // does not depend on the number of threads
         sweep_chunk: grid.len().div_ceil(4),
         ..*mu
     };
-    Ok(sweep(grid, &q, &model.structure, &settings, warm)?)
+    Ok(sweep(grid, q, s, &settings, warm)?)
 }
 
 /// Replaces the D step's bound at every frequency where the K step's held scalings
@@ -354,18 +360,12 @@ pub fn mu_sweep(
 fn keep_held(
     d: &mut SweepResult,
     held: &[(MuBounds, HeldScaling)],
-    x: &[f64],
-    model: &DesignModel,
-    structure: &TunableStructure,
-    columns: &[f64],
-    grid: &[f64],
+    q: &[CMat],
+    s: &BlockStructure,
 ) -> Result<(), SynthesisError> {
-    if held.len() != grid.len() {
+    if held.len() != q.len() {
         return Ok(());
     }
-    let plant = model.plant_on(structure, grid)?;
-    let q = q_on_grid(&plant, structure, x, columns)?;
-    let s = &model.structure;
     for (k, (b0, h)) in held.iter().enumerate() {
         let beta = h.bound(&q[k])?.0.max(0.0).sqrt();
         if beta < d.bounds[k].upper {
@@ -396,7 +396,7 @@ fn keep_held(
         .unwrap_or(0);
     d.peak = crate::mu::PeakInfo {
         grid_index: k,
-        omega_rad_s: grid[k],
+        omega_rad_s: d.omega_rad_s[k],
         bounds: d.bounds[k].clone(),
         refined: false,
     };
@@ -409,10 +409,6 @@ fn real_block_index(s: &BlockStructure, i: usize) -> usize {
         .filter(|&j| s.blocks()[j].is_real())
         .nth(i)
         .expect("a real block")
-}
-
-fn k_index(active: &[usize], k: usize) -> usize {
-    active.iter().position(|&a| a == k).expect("k is active")
 }
 
 /// The held scaling of one frequency with G shrunk as far as the bound allows: the
@@ -437,7 +433,7 @@ fn quiet_scaling(
         Ok(pt) => pt.N,
         Err(_) => return Ok(full),
     };
-    let Q = Mat::from_fn(n.nrows(), n.ncols(), |a, c| n[(a, c)] * columns[c]);
+    let Q = scale_columns(&n, columns);
     let h1 = full.bound(&Q)?.0;
     let target = h1.max(level);
     let with = |t: f64| HeldScaling {
@@ -458,39 +454,6 @@ fn quiet_scaling(
         }
     }
     Ok(with(hi))
-}
-
-/// One K step: BFGS on the held objective over the free coordinates, from x. Returns
-/// the new x, the iterations, the status and the value reached.
-fn k_step(
-    objective: &HeldObjective<'_>,
-    coords: &[&super::elements::Coordinate],
-    x: &[f64],
-    bfgs: &BfgsSettings,
-) -> Result<(Vec<f64>, usize, BfgsStatus, f64), SynthesisError> {
-    let map = BoxMap::new(coords, x);
-    let mut failure = None;
-    let f = |z: &[f64]| {
-        let (xz, slopes) = map.to_x(z);
-        match objective.evaluate(&xz) {
-            Ok((v, g, _)) => Evaluation {
-                value: v,
-                gradient: map.chain(&g, &slopes),
-            },
-            Err(e) => {
-                failure = Some(e);
-                Evaluation {
-                    value: f64::INFINITY,
-                    gradient: vec![0.0; map.len()],
-                }
-            }
-        }
-    };
-    let r = minimize(f, &map.to_z(x), bfgs)?;
-    if let Some(e) = failure {
-        return Err(e);
-    }
-    Ok((map.to_x(&r.x).0, r.iterations, r.status, r.value))
 }
 
 fn distance(a: &[f64], b: &[f64]) -> f64 {
@@ -531,6 +494,7 @@ pub fn dk_iteration(
     let mut status = DkStatus::Converged;
     let mut k_total = 0;
     for round in 0..=settings.grid_growth_rounds {
+        let plant = model.plant_on(structure, &grid)?;
         let mut warm: Option<SweepResult> = None;
         let mut held_last: Option<Vec<(MuBounds, HeldScaling)>> = None;
         let (mut partial, mut all_frequencies) = (false, false);
@@ -541,11 +505,12 @@ pub fn dk_iteration(
             // D step; where its search ends above what the K step's held scalings prove
             // at the new K, those scalings stand (both are certificates: the iteration's
             // figure never rises because a search stalled)
-            let mut d = mu_sweep(model, structure, &x, &grid, &settings.mu, warm.as_ref())?;
+            let q = q_on_grid(&plant, structure, &x, &columns)?;
+            let mut d = sweep_q(&grid, &q, &model.structure, &settings.mu, warm.as_ref())?;
             if let Some(h) = &held_last {
-                keep_held(&mut d, h, &x, model, structure, &columns, &grid)?;
+                keep_held(&mut d, h, &q, &model.structure)?;
             }
-            let peak = d.peak.bounds.upper;
+            let mut peak = d.peak.bounds.upper;
             let entry = DkIteration {
                 k: k_total,
                 mu_peak: peak,
@@ -563,8 +528,6 @@ pub fn dk_iteration(
             if best.as_ref().is_none_or(|b| peak < b.0) {
                 best = Some((peak, x.clone(), d.clone()));
             }
-            let mut d = d;
-            let mut peak = peak;
             if !improved {
                 match (partial, previous.take()) {
                     // a K step on the near-peak frequencies only raised the peak elsewhere:
@@ -600,8 +563,7 @@ pub fn dk_iteration(
                 .collect();
             partial = active.len() < grid.len();
             previous = Some((x.clone(), d.clone()));
-            let sub: Vec<f64> = active.iter().map(|&k| grid[k]).collect();
-            let plant = model.plant_on(structure, &sub)?;
+            let kplant = plant.select(&active);
             // every design frequency holds the D step's D and the smallest multiple t·G
             // (t ∈ [0, 1]) whose bound at the current K stays below
             // max(its own D-step bound, (settings.quiet_level·peak)²): where real μ is
@@ -610,10 +572,11 @@ pub fn dk_iteration(
             // a smaller G gives a valid bound there that is less steep. Near the peak t = 1.
             let held: Vec<HeldScaling> = active
                 .iter()
-                .map(|&k| {
+                .enumerate()
+                .map(|(i, &k)| {
                     quiet_scaling(
-                        &plant,
-                        k_index(&active, k),
+                        &kplant,
+                        i,
                         structure,
                         &x,
                         &columns,
@@ -626,12 +589,15 @@ pub fn dk_iteration(
             let objective = HeldObjective {
                 model,
                 structure,
-                plant: &plant,
+                plant: &kplant,
                 held: &held,
                 columns: columns.clone(),
                 nominal_margin_rad_s: settings.nominal_margin_rad_s,
             };
-            let r = k_step(&objective, &coords, &x, &settings.k_step)?;
+            let map = BoxMap::new(&coords, &x);
+            let (xn, r) = minimize_in_box(&map, &x, &settings.k_step, |x| {
+                objective.evaluate(x).map(|(v, g, _)| (v, g))
+            })?;
             held_last = Some(
                 active
                     .iter()
@@ -639,9 +605,8 @@ pub fn dk_iteration(
                     .zip(held.iter().cloned())
                     .collect::<Vec<_>>(),
             );
-            k_iters = r.1;
-            k_status = Some(r.2);
-            let xn = r.0;
+            k_iters = r.iterations;
+            k_status = Some(r.status);
             step = distance(&xn, &x);
             x = xn;
             warm = Some(d);

@@ -9,10 +9,10 @@
 //! eigenvalues coalesce and undefined (+∞ here) where the loop is ill posed.
 
 use super::elements::Coordinate;
-use super::nonsmooth::{minimize, BfgsSettings, BfgsStatus, Evaluation};
+use super::nonsmooth::{BfgsSettings, BfgsStatus};
 use super::poles::{abscissa, closed_loop_matrix, ActiveEigenvalue};
 use super::structure::TunableStructure;
-use super::tuning::BoxMap;
+use super::tuning::{minimize_in_box, BoxMap};
 use super::SynthesisError;
 use crate::model::StateSpace;
 use rand::{Rng, SeedableRng};
@@ -160,41 +160,22 @@ pub fn stabilize(
         let map = BoxMap::new(&coords, &xs);
         let free: Vec<usize> = map.free_coordinates().collect();
         let (a0, _, _) = abscissa_at(plant, structure, &xs, &free)?;
-        let mut failure = None;
-        let objective = |z: &[f64]| {
-            let (x, slopes) = map.to_x(z);
-            match abscissa_at(plant, structure, &x, &free) {
-                Ok((v, g, _)) => {
-                    let mut full = vec![0.0; coords.len()];
-                    for (k, &i) in free.iter().enumerate() {
-                        full[i] = g[k];
-                    }
-                    Evaluation {
-                        value: v,
-                        gradient: map.chain(&full, &slopes),
-                    }
-                }
-                Err(e) => {
-                    failure = Some(e);
-                    Evaluation {
-                        value: f64::INFINITY,
-                        gradient: vec![0.0; free.len()],
-                    }
-                }
-            }
-        };
         let (x, value, outcome) = if !a0.is_finite() {
             // an ill-posed start: nothing to descend from
             (xs.clone(), a0, None)
         } else if a0 <= bfgs.target.unwrap_or(f64::NEG_INFINITY) || map.is_empty() {
             (xs.clone(), a0, None)
         } else {
-            let r = minimize(objective, &map.to_z(&xs), &bfgs)?;
-            (map.to_x(&r.x).0, r.value, Some(r))
+            let (x, r) = minimize_in_box(&map, &xs, &bfgs, |x| {
+                let (v, g, _) = abscissa_at(plant, structure, x, &free)?;
+                let mut full = vec![0.0; coords.len()];
+                for (k, &i) in free.iter().enumerate() {
+                    full[i] = g[k];
+                }
+                Ok((v, full))
+            })?;
+            (x, r.value, Some(r))
         };
-        if let Some(e) = failure {
-            return Err(e);
-        }
         starts.push(StartOutcome {
             start,
             initial_abscissa: a0,

@@ -10,6 +10,8 @@
 //! smooth squashing map it has no flat spot where a start on a bound would stall.
 
 use super::elements::Coordinate;
+use super::nonsmooth::{minimize, BfgsSettings, Evaluation, Minimum};
+use super::SynthesisError;
 
 /// The reflection map of a structure's coordinates.
 #[derive(Debug, Clone)]
@@ -107,4 +109,38 @@ impl BoxMap {
     pub fn free_coordinates(&self) -> impl Iterator<Item = usize> + '_ {
         self.free.iter().map(|f| f.0)
     }
+}
+
+/// Minimizes f(x) over the box from x0 (the start of `map`): BFGS on z with
+/// x = x(z). `f` returns the value and ∂f/∂x over ALL coordinates (+∞ outside its
+/// domain); its first error ends the search and is returned. Returns x at the minimum
+/// found and the optimizer's record (in z).
+pub fn minimize_in_box(
+    map: &BoxMap,
+    x0: &[f64],
+    bfgs: &BfgsSettings,
+    f: impl Fn(&[f64]) -> Result<(f64, Vec<f64>), SynthesisError>,
+) -> Result<(Vec<f64>, Minimum), SynthesisError> {
+    let mut failure = None;
+    let objective = |z: &[f64]| {
+        let (x, slopes) = map.to_x(z);
+        match f(&x) {
+            Ok((value, g)) => Evaluation {
+                value,
+                gradient: map.chain(&g, &slopes),
+            },
+            Err(e) => {
+                failure.get_or_insert(e);
+                Evaluation {
+                    value: f64::INFINITY,
+                    gradient: vec![0.0; map.len()],
+                }
+            }
+        }
+    };
+    let r = minimize(objective, &map.to_z(x0), bfgs)?;
+    if let Some(e) = failure {
+        return Err(e);
+    }
+    Ok((map.to_x(&r.x).0, r))
 }
