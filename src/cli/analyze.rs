@@ -7,7 +7,9 @@ use crate::error::Error;
 use crate::problem::Problem;
 use crate::report::analysis_report::{terminal_summary, write_analysis};
 use crate::report::OutputDir;
-use crate::uncertainty::{additive_sample_count, analyze, AdditiveSettings, AnalysisSettings};
+use crate::uncertainty::{
+    additive_sample_count, analyze, AdditiveSettings, Analysis, AnalysisSettings,
+};
 use indicatif::{ProgressBar, ProgressStyle};
 use std::path::{Path, PathBuf};
 
@@ -50,12 +52,22 @@ pub fn progress_bar(len: u64, quiet: bool, what: &str) -> ProgressBar {
     bar
 }
 
-pub fn run(path: &Path, common: &CommonArgs, refine: bool) -> Result<(), Error> {
-    set_threads(common.threads)?;
+/// Loads a problem file, printing its warnings.
+pub fn load(path: &Path) -> Result<Problem, Error> {
     let problem = Problem::load(path)?;
     for w in &problem.warnings {
         eprintln!("warning: {w}");
     }
+    Ok(problem)
+}
+
+/// The analysis with a progress bar on the sampling, printing its warnings; `analyze`
+/// and `design` both run it.
+pub fn run_analysis(
+    problem: &Problem,
+    common: &CommonArgs,
+    refine: bool,
+) -> Result<Analysis, Error> {
     let settings = AnalysisSettings {
         seed: common.seed.unwrap_or(problem.seed),
         unscaled: common.unscaled,
@@ -69,11 +81,18 @@ pub fn run(path: &Path, common: &CommonArgs, refine: bool) -> Result<(), Error> 
         },
     );
     let bar = progress_bar(n, common.quiet, "sampling");
-    let analysis = analyze(&problem, &settings, &|k| bar.inc(k))?;
+    let analysis = analyze(problem, &settings, &|k| bar.inc(k))?;
     bar.finish_and_clear();
     for w in &analysis.warnings {
         eprintln!("warning: {w}");
     }
+    Ok(analysis)
+}
+
+pub fn run(path: &Path, common: &CommonArgs, refine: bool) -> Result<(), Error> {
+    set_threads(common.threads)?;
+    let problem = load(path)?;
+    let analysis = run_analysis(&problem, common, refine)?;
     let mut out = OutputDir::create(output_dir(path, common.out.as_deref()))?;
     write_analysis(&mut out, &problem, &analysis)?;
     print!("{}", terminal_summary(&analysis));

@@ -6,33 +6,27 @@
 //! stabilize, or sampled exact plants inside the certified box that are unstable), with
 //! everything found written.
 
-use super::analyze::{output_dir, progress_bar, set_threads};
+use super::analyze::{load, output_dir, progress_bar, run_analysis, set_threads};
 use super::args::CommonArgs;
 use crate::error::Error;
-use crate::problem::Problem;
-use crate::report::additive_csv::additive_table;
 use crate::report::analysis_report::{
-    figures, mu_figure, report_json, report_markdown, terminal_summary as analysis_summary,
+    report_json, report_markdown, terminal_summary as analysis_summary, write_analysis_figures,
 };
 use crate::report::design_report::{
     design_markdown, design_section, history_figure, mu_figure as designs_figure, pole_figure,
     step_figure, terminal_summary, StructureDesigns,
 };
 use crate::report::OutputDir;
-use crate::synthesis::compare::{baseline_structure, design, evaluate_on_flexible, DesignSettings};
+use crate::synthesis::compare::{baseline, design, DesignSettings};
 use crate::synthesis::design_model::ModelKind;
-use crate::synthesis::{SynthesisError, TunableStructure};
-use crate::uncertainty::{additive_sample_count, analyze, AdditiveSettings, AnalysisSettings};
+use crate::synthesis::SynthesisError;
 use std::path::Path;
 use std::time::Instant;
 
 pub fn run(path: &Path, common: &CommonArgs, asked: &[String]) -> Result<(), Error> {
     set_threads(common.threads)?;
     let start = Instant::now();
-    let problem = Problem::load(path)?;
-    for w in &problem.warnings {
-        eprintln!("warning: {w}");
-    }
+    let problem = load(path)?;
     let spec = problem.design.as_ref().ok_or(SynthesisError::NoDesign)?;
     let names: Vec<String> = if asked.is_empty() {
         vec![spec.default_structure().name.clone()]
@@ -61,21 +55,7 @@ pub fn run(path: &Path, common: &CommonArgs, asked: &[String]) -> Result<(), Err
         );
     }
     let seed = common.seed.unwrap_or(problem.seed);
-    let settings = AnalysisSettings {
-        seed,
-        unscaled: common.unscaled,
-        refine: false,
-    };
-    let n = additive_sample_count(
-        &problem.plant,
-        &AdditiveSettings {
-            samples: problem.analysis.samples,
-            ..Default::default()
-        },
-    );
-    let bar = progress_bar(n, common.quiet, "analysis");
-    let analysis = analyze(&problem, &settings, &|k| bar.inc(k))?;
-    bar.finish_and_clear();
+    let analysis = run_analysis(&problem, common, false)?;
 
     let a = &problem.analysis;
     let mut ds = DesignSettings::default();
@@ -100,14 +80,14 @@ pub fn run(path: &Path, common: &CommonArgs, asked: &[String]) -> Result<(), Err
         let rigid = design(&problem, s, ModelKind::Rigid, &ds, &note)?;
         bar.inc(1);
         for d in [&flexible, &rigid] {
-            if !d.stabilization.stable {
+            if let Some(st) = d.stabilization.as_ref().filter(|st| !st.stable) {
                 failures.push(format!(
                     "structure `{}` cannot stabilize the {} model: best nominal spectral abscissa {:.4} rad/s after {} starts (needed < −{})",
                     s.name,
                     d.model.as_str(),
-                    d.stabilization.abscissa,
-                    d.stabilization.starts.len(),
-                    d.stabilization.margin_rad_s
+                    st.abscissa,
+                    st.starts.len(),
+                    st.margin_rad_s
                 ));
             }
         }
@@ -140,60 +120,16 @@ pub fn run(path: &Path, common: &CommonArgs, asked: &[String]) -> Result<(), Err
     let baseline = match &problem.controller {
         Some(c) => {
             note("[controller]: certifying");
-            let spec = baseline_structure(&problem, c);
-            let st = TunableStructure::from_spec(&spec, &problem.inputs, &problem.outputs)?;
-            let x = st.initial();
-            let (nominal, certificate) = evaluate_on_flexible(&problem, &st, &x, &ds.certify)?;
+            let b = baseline(&problem, c, &ds.certify)?;
             bar.inc(1);
-            let stab = crate::synthesis::stabilize::Stabilization {
-                x: x.clone(),
-                abscissa: crate::synthesis::stabilize::abscissa_at(
-                    &problem.nominal_scaled()?,
-                    &st,
-                    &x,
-                    &[],
-                )?
-                .0,
-                stable: nominal.stable,
-                margin_rad_s: 0.0,
-                start: 0,
-                starts: Vec::new(),
-                active: Vec::new(),
-            };
-            Some(crate::synthesis::compare::Design {
-                model: ModelKind::Flexible,
-                structure: "[controller]".into(),
-                gains: crate::synthesis::compare::Gains {
-                    K1: crate::linalg::to_rows(c.K1.as_ref()),
-                    K2: crate::linalg::to_rows(c.K2.as_ref()),
-                },
-                parameters: Vec::new(),
-                controller: st.physical(&x)?,
-                stabilization: stab,
-                iterations: Vec::new(),
-                dk_status: None,
-                design_peak: None,
-                nominally_stable_on_flexible: nominal.stable,
-                nominal_flexible: Some(nominal),
-                certificate,
-                steps: None,
-            })
+            Some(b)
         }
         None => None,
     };
     bar.finish_and_clear();
 
     let mut out = OutputDir::create(output_dir(path, common.out.as_deref()))?;
-    out.write_csv(
-        "additive.csv",
-        &additive_table(&analysis.additive, &analysis.rigid)?,
-    )?;
-    for (name, plot) in figures(&analysis) {
-        out.write_svg(name, &plot)?;
-    }
-    if let Some(p) = mu_figure(&analysis) {
-        out.write_svg("mu_q22.svg", &p)?;
-    }
+    write_analysis_figures(&mut out, &analysis)?;
     out.write_svg(
         "mu_designs.svg",
         &designs_figure(&results, baseline.as_ref()),

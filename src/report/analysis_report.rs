@@ -443,12 +443,9 @@ pub fn report_markdown(problem: &Problem, a: &Analysis) -> String {
     s
 }
 
-/// Writes every file of the analysis into `out`.
-pub fn write_analysis(
-    out: &mut OutputDir,
-    problem: &Problem,
-    a: &Analysis,
-) -> Result<(), ReportError> {
+/// Writes the analysis's CSV and figures into `out` (everything but report.md and
+/// report.json, which `design` extends).
+pub fn write_analysis_figures(out: &mut OutputDir, a: &Analysis) -> Result<(), ReportError> {
     out.write_csv("additive.csv", &additive_table(&a.additive, &a.rigid)?)?;
     for (name, plot) in figures(a) {
         out.write_svg(name, &plot)?;
@@ -456,6 +453,16 @@ pub fn write_analysis(
     if let Some(p) = mu_figure(a) {
         out.write_svg("mu_q22.svg", &p)?;
     }
+    Ok(())
+}
+
+/// Writes every file of the analysis into `out`.
+pub fn write_analysis(
+    out: &mut OutputDir,
+    problem: &Problem,
+    a: &Analysis,
+) -> Result<(), ReportError> {
+    write_analysis_figures(out, a)?;
     out.write_str("report.md", &report_markdown(problem, a))?;
     out.write_json("report.json", &report_json(problem, a))?;
     Ok(())

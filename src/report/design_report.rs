@@ -43,13 +43,13 @@ pub fn design_json(d: &Design) -> Value {
         })).collect::<Vec<_>>(),
         "dk_status": d.dk_status,
         "design_model_peak": d.design_peak.map(finite),
-        "stabilization": {
-            "stable": d.stabilization.stable,
-            "abscissa": finite(d.stabilization.abscissa),
-            "margin_rad_s": d.stabilization.margin_rad_s,
-            "start": d.stabilization.start,
-            "starts": d.stabilization.starts.len(),
-        },
+        "stabilization": d.stabilization.as_ref().map(|s| json!({
+            "stable": s.stable,
+            "abscissa": finite(s.abscissa),
+            "margin_rad_s": s.margin_rad_s,
+            "start": s.start,
+            "starts": s.starts.len(),
+        })),
         "nominally_stable_on_flexible": d.nominally_stable_on_flexible,
         "closed_loop_poles": d.nominal_flexible.as_ref().map(|l| l.poles.iter().map(|p| json!({"re": p[0], "im": p[1]})).collect::<Vec<_>>()),
         "mu_peak_upper": c.map(|c| finite(c.mu_peak_upper)),
@@ -357,10 +357,10 @@ pub fn design_markdown(structures: &[StructureDesigns], baseline: Option<&Design
                 st.name,
                 d.model.as_str()
             );
-            if !d.stabilization.stable {
+            if let Some(st) = d.stabilization.as_ref().filter(|st| !st.stable) {
                 s += &format!(
                     "Stabilization FAILED: best nominal abscissa {:.4} rad/s (needed < −{}).\n",
-                    d.stabilization.abscissa, d.stabilization.margin_rad_s
+                    st.abscissa, st.margin_rad_s
                 );
                 continue;
             }

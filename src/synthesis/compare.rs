@@ -43,7 +43,8 @@ pub struct Design {
     /// every tuned parameter in physical units
     pub parameters: Vec<(String, f64)>,
     pub controller: PhysicalController,
-    pub stabilization: Stabilization,
+    /// the nominal stabilization on the design model (absent for the file's `[controller]`)
+    pub stabilization: Option<Stabilization>,
     pub iterations: Vec<DkIteration>,
     pub dk_status: Option<DkStatus>,
     /// the design model's own peak on its design grid (the rigid design: on the rigid model)
@@ -164,7 +165,7 @@ pub fn design(
         gains: gains(&structure, &st.x),
         parameters: structure.physical_parameters(&st.x),
         controller: structure.physical(&st.x)?,
-        stabilization: st.clone(),
+        stabilization: Some(st.clone()),
         iterations: Vec::new(),
         dk_status: None,
         design_peak: None,
@@ -234,6 +235,37 @@ pub fn evaluate_on_flexible(
     let flexible = DesignModel::flexible(problem)?;
     let cert = certify(problem, &flexible, structure, x, settings)?;
     Ok((nominal, Some(cert)))
+}
+
+/// The file's `[controller]` certified on the flexible plant like a design, for the
+/// comparison.
+pub fn baseline(
+    problem: &Problem,
+    c: &Controller,
+    settings: &CertifySettings,
+) -> Result<Design, SynthesisError> {
+    let spec = baseline_structure(problem, c);
+    let st = TunableStructure::from_spec(&spec, &problem.inputs, &problem.outputs)?;
+    let x = st.initial();
+    let (nominal, certificate) = evaluate_on_flexible(problem, &st, &x, settings)?;
+    Ok(Design {
+        model: ModelKind::Flexible,
+        structure: "[controller]".into(),
+        gains: Gains {
+            K1: crate::linalg::to_rows(c.K1.as_ref()),
+            K2: crate::linalg::to_rows(c.K2.as_ref()),
+        },
+        parameters: Vec::new(),
+        controller: st.physical(&x)?,
+        stabilization: None,
+        iterations: Vec::new(),
+        dk_status: None,
+        design_peak: None,
+        nominally_stable_on_flexible: nominal.stable,
+        nominal_flexible: Some(nominal),
+        certificate,
+        steps: None,
+    })
 }
 
 /// The file's `[controller]` as a fixed structure (u = −(K1 + K2) y), for the comparison.
