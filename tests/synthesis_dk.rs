@@ -272,3 +272,68 @@ fn dk_reaches_the_closed_form_best_margin_of_a_scalar_loop() {
     assert!(r.iterations.len() >= 2);
     assert!(r.iterations[0].mu_peak > r.mu_peak);
 }
+
+/// The K step's bound with re-optimized scalings: φ at x is the D step's peak, and its
+/// gradient (the envelope theorem with ONE top eigenvector of the optimal scalings) is a
+/// direction of ascent of the re-optimized μ̄²: the derivative along it, from central
+/// differences of fresh D–G searches, is at least half its length. It is not the
+/// derivative itself: at the D–G optimum the top eigenvalues coalesce, and one
+/// eigenvector gives componentwise errors of up to 40 % of the largest component (measured
+/// here on classical at 2.7 and 17.6 rad/s); the minimax step's line search absorbs them.
+#[test]
+fn reoptimized_bound_is_the_d_step_peak_and_its_gradient_the_derivative() {
+    use hsv_synth::synthesis::dk::BoundObjective;
+    let p = mach8();
+    let model = DesignModel::flexible(&p).unwrap();
+    let s = structure(&p, "classical");
+    let x = stabilized(&model, &s);
+    let mu = MuSettings {
+        skip_lower: true,
+        skip_complex: true,
+        ..MuSettings::default()
+    };
+    for w in [0.3, 2.7, 17.6] {
+        let grid = [w];
+        let d = mu_sweep(&model, &s, &x, &grid, &mu, None).unwrap();
+        let plant = model.plant_on(&s, &grid).unwrap();
+        let obj = BoundObjective {
+            model: &model,
+            structure: &s,
+            plant: &plant,
+            columns: model.column_ranges(),
+            nominal_margin_rad_s: 1e-3,
+            mu,
+            cache: std::sync::Mutex::new(
+                d.bounds
+                    .iter()
+                    .map(|b| (b.clone(), HeldScaling::of(b, &model.structure)))
+                    .collect(),
+            ),
+            searches: Default::default(),
+        };
+        let (phi, g, _) = obj.evaluate(&x).unwrap();
+        let peak = d.peak.bounds.upper;
+        assert!(
+            (phi.sqrt() - peak).abs() <= 1e-6 * peak,
+            "ω = {w}: φ {} against the D step's {peak}",
+            phi.sqrt()
+        );
+        let bound = |y: &[f64]| {
+            mu_sweep(&model, &s, y, &grid, &mu, None)
+                .unwrap()
+                .peak
+                .bounds
+                .upper
+                .powi(2)
+        };
+        let norm = g.iter().map(|v| v * v).sum::<f64>().sqrt();
+        let h = 1e-4;
+        let along =
+            |t: f64| -> Vec<f64> { x.iter().zip(&g).map(|(a, b)| a + t * b / norm).collect() };
+        let slope = (bound(&along(h)) - bound(&along(-h))) / (2.0 * h);
+        assert!(
+            slope >= 0.5 * norm,
+            "ω = {w}: the derivative of μ̄² along its gradient is {slope}, the gradient's length {norm}"
+        );
+    }
+}

@@ -17,11 +17,29 @@ use crate::uncertainty::SignalScaling;
 use serde::Serialize;
 
 /// Settings of a design.
-#[derive(Debug, Clone, Default)]
+#[derive(Debug, Clone)]
 pub struct DesignSettings {
+    /// the stabilization step; its `margin_rad_s` is what a structure must reach
     pub stabilize: StabilizeSettings,
+    /// the D–K iteration starts from a loop as damped as this (rad/s; default 0.1, or the
+    /// best the starts reach beyond the margin). On Mach 8 `classical`, a barely stable
+    /// start (α < −0.01) led the iteration to large rate gains and a μ peak of 1.03 at the
+    /// elastic mode; from α < −0.1 it reached 0.56 with the peak near 5 rad/s
+    /// (docs/synthesis.md).
+    pub start_damping_rad_s: f64,
     pub dk: DkSettings,
     pub certify: CertifySettings,
+}
+
+impl Default for DesignSettings {
+    fn default() -> Self {
+        Self {
+            stabilize: StabilizeSettings::default(),
+            start_damping_rad_s: 0.1,
+            dk: DkSettings::default(),
+            certify: CertifySettings::default(),
+        }
+    }
 }
 
 /// The blend gains of a structure placed in m×p matrices, physical units, with the law's
@@ -157,7 +175,10 @@ pub fn design(
         &model.nominal,
         &structure,
         &structure.initial(),
-        &settings.stabilize,
+        &StabilizeSettings {
+            aim_rad_s: Some(settings.start_damping_rad_s),
+            ..settings.stabilize.clone()
+        },
     )?;
     let mut out = Design {
         model: kind,

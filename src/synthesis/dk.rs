@@ -13,13 +13,18 @@
 //! - D step: the D–G scalings of the repeated-real mixed bound (full Hermitian D and G
 //!   blocks) at every design frequency, by `mu::sweep`, warm-started from the previous
 //!   iteration's centers.
-//! - K step: minimize φ(x) = max_k h_k(Q(jω_k, x)) over the tunable coordinates with the
-//!   scalings held, by the nonsmooth BFGS of [`super::nonsmooth`]; φ is a max over
-//!   frequencies of a max eigenvalue. Its gradient at the active frequency is exact:
-//!   with v the top eigenvector, a = N v − j G̃ v and ∂Q = L ∂K R·R (closed_loop),
-//!   ∂h = 2 Re(aᴴ D ∂Q D⁻¹ v) (envelope theorem). Points where the nominal closed loop is
-//!   not stable with the margin are outside the domain (φ = +∞), so every K step keeps
-//!   the nominal loop stable.
+//! - K step: minimize φ(x) = max_k μ̄_k(x)² over the tunable coordinates, μ̄_k the D–G
+//!   bound of Q(jω_k, x) with its scalings optimized AT x ([`BoundObjective`]): any
+//!   scalings prove h_k ≥ μ̄_k², so the last ones found at each frequency bound it
+//!   cheaply, and the D–G search runs only where that bound is above the peak found so
+//!   far. The step is the minimax SQP of [`super::minimax`] over the frequencies within
+//!   5 % of the peak. Gradients are exact at the active frequencies: with v the top
+//!   eigenvector of the optimal scalings, a = N v − j G̃ v and ∂Q = L ∂K R·R
+//!   (closed_loop), ∂h = 2 Re(aᴴ D ∂Q D⁻¹ v) (envelope theorem). Where that step is
+//!   stationary, a step with the D step's scalings HELD, φ_held = max_k h_k by the
+//!   nonsmooth BFGS of [`super::nonsmooth`], is tried before the iteration stops. Points
+//!   where the nominal closed loop is not stable with the margin are outside the domain
+//!   (φ = +∞), so every K step keeps the nominal loop stable.
 //!
 //! The peak of the D step's bound is the iteration's figure; the loop stops when it no
 //! longer drops. Real-μ peaks are sharp, so after convergence the bound is swept on a
@@ -31,6 +36,7 @@
 use std::time::Instant;
 
 use super::design_model::DesignModel;
+use super::minimax::{minimize_max, MinimaxSettings, MinimaxStatus, Piece};
 use super::nonsmooth::{BfgsSettings, BfgsStatus};
 use super::stabilize::abscissa_at;
 use super::structure::TunableStructure;
@@ -84,6 +90,12 @@ pub struct DkSettings {
     pub dense_factor: usize,
     /// a dense peak higher than the grid's by this (relative) grows the grid (default 0.01)
     pub growth_threshold: f64,
+    /// the K step minimizes the bound with its scalings optimized at every point
+    /// ([`BoundObjective`], by [`minimize_max`]; default true), and falls back to the
+    /// held scalings where that step is stationary; false: held scalings only
+    pub reoptimize: bool,
+    /// the K step with re-optimized scalings
+    pub minimax: MinimaxSettings,
 }
 
 impl Default for DkSettings {
@@ -110,6 +122,8 @@ impl Default for DkSettings {
             grid_growth_rounds: 3,
             dense_factor: 10,
             growth_threshold: 0.01,
+            reoptimize: true,
+            minimax: Default::default(),
         }
     }
 }
@@ -128,10 +142,20 @@ pub struct DkIteration {
     pub grid_points: usize,
     /// BFGS iterations of the K step before this D step
     pub k_step_iterations: usize,
-    /// how that K step ended (None for the start)
-    pub k_step_status: Option<BfgsStatus>,
+    /// which K step ran before this D step and how it ended (None for the start)
+    pub k_step_status: Option<KStepStatus>,
     /// seconds since the iteration started
     pub time_s: f64,
+}
+
+/// The K step that ran, and how it ended.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum KStepStatus {
+    /// the minimax step on the bound with its scalings optimized at every point
+    Reoptimized(MinimaxStatus),
+    /// BFGS with the D step's scalings held
+    Held(BfgsStatus),
 }
 
 /// How the D–K iteration ended.
@@ -263,31 +287,15 @@ impl HeldObjective<'_> {
     /// ∂h_k/∂x at frequency k (all coordinates).
     pub fn gradient(&self, k: usize, x: &[f64]) -> Result<Vec<f64>, SynthesisError> {
         let (Q, pt) = self.q(k, x)?;
-        let hs = &self.held[k];
-        let (_, v, N) = hs.bound(&Q)?;
-        let n = v.len();
-        let vm = Mat::from_fn(n, 1, |i, _| v[i]);
-        let j = c64::new(0.0, 1.0);
-        let a = &N * &vm - (&hs.Gt * &vm) * faer::Scale(j);
-        // ℓ = Lᴴ Dᴴ a (m), ρ = R·diag(ranges)·D⁻¹ v (p + n_t)
-        let ell = pt.L.adjoint() * (hs.D.adjoint() * &a);
-        let dv = &hs.Dinv * &vm;
-        let cdv = Mat::from_fn(n, 1, |i, _| dv[(i, 0)] * self.columns[i]);
-        let rho = &pt.R * &cdv;
-        let mut g = vec![0.0; self.structure.n_coordinates()];
-        for part in self
-            .structure
-            .response_derivatives(x, self.plant.omega_rad_s[k])?
-        {
-            let mut s = c64::new(0.0, 0.0);
-            for (r, &i) in part.rows.iter().enumerate() {
-                for (c, &jj) in part.cols.iter().enumerate() {
-                    s += ell[(i, 0)].conj() * part.block[(r, c)] * rho[(jj, 0)];
-                }
-            }
-            g[part.coordinate] = 2.0 * s.re;
-        }
-        Ok(g)
+        bound_gradient(
+            self.structure,
+            self.plant.omega_rad_s[k],
+            x,
+            &self.columns,
+            &self.held[k],
+            &Q,
+            &pt,
+        )
     }
 
     /// φ(x) = max_k h_k with its gradient (+∞ outside the nominally stable set).
@@ -307,6 +315,179 @@ impl HeldObjective<'_> {
             return Ok((f64::INFINITY, vec![0.0; n], k));
         }
         Ok((phi, self.gradient(k, x)?, k))
+    }
+}
+
+/// ∂h/∂x of h(Q(jω, x); D, G̃) with the scalings held (envelope theorem: with v the top
+/// eigenvector and a = N v − j G̃ v, ∂h = 2 Re(aᴴ D ∂Q D⁻¹ v), ∂Q = L ∂K R·diag(columns)).
+fn bound_gradient(
+    structure: &TunableStructure,
+    omega_rad_s: f64,
+    x: &[f64],
+    columns: &[f64],
+    hs: &HeldScaling,
+    Q: &CMat,
+    pt: &super::ClosedLoopPoint,
+) -> Result<Vec<f64>, SynthesisError> {
+    let (_, v, N) = hs.bound(Q)?;
+    let n = v.len();
+    let vm = Mat::from_fn(n, 1, |i, _| v[i]);
+    let j = c64::new(0.0, 1.0);
+    let a = &N * &vm - (&hs.Gt * &vm) * faer::Scale(j);
+    // ℓ = Lᴴ Dᴴ a (m), ρ = R·diag(ranges)·D⁻¹ v (p + n_t)
+    let ell = pt.L.adjoint() * (hs.D.adjoint() * &a);
+    let dv = &hs.Dinv * &vm;
+    let cdv = Mat::from_fn(n, 1, |i, _| dv[(i, 0)] * columns[i]);
+    let rho = &pt.R * &cdv;
+    let mut g = vec![0.0; structure.n_coordinates()];
+    for part in structure.response_derivatives(x, omega_rad_s)? {
+        let mut s = c64::new(0.0, 0.0);
+        for (r, &i) in part.rows.iter().enumerate() {
+            for (c, &jj) in part.cols.iter().enumerate() {
+                s += ell[(i, 0)].conj() * part.block[(r, c)] * rho[(jj, 0)];
+            }
+        }
+        g[part.coordinate] = 2.0 * s.re;
+    }
+    Ok(g)
+}
+
+/// The K step's objective with the scalings optimized at every point:
+/// φ(x) = max_k μ̄_k(x)², μ̄_k the D–G bound of Q(jω_k, x). Every scaling proves a bound,
+/// so the last scalings found at each frequency give h_k ≥ μ̄_k² cheaply: the D–G search
+/// runs only where that held bound is above the largest μ̄ found so far (in decreasing
+/// order of it), warm-started from those scalings. The gradient at the active frequency
+/// is that of h with its optimal scalings held (envelope theorem).
+pub struct BoundObjective<'a> {
+    pub model: &'a DesignModel,
+    pub structure: &'a TunableStructure,
+    pub plant: &'a GeneralizedPlant,
+    pub columns: Vec<f64>,
+    pub nominal_margin_rad_s: f64,
+    pub mu: MuSettings,
+    /// the last bounds and scalings found at each frequency
+    pub cache: std::sync::Mutex<Vec<(MuBounds, HeldScaling)>>,
+    /// D–G searches run so far
+    pub searches: std::sync::atomic::AtomicUsize,
+}
+
+impl BoundObjective<'_> {
+    /// φ(x) with its gradient (+∞ outside the nominally stable set).
+    pub fn evaluate(&self, x: &[f64]) -> Result<(f64, Vec<f64>, usize), SynthesisError> {
+        let n = self.structure.n_coordinates();
+        Ok(match self.pieces(x, 0.0)? {
+            None => (f64::INFINITY, vec![0.0; n], 0),
+            Some(p) => {
+                let top = p
+                    .into_iter()
+                    .max_by(|a, b| a.value.total_cmp(&b.value))
+                    .expect("at least one piece");
+                (top.value, top.gradient, top.index)
+            }
+        })
+    }
+
+    /// The frequencies whose μ̄_k² is within `tolerance`·max(φ, 1) of φ(x), each with
+    /// its gradient (None outside the nominally stable set or where the loop is singular).
+    pub fn pieces(&self, x: &[f64], tolerance: f64) -> Result<Option<Vec<Piece>>, SynthesisError> {
+        let (alpha, _, _) = abscissa_at(&self.model.nominal, self.structure, x, &[])?;
+        if alpha.is_nan() || alpha >= -self.nominal_margin_rad_s {
+            return Ok(None);
+        }
+        let mut cache = self.cache.lock().expect("the cache lock");
+        let points: Vec<Option<(CMat, super::ClosedLoopPoint, f64)>> = (0..self.plant.len())
+            .into_par_iter()
+            .map(|k| {
+                let K = self.structure.response(x, self.plant.omega_rad_s[k])?;
+                match self.plant.point(k, &K) {
+                    Ok(pt) => {
+                        let Q = scale_columns(&pt.N, &self.columns);
+                        let h = cache[k].1.bound(&Q)?.0;
+                        Ok(Some((Q, pt, h)))
+                    }
+                    Err(SynthesisError::SingularReturnDifference { .. }) => Ok(None),
+                    Err(e) => Err(e),
+                }
+            })
+            .collect::<Result<_, SynthesisError>>()?;
+        if points.iter().any(|p| p.is_none()) {
+            return Ok(None);
+        }
+        let points: Vec<_> = points.into_iter().map(|p| p.expect("checked")).collect();
+        let mut order: Vec<usize> = (0..points.len()).collect();
+        order.sort_by(|&a, &b| points[b].2.total_cmp(&points[a].2));
+        let mut h: Vec<f64> = points.iter().map(|p| p.2).collect();
+        let mut solved = vec![false; h.len()];
+        let mut best = f64::NEG_INFINITY;
+        let floor = |best: f64| {
+            if best.is_finite() {
+                best - tolerance * best.abs().max(1.0)
+            } else {
+                best
+            }
+        };
+        let mut next = 0;
+        while next < order.len() {
+            // the next two candidates whose held bound is above the floor: one per core
+            let batch: Vec<usize> = order[next..]
+                .iter()
+                .copied()
+                .take_while(|&k| h[k] > floor(best))
+                .take(2)
+                .collect();
+            if batch.is_empty() {
+                break;
+            }
+            next += batch.len();
+            let bounds: Vec<Result<MuBounds, SynthesisError>> = batch
+                .par_iter()
+                .map(|&k| {
+                    let warm = crate::mu::WarmStart::from(&cache[k].0);
+                    Ok(crate::mu::mu_bounds(
+                        points[k].0.as_ref(),
+                        &self.model.structure,
+                        &self.mu,
+                        Some(&warm),
+                    )?)
+                })
+                .collect();
+            self.searches
+                .fetch_add(batch.len(), std::sync::atomic::Ordering::Relaxed);
+            for (&k, b) in batch.iter().zip(bounds) {
+                let b = b?;
+                let hs = HeldScaling::of(&b, &self.model.structure);
+                let hk = hs.bound(&points[k].0)?.0;
+                if hk < h[k] {
+                    h[k] = hk;
+                    cache[k] = (b, hs);
+                }
+                solved[k] = true;
+                best = best.max(h[k]);
+            }
+        }
+        if !best.is_finite() {
+            return Ok(None);
+        }
+        let mut out = Vec::new();
+        for k in 0..h.len() {
+            if solved[k] && h[k] >= floor(best) {
+                let (Q, pt, _) = &points[k];
+                out.push(Piece {
+                    index: k,
+                    value: h[k],
+                    gradient: bound_gradient(
+                        self.structure,
+                        self.plant.omega_rad_s[k],
+                        x,
+                        &self.columns,
+                        &cache[k].1,
+                        Q,
+                        pt,
+                    )?,
+                });
+            }
+        }
+        Ok(Some(out))
     }
 }
 
@@ -553,6 +734,54 @@ pub fn dk_iteration(
             }
             // K step with the scalings held, on the active frequencies (all of them once
             // the near-peak ones alone have failed in this round)
+            if settings.reoptimize {
+                previous = None;
+                partial = false;
+                let objective = BoundObjective {
+                    model,
+                    structure,
+                    plant: &plant,
+                    columns: columns.clone(),
+                    nominal_margin_rad_s: settings.nominal_margin_rad_s,
+                    mu: settings.mu,
+                    cache: std::sync::Mutex::new(
+                        d.bounds
+                            .iter()
+                            .map(|b| (b.clone(), HeldScaling::of(b, &model.structure)))
+                            .collect(),
+                    ),
+                    searches: Default::default(),
+                };
+                let map = BoxMap::new(&coords, &x);
+                let r = minimize_max(
+                    |z, tol| {
+                        let (xz, slopes) = map.to_x(z);
+                        Ok(objective.pieces(&xz, tol)?.map(|ps| {
+                            ps.into_iter()
+                                .map(|p| Piece {
+                                    gradient: map.chain(&p.gradient, &slopes),
+                                    ..p
+                                })
+                                .collect()
+                        }))
+                    },
+                    &map.to_z(&x),
+                    &settings.minimax,
+                )?;
+                let xn = map.to_x(&r.z).0;
+                held_last = Some(objective.cache.into_inner().expect("the cache lock"));
+                k_iters = r.iterations;
+                k_status = Some(KStepStatus::Reoptimized(r.status));
+                step = distance(&xn, &x);
+                if step > 1e-8 {
+                    x = xn;
+                    warm = Some(d);
+                    continue;
+                }
+                // stationary for the bound itself: the held scalings' step may still
+                // find a way down where the envelope gradients are not the whole story
+                all_frequencies = true;
+            }
             let fraction = if all_frequencies {
                 0.0
             } else {
@@ -606,7 +835,7 @@ pub fn dk_iteration(
                     .collect::<Vec<_>>(),
             );
             k_iters = r.iterations;
-            k_status = Some(r.status);
+            k_status = Some(KStepStatus::Held(r.status));
             step = distance(&xn, &x);
             x = xn;
             warm = Some(d);

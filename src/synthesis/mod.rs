@@ -25,6 +25,7 @@ pub mod design_model;
 pub mod dk;
 pub mod elements;
 pub mod exact;
+pub mod minimax;
 pub mod nonsmooth;
 pub mod poles;
 pub mod response;

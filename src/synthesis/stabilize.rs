@@ -32,7 +32,11 @@ pub struct StabilizeSettings {
     /// a coordinate without two finite bounds (default 1; a coordinate with both bounds is
     /// drawn uniformly between them)
     pub spread: f64,
-    /// the optimizer's settings (`target` is set from the margin)
+    /// aim for α < −aim (rad/s, at least the margin; default `None`: the margin): the
+    /// starts go on until one reaches it, and the best stands; the loop is called stable
+    /// when the best is below −margin
+    pub aim_rad_s: Option<f64>,
+    /// the optimizer's settings (`target` is set from the aim)
     pub bfgs: BfgsSettings,
 }
 
@@ -43,6 +47,7 @@ impl Default for StabilizeSettings {
             random_starts: 20,
             seed: 0,
             spread: 1.0,
+            aim_rad_s: None,
             bfgs: BfgsSettings {
                 max_iterations: 200,
                 ..BfgsSettings::default()
@@ -143,9 +148,13 @@ pub fn stabilize(
         });
     }
     let target = -settings.margin_rad_s;
+    let aim = -settings
+        .aim_rad_s
+        .unwrap_or(settings.margin_rad_s)
+        .max(settings.margin_rad_s);
     let bfgs = BfgsSettings {
-        // strictly below −margin
-        target: Some(target - 1e-9 * settings.margin_rad_s.abs().max(1e-3)),
+        // strictly below −aim
+        target: Some(aim - 1e-9 * aim.abs().max(1e-3)),
         ..settings.bfgs.clone()
     };
     let mut rng = ChaCha8Rng::seed_from_u64(settings.seed);
@@ -182,19 +191,16 @@ pub fn stabilize(
             abscissa: value,
             iterations: outcome.as_ref().map(|r| r.iterations).unwrap_or(0),
             evaluations: outcome.as_ref().map(|r| r.evaluations).unwrap_or(1),
-            status: outcome
-                .as_ref()
-                .map(|r| r.status)
-                .unwrap_or(if a0 < target {
-                    BfgsStatus::TargetReached
-                } else {
-                    BfgsStatus::Stationary
-                }),
+            status: outcome.as_ref().map(|r| r.status).unwrap_or(if a0 < aim {
+                BfgsStatus::TargetReached
+            } else {
+                BfgsStatus::Stationary
+            }),
         });
         if best.as_ref().is_none_or(|b| value < b.0) {
             best = Some((value, x, start));
         }
-        if value < target {
+        if value < aim {
             break;
         }
     }

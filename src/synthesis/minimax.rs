@@ -1,0 +1,333 @@
+//! Minimax SQP for φ(z) = max_k φ_k(z), the peak over design frequencies of a smooth
+//! bound: the step of hinfstruct's nonsmooth descent (Apkarian & Noll) and of Polak's
+//! outer approximations. At z, with the ε-active pieces A = {k : φ_k ≥ φ − ε|φ|}, the step
+//! d solves the quadratic program
+//!
+//!   min_d  max_{k ∈ A} (φ_k + g_kᵀ d) + ½ dᵀ W⁻¹ d,
+//!
+//! through its dual over the simplex, max_λ Σ λ_k φ_k − ½ (Σ λ_k g_k)ᵀ W (Σ λ_k g_k),
+//! d = −W Σ λ_k g_k. The predicted change θ = max_{k∈A}(φ_k + g_kᵀ d) − φ ≤ 0 measures
+//! stationarity (θ = 0 exactly when 0 lies in the convex hull of the active gradients in
+//! the metric W); a backtracking line search asks φ(z + t d) ≤ φ + c₁ t θ. W is the BFGS
+//! inverse of the Hessian of the Lagrangian Σ λ_k φ_k, updated with the change of its
+//! gradient over the step.
+//!
+//! - P. Apkarian, D. Noll, "Nonsmooth H∞ synthesis", IEEE TAC 51 (2006) 71–86.
+//! - E. Polak, "Optimization: Algorithms and Consistent Approximations", Springer 1997,
+//!   §2.5.
+
+use super::SynthesisError;
+use serde::Serialize;
+
+/// One piece of the max at a point: its index (e.g. the design frequency), value and
+/// gradient.
+#[derive(Debug, Clone)]
+pub struct Piece {
+    pub index: usize,
+    pub value: f64,
+    pub gradient: Vec<f64>,
+}
+
+/// Settings of [`minimize_max`].
+#[derive(Debug, Clone)]
+pub struct MinimaxSettings {
+    /// accepted steps at most (default 60)
+    pub max_iterations: usize,
+    /// pieces within this fraction of max(|φ|, 1) of the max are active (default 0.05)
+    pub active_tolerance: f64,
+    /// Armijo constant of the line search (default 0.1)
+    pub c1: f64,
+    /// halvings of the step before the search gives up (default 20)
+    pub max_backtracks: usize,
+    /// stop when the predicted decrease −θ is below this · max(1, |φ|) (default 1e-7)
+    pub stationarity_tolerance: f64,
+    /// stop when φ dropped by less than this, relative, over the last 5 steps
+    /// (default 1e-4)
+    pub relative_decrease_tolerance: f64,
+}
+
+impl Default for MinimaxSettings {
+    fn default() -> Self {
+        Self {
+            max_iterations: 60,
+            active_tolerance: 0.05,
+            c1: 0.1,
+            max_backtracks: 20,
+            stationarity_tolerance: 1e-7,
+            relative_decrease_tolerance: 1e-4,
+        }
+    }
+}
+
+/// Why [`minimize_max`] stopped.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum MinimaxStatus {
+    /// the predicted decrease fell below the tolerance
+    Stationary,
+    /// φ stopped dropping
+    Stalled,
+    /// no step along d decreased φ enough
+    LineSearchFailed,
+    MaxIterations,
+}
+
+/// The result of [`minimize_max`].
+#[derive(Debug, Clone)]
+pub struct MinimaxResult {
+    pub z: Vec<f64>,
+    pub value: f64,
+    pub iterations: usize,
+    pub evaluations: usize,
+    pub status: MinimaxStatus,
+}
+
+/// Minimizes max_k φ_k from z0. `pieces(z, tolerance)` returns the pieces at z whose value
+/// is at least max − tolerance·max(|max|, 1) (the max among them), or `None` outside the domain
+/// (φ = +∞); z0 must be inside it.
+pub fn minimize_max(
+    mut pieces: impl FnMut(&[f64], f64) -> Result<Option<Vec<Piece>>, SynthesisError>,
+    z0: &[f64],
+    settings: &MinimaxSettings,
+) -> Result<MinimaxResult, SynthesisError> {
+    let n = z0.len();
+    let mut z = z0.to_vec();
+    let mut evaluations = 1;
+    let Some(mut active) = pieces(&z, settings.active_tolerance)? else {
+        return Ok(MinimaxResult {
+            z,
+            value: f64::INFINITY,
+            iterations: 0,
+            evaluations,
+            status: MinimaxStatus::LineSearchFailed,
+        });
+    };
+    let mut phi = peak(&active);
+    let mut w: Option<Vec<f64>> = None; // W, row-major n×n (None: a multiple of I)
+    let mut w_scale = 1.0;
+    let mut history = vec![phi];
+    let mut status = MinimaxStatus::MaxIterations;
+    let mut iterations = 0;
+    while iterations < settings.max_iterations {
+        let apply_w = |v: &[f64]| -> Vec<f64> {
+            match &w {
+                Some(m) => (0..n)
+                    .map(|i| (0..n).map(|j| m[i * n + j] * v[j]).sum())
+                    .collect(),
+                None => v.iter().map(|x| w_scale * x).collect(),
+            }
+        };
+        let wg: Vec<Vec<f64>> = active.iter().map(|p| apply_w(&p.gradient)).collect();
+        let lambda = dual_simplex_qp(&active, &wg);
+        let d: Vec<f64> = (0..n)
+            .map(|i| -lambda.iter().zip(&wg).map(|(l, v)| l * v[i]).sum::<f64>())
+            .collect();
+        let theta = active
+            .iter()
+            .map(|p| p.value + dot(&p.gradient, &d))
+            .fold(f64::NEG_INFINITY, f64::max)
+            - phi;
+        if -theta <= settings.stationarity_tolerance * phi.abs().max(1.0) {
+            status = MinimaxStatus::Stationary;
+            break;
+        }
+        // backtracking on φ(z + t d) ≤ φ + c₁ t θ
+        let mut t = 1.0;
+        let mut accepted = None;
+        for _ in 0..=settings.max_backtracks {
+            let zt: Vec<f64> = z.iter().zip(&d).map(|(a, b)| a + t * b).collect();
+            evaluations += 1;
+            if let Some(p) = pieces(&zt, settings.active_tolerance)? {
+                let v = peak(&p);
+                if v <= phi + settings.c1 * t * theta {
+                    accepted = Some((zt, p, v));
+                    break;
+                }
+            }
+            t *= 0.5;
+        }
+        let Some((zn, new_active, v)) = accepted else {
+            status = MinimaxStatus::LineSearchFailed;
+            break;
+        };
+        // BFGS on W with the Lagrangian's gradient change over the pieces present at both
+        // points, weighted by the multipliers
+        let s: Vec<f64> = zn.iter().zip(&z).map(|(a, b)| a - b).collect();
+        let mut y = vec![0.0; n];
+        let mut matched = 0.0;
+        for (p, l) in active.iter().zip(&lambda) {
+            if let Some(q) = new_active.iter().find(|q| q.index == p.index) {
+                for ((yi, qi), pi) in y.iter_mut().zip(&q.gradient).zip(&p.gradient) {
+                    *yi += l * (qi - pi);
+                }
+                matched += l;
+            }
+        }
+        let sy = dot(&s, &y);
+        if matched > 0.5 && sy > 1e-12 * norm(&s) * norm(&y) {
+            if w.is_none() {
+                w_scale = sy / dot(&y, &y);
+                let mut m = vec![0.0; n * n];
+                for i in 0..n {
+                    m[i * n + i] = w_scale;
+                }
+                w = Some(m);
+            }
+            let m = w.as_mut().expect("set above");
+            bfgs_inverse_update(m, n, &s, &y, sy);
+        }
+        z = zn;
+        active = new_active;
+        phi = v;
+        iterations += 1;
+        history.push(phi);
+        if history.len() > 5 {
+            let old = history[history.len() - 6];
+            if old - phi <= settings.relative_decrease_tolerance * old.abs() {
+                status = MinimaxStatus::Stalled;
+                break;
+            }
+        }
+    }
+    Ok(MinimaxResult {
+        z,
+        value: phi,
+        iterations,
+        evaluations,
+        status,
+    })
+}
+
+fn peak(p: &[Piece]) -> f64 {
+    p.iter().map(|p| p.value).fold(f64::NEG_INFINITY, f64::max)
+}
+
+fn dot(a: &[f64], b: &[f64]) -> f64 {
+    a.iter().zip(b).map(|(x, y)| x * y).sum()
+}
+
+fn norm(a: &[f64]) -> f64 {
+    dot(a, a).sqrt()
+}
+
+/// W ← (I − ρ s yᵀ) W (I − ρ y sᵀ) + ρ s sᵀ, ρ = 1/(sᵀy).
+fn bfgs_inverse_update(w: &mut [f64], n: usize, s: &[f64], y: &[f64], sy: f64) {
+    let rho = 1.0 / sy;
+    let wy: Vec<f64> = (0..n)
+        .map(|i| (0..n).map(|j| w[i * n + j] * y[j]).sum())
+        .collect();
+    let ywy = dot(y, &wy);
+    for i in 0..n {
+        for j in 0..n {
+            w[i * n + j] +=
+                -rho * (s[i] * wy[j] + wy[i] * s[j]) + (rho * rho * ywy + rho) * s[i] * s[j];
+        }
+    }
+}
+
+/// The dual of the step's QP: min over the simplex of ½ λᵀ H λ − cᵀ λ with
+/// H_kl = g_kᵀ W g_l and c_k = φ_k, by accelerated projected gradient (FISTA; the
+/// active sets are small).
+fn dual_simplex_qp(active: &[Piece], wg: &[Vec<f64>]) -> Vec<f64> {
+    let m = active.len();
+    if m == 1 {
+        return vec![1.0];
+    }
+    let h: Vec<f64> = (0..m * m)
+        .map(|kl| dot(&active[kl / m].gradient, &wg[kl % m]))
+        .collect();
+    let c: Vec<f64> = active.iter().map(|p| p.value).collect();
+    let lipschitz = (0..m).map(|k| h[k * m + k]).sum::<f64>().max(1e-300);
+    let mut lambda = vec![1.0 / m as f64; m];
+    let mut yk = lambda.clone();
+    let mut tk = 1.0_f64;
+    for _ in 0..2000 {
+        let grad: Vec<f64> = (0..m)
+            .map(|k| (0..m).map(|l| h[k * m + l] * yk[l]).sum::<f64>() - c[k])
+            .collect();
+        let step: Vec<f64> = (0..m).map(|k| yk[k] - grad[k] / lipschitz).collect();
+        let next = project_simplex(&step);
+        let tn = 0.5 * (1.0 + (1.0 + 4.0 * tk * tk).sqrt());
+        let change: f64 = next.iter().zip(&lambda).map(|(a, b)| (a - b).abs()).sum();
+        yk = (0..m)
+            .map(|k| next[k] + (tk - 1.0) / tn * (next[k] - lambda[k]))
+            .collect();
+        lambda = next;
+        tk = tn;
+        if change < 1e-12 {
+            break;
+        }
+    }
+    lambda
+}
+
+/// Euclidean projection onto the unit simplex (sort-based).
+fn project_simplex(v: &[f64]) -> Vec<f64> {
+    let mut u = v.to_vec();
+    u.sort_by(|a, b| b.total_cmp(a));
+    let mut sum = 0.0;
+    let mut tau = 0.0;
+    for (i, ui) in u.iter().enumerate() {
+        sum += ui;
+        let t = (sum - 1.0) / (i + 1) as f64;
+        if ui - t > 0.0 {
+            tau = t;
+        }
+    }
+    v.iter().map(|x| (x - tau).max(0.0)).collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// max(|z₁ − 1| + …): the minimax of two planes and a bowl, solved by hand.
+    #[test]
+    fn minimizes_a_max_of_smooth_pieces_to_its_kink() {
+        // φ1 = (z1 − 1)² + z2,  φ2 = (z1 − 1)² − z2,  φ3 = z1² + z2² − 4:
+        // the min of max is at z = (1, 0) with value 0
+        let f = |z: &[f64], tol: f64| -> Result<Option<Vec<Piece>>, SynthesisError> {
+            let all = [
+                ((z[0] - 1.0).powi(2) + z[1], vec![2.0 * (z[0] - 1.0), 1.0]),
+                ((z[0] - 1.0).powi(2) - z[1], vec![2.0 * (z[0] - 1.0), -1.0]),
+                (
+                    z[0] * z[0] + z[1] * z[1] - 4.0,
+                    vec![2.0 * z[0], 2.0 * z[1]],
+                ),
+            ];
+            let m = all.iter().map(|a| a.0).fold(f64::NEG_INFINITY, f64::max);
+            Ok(Some(
+                all.iter()
+                    .enumerate()
+                    .filter(|(_, a)| a.0 >= m - tol * m.abs().max(1.0))
+                    .map(|(i, a)| Piece {
+                        index: i,
+                        value: a.0,
+                        gradient: a.1.clone(),
+                    })
+                    .collect(),
+            ))
+        };
+        let r = minimize_max(
+            f,
+            &[-2.0, 1.5],
+            &MinimaxSettings {
+                max_iterations: 200,
+                relative_decrease_tolerance: 0.0,
+                ..Default::default()
+            },
+        )
+        .unwrap();
+        assert!(r.value.abs() < 1e-6, "{r:?}");
+        assert!((r.z[0] - 1.0).abs() < 1e-3 && r.z[1].abs() < 1e-6, "{r:?}");
+    }
+
+    #[test]
+    fn simplex_projection_is_onto_the_simplex() {
+        let p = project_simplex(&[0.5, 2.0, -1.0]);
+        assert!((p.iter().sum::<f64>() - 1.0).abs() < 1e-15);
+        assert_eq!(p, vec![0.0, 1.0, 0.0]);
+        let p = project_simplex(&[0.6, 0.6]);
+        assert!((p[0] - 0.5).abs() < 1e-15 && (p[1] - 0.5).abs() < 1e-15);
+    }
+}
