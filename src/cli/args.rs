@@ -39,13 +39,13 @@ pub enum Command {
     /// The analysis of `analyze`, then fixed-structure synthesis: stabilization and D–K
     /// iteration of each structure asked on the flexible and on the rigid model, both
     /// certified on the flexible uncertain plant and on sampled exact plants, beside the
-    /// file's [controller]; writes report.json (with `design`), report.md and SVG figures.
+    /// file's `[controller]`; writes report.json (with `design`), report.md and SVG figures.
     Design {
-        /// the problem file (TOML) with a [design] section
+        /// the problem file (TOML) with a `[design]` section
         problem: PathBuf,
         #[command(flatten)]
         common: CommonArgs,
-        /// a structure of the file's [design] to design (repeatable; default: the file's
+        /// a structure of the file's `[design]` to design (repeatable; default: the file's
         /// default structure)
         #[arg(long = "structure", value_name = "NAME")]
         structures: Vec<String>,

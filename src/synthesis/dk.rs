@@ -62,7 +62,7 @@ pub struct DkSettings {
     pub improvement_tolerance: f64,
     /// the K step keeps the nominal abscissa below −this (rad/s; default 1e-3)
     pub nominal_margin_rad_s: f64,
-    /// see [`quiet_scaling`]: frequencies whose held bound may stay up to this fraction of
+    /// see `quiet_scaling` (private): frequencies whose held bound may stay up to this fraction of
     /// the peak get a shrunk G (default 0.7)
     pub quiet_level: f64,
     /// the K step works on the design frequencies whose D-step bound is at least this

@@ -14,7 +14,7 @@
 //!   and the nominal closed-loop matrix A_cl(θ) with its spectral abscissa and gradient.
 //! - [`nonsmooth`]: BFGS with a weak Wolfe line search for nonsmooth functions (the method
 //!   of HIFOO).
-//! - [`stabilize`]: minimizes the nominal spectral abscissa until it is below −margin.
+//! - [`mod@stabilize`]: minimizes the nominal spectral abscissa until it is below −margin.
 //!
 //! Nothing below this module imports it.
 
