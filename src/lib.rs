@@ -24,6 +24,7 @@
 //! - [`synthesis`]: fixed-structure controllers u = −K1(s) y + K2(s) e tuned against the
 //!   structured uncertainty: tunable elements, closed loops with exact gradients, nominal
 //!   stabilization, and the nonsmooth optimizer they share.
+//! - [`units`]: unit conversions shared across modules (magnitudes in dB).
 //! - [`cli`]: the `hsv-synth` command-line program.
 
 pub mod cli;
@@ -36,5 +37,6 @@ pub mod problem;
 pub mod report;
 pub mod synthesis;
 pub mod uncertainty;
+pub mod units;
 
 pub use error::Error;

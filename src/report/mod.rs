@@ -21,6 +21,9 @@ pub mod json;
 pub mod markdown;
 pub mod svg;
 
+/// dB conversion lives in [`crate::units`], below the uncertainty models that also use it;
+/// re-exported here because every report writes dB.
+pub use crate::units::{to_db, DB_FLOOR};
 pub use additive_csv::additive_table;
 pub use csv::CsvTable;
 pub use json::{write_atomic, write_json_pretty, OutputDir};
@@ -79,24 +82,4 @@ pub enum ReportError {
         path: PathBuf,
         source: serde_json::Error,
     },
-}
-
-/// The floor of [`to_db`], in dB: what a magnitude of exactly 0 (or below 10⁻²⁰) maps to.
-///
-/// −400 dB is far below anything a double-precision frequency response resolves
-/// (σ̄ ≈ 10⁻¹⁶ relative is −320 dB), so it never hides a real value, and it is finite, so
-/// it passes the output contract and plots as the bottom of the page rather than a gap.
-pub const DB_FLOOR: f64 = -400.0;
-
-/// 20 log₁₀(x) in dB for a magnitude x ≥ 0, floored at [`DB_FLOOR`] (so `to_db(0.0)` is
-/// −400 dB, never −∞ or NaN). `to_db(f64::INFINITY)` is +∞.
-///
-/// A negative or NaN `x` is not a magnitude; it gives NaN so the mistake is not hidden,
-/// and [`CsvTable`] then refuses it with the column and row named.
-pub fn to_db(x: f64) -> f64 {
-    if x.is_nan() || x < 0.0 {
-        f64::NAN
-    } else {
-        (20.0 * x.log10()).max(DB_FLOOR)
-    }
 }

@@ -622,7 +622,7 @@ fn refine(
             omega_rad_s: omega[k],
             sampled,
             refined,
-            raise_db: crate::report::to_db(refined) - crate::report::to_db(sampled),
+            raise_db: crate::units::to_db(refined) - crate::units::to_db(sampled),
             delta: delta.clone(),
             evaluations,
         });
@@ -651,7 +651,7 @@ fn refine(
         .sigma
         .iter()
         .zip(&sigma_sampled)
-        .map(|(a, b)| crate::report::to_db(*a) - crate::report::to_db(*b))
+        .map(|(a, b)| crate::units::to_db(*a) - crate::units::to_db(*b))
         .fold(0.0, f64::max);
     Ok(RefinementReport {
         points,
