@@ -20,7 +20,7 @@ use faer::{c64, MatRef};
 use super::bfgs::{self, BfgsSettings};
 use super::centers::{self, CentersSettings, CentralPoint, Gevp};
 use super::kernels;
-use super::scaling::{self, Scalings};
+use super::scaling::{self, upper_inverse, Scalings};
 use super::structure::BlockStructure;
 use super::{osborne, perron, MuError, MuSettings, SolveStatus, UpperBound, WarmStart};
 use crate::linalg::CMat;
@@ -152,26 +152,6 @@ impl DParam {
         g[..self.gauge].copy_from_slice(&full[..self.gauge]);
         g[self.gauge..].copy_from_slice(&full[self.gauge + 1..]);
     }
-}
-
-pub(crate) fn upper_inverse(r: &CMat) -> CMat {
-    let n = r.nrows();
-    let mut inv = CMat::zeros(n, n);
-    for j in 0..n {
-        // solve R x = e_j by back substitution
-        for i in (0..=j).rev() {
-            let mut acc = if i == j {
-                c64::new(1.0, 0.0)
-            } else {
-                c64::new(0.0, 0.0)
-            };
-            for k in i + 1..=j {
-                acc -= r[(i, k)] * inv[(k, j)];
-            }
-            inv[(i, j)] = acc / r[(i, i)];
-        }
-    }
-    inv
 }
 
 /// Adds w·(a_i b_iᴴ − c_i d_iᴴ) per block to `k` (a, b on Q's row ranges, c, d on its

@@ -22,9 +22,9 @@ use faer::{c64, MatRef};
 
 use super::bfgs::{self, BfgsSettings};
 use super::centers::{CentralPoint, Gevp};
-use super::dscale::{add_outer_diff, upper_inverse, DOptimum, DParam};
+use super::dscale::{add_outer_diff, DOptimum, DParam};
 use super::kernels;
-use super::scaling::{self, GScalings, Scalings};
+use super::scaling::{self, upper_inverse, GScalings, Scalings};
 use super::structure::BlockStructure;
 use super::{MuError, MuSettings, SolveStatus, UpperBound, WarmStart};
 use crate::linalg::CMat;

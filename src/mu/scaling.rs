@@ -148,7 +148,7 @@ impl Scalings {
                 let upper = (0..b.ncols())
                     .all(|j| (j + 1..b.nrows()).all(|i| b[(i, j)] == c64::new(0.0, 0.0)));
                 if upper {
-                    super::dscale::upper_inverse(b)
+                    upper_inverse(b)
                 } else {
                     b.partial_piv_lu().inverse()
                 }
@@ -156,6 +156,28 @@ impl Scalings {
             .collect();
         Ok(scale(q, s, &self.blocks, &inv))
     }
+}
+
+/// R⁻¹ of an upper-triangular R with nonzero diagonal (the form of the D blocks the
+/// optimal-D and D–G bounds return), by back substitution.
+pub(crate) fn upper_inverse(r: &CMat) -> CMat {
+    let n = r.nrows();
+    let mut inv = CMat::zeros(n, n);
+    for j in 0..n {
+        // solve R x = e_j by back substitution
+        for i in (0..=j).rev() {
+            let mut acc = if i == j {
+                c64::new(1.0, 0.0)
+            } else {
+                c64::new(0.0, 0.0)
+            };
+            for k in i + 1..=j {
+                acc -= r[(i, k)] * inv[(k, j)];
+            }
+            inv[(i, j)] = acc / r[(i, i)];
+        }
+    }
+    inv
 }
 
 /// D_L Q D_R⁻¹ given the blocks D_i and their inverses.
