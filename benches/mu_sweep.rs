@@ -58,7 +58,7 @@ fn bench(c: &mut Criterion) {
     g.sample_size(10);
     for (name, method, skip_complex) in [
         ("centers", UpperMethod::Centers, false),
-        // only what the sweep target asks for: D–G and lower bounds
+        // only what the 2 s sweep target asked for: D–G and lower bounds (docs/performance.md)
         ("centers_skip_complex", UpperMethod::Centers, true),
         ("bfgs", UpperMethod::Bfgs, false),
     ] {

@@ -2,7 +2,8 @@
 //! Eq. (8) LFT, joint factorization) and its full gradient ∂Q22/∂x for structure
 //! `classical` on 100 frequencies, on one thread (the code is sequential), and the
 //! stabilization of `classical` and `full` from zero gains.
-//! `cargo bench --bench synthesis`; figures go in README.md with the machine.
+//! `cargo bench --bench synthesis`; figures go in docs/performance.md with the machine
+//! and date.
 
 use criterion::{criterion_group, criterion_main, Criterion};
 use hsv_synth::model::log_grid;

@@ -1,6 +1,7 @@
-//! Uncertainty-model timings on the Mach 8 problem (issue: 200 samples × 500 frequencies
+//! Uncertainty-model timings on the Mach 8 problem (target: 200 samples × 500 frequencies
 //! of the additive bound in under 1 s on 2 cores; the whole analysis in under 5 s).
-//! `cargo bench --bench uncertainty`; figures go in README.md with the machine.
+//! `cargo bench --bench uncertainty`; figures go in docs/performance.md with the machine
+//! and date.
 
 use criterion::{criterion_group, criterion_main, Criterion};
 use hsv_synth::model::log_grid;
