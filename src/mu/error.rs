@@ -31,6 +31,17 @@ pub enum MuError {
     WarmStart { reason: String },
     #[error("the sweep has {omegas} frequencies but {matrices} matrices")]
     SweepLength { omegas: usize, matrices: usize },
+    /// A figure of valid input that f64 cannot hold: the bounds scale with Q (see
+    /// `mu::range`), so a rescaled Q gives them.
+    #[error(
+        "{what} is about 2^{log2:.0}, outside the range of f64 numbers (2^-1074 to 2^1024): \
+         {advice}"
+    )]
+    OutOfRange {
+        what: &'static str,
+        log2: f64,
+        advice: &'static str,
+    },
     #[error("{what} did not converge on a problem of size {size}")]
     NoConvergence { what: &'static str, size: usize },
     /// The LMI bounds' conic problem (`mu::lmi`) was rejected: bad settings, or a bug of

@@ -27,6 +27,7 @@ pub mod lower;
 pub mod mixed;
 pub mod osborne;
 pub mod perron;
+pub mod range;
 pub mod scaling;
 pub mod structure;
 pub mod sweep;
@@ -348,7 +349,8 @@ impl MuSettings {
 
 /// All bounds of μ_Δ(Q): Perron, Osborne, optimal complex D, mixed D–G and the lower bound
 /// with its perturbation. `warm` (e.g. the neighbouring frequency's result) seeds the D, G
-/// and Δ searches.
+/// and Δ searches. A Q of extreme magnitude is solved as 2^−e Q and its bounds scaled back
+/// ([`range`]); a figure beyond the f64 range is then [`MuError::OutOfRange`].
 pub fn mu_bounds(
     q: MatRef<'_, c64>,
     s: &BlockStructure,
@@ -358,6 +360,41 @@ pub fn mu_bounds(
     let t0 = Instant::now();
     settings.validate()?;
     s.validate_q(q)?;
+    let Some(e) = range::out_of_range_exponent(q) else {
+        return bounds_in_range(q, s, settings, warm, t0).map(lower_within_round_off);
+    };
+    let qs = range::scaled_q(q, -e);
+    let warm_s = warm.map(|w| range::scaled_warm(w, -e));
+    let b = bounds_in_range(qs.as_ref(), s, settings, warm_s.as_ref(), t0)?;
+    range::scaled_bounds(lower_within_round_off(b), e)
+}
+
+/// How far (relative) the lower bound may exceed the upper bound by round-off alone.
+const LOWER_ROUND_OFF: f64 = 64.0 * f64::EPSILON;
+
+/// lower = 1/σ̄(Δ) and upper = σ̄(D Q D⁻¹) come from different computations: where both
+/// attain μ (Q = I, a diagonal Q) the lower one can come out a few ulps above the upper
+/// one. It is then set to the upper one, with Δ scaled to keep σ̄(Δ) = 1/lower; a larger
+/// excess is left for the tests to see.
+fn lower_within_round_off(mut b: MuBounds) -> MuBounds {
+    if b.lower > b.upper && b.lower <= b.upper * (1.0 + LOWER_ROUND_OFF) {
+        let f = b.upper / b.lower;
+        b.lower = b.upper;
+        if let Some(p) = &mut b.perturbation {
+            *p = CMat::from_fn(p.nrows(), p.ncols(), |i, j| p[(i, j)] * f);
+        }
+    }
+    b
+}
+
+/// [`mu_bounds`] of a validated Q in the range of [`range`].
+fn bounds_in_range(
+    q: MatRef<'_, c64>,
+    s: &BlockStructure,
+    settings: &MuSettings,
+    warm: Option<&WarmStart>,
+    t0: Instant,
+) -> Result<MuBounds, MuError> {
     let warm_ds = dscale::warm_ds(warm, s)?;
     let sigma_max = kernels::sigma_max_value(q)?;
     let per = perron::perron(q, s, settings, None)?;
