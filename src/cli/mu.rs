@@ -20,6 +20,7 @@ use crate::cli::analyze::progress_bar;
 use crate::error::Error;
 use crate::linalg::{c64, CMat};
 use crate::mu::lmi::{upper_lmi, upper_mixed_lmi, LmiMuSettings};
+use crate::mu::range;
 use crate::mu::sweep::sweep_with_progress;
 use crate::mu::{
     mu_bounds, Block, BlockStructure, MuBounds, MuError, MuSettings, SolveStatus, WarmStart,
@@ -314,7 +315,19 @@ fn result(b: MuBounds) -> MuResult {
 /// With `--exact`: the optimal-D and D–G bounds solved to optimality as LMIs in clarabel
 /// (warm-started from the fast bounds); each replaces the fast one where it is lower, as
 /// any D (and G) gives a valid bound.
-fn exact(
+fn exact(q: faer::MatRef<'_, c64>, s: &BlockStructure, b: MuBounds) -> Result<MuBounds, MuError> {
+    // as mu_bounds: a Q of extreme magnitude is solved as 2^−e Q (see mu::range)
+    match range::out_of_range_exponent(q) {
+        Some(e) => {
+            let qs = range::scaled_q(q, -e);
+            let bs = exact_in_range(qs.as_ref(), s, range::scaled_bounds(b, -e)?)?;
+            range::scaled_bounds(bs, e)
+        }
+        None => exact_in_range(q, s, b),
+    }
+}
+
+fn exact_in_range(
     q: faer::MatRef<'_, c64>,
     s: &BlockStructure,
     mut b: MuBounds,
@@ -352,7 +365,10 @@ pub fn run(input: &Path, out: Option<&Path>, exact_lmi: bool, quiet: bool) -> Re
     })?;
     let parsed = parse_input(input, &text)?;
     let settings = MuSettings::default();
-    let failed = |e: MuError| Error::Analysis(format!("μ bounds failed: {e}"));
+    let failed = |(k, e): (Option<usize>, MuError)| {
+        let which = k.map_or(String::new(), |k| format!(" on matrices[{k}]"));
+        Error::Analysis(format!("μ bounds failed{which}: {e}{}", advice(&e)))
+    };
     let n = parsed.matrices.len() as u64;
     let bar = progress_bar(
         n,
@@ -369,8 +385,10 @@ pub fn run(input: &Path, out: Option<&Path>, exact_lmi: bool, quiet: bool) -> Re
             let fast = parsed
                 .matrices
                 .par_iter()
-                .map(|q| {
-                    let b = mu_bounds(q.as_ref(), &parsed.structure, &settings, None);
+                .enumerate()
+                .map(|(k, q)| {
+                    let b = mu_bounds(q.as_ref(), &parsed.structure, &settings, None)
+                        .map_err(|e| (Some(k), e));
                     bar.inc(1);
                     b
                 })
@@ -388,7 +406,7 @@ pub fn run(input: &Path, out: Option<&Path>, exact_lmi: bool, quiet: bool) -> Re
                 None,
                 &done,
             )
-            .map_err(failed)?;
+            .map_err(|e| failed((None, e)))?;
             let peak = Peak {
                 index: r.peak.grid_index,
                 omega_rad_s: r.peak.omega_rad_s,
@@ -403,16 +421,17 @@ pub fn run(input: &Path, out: Option<&Path>, exact_lmi: bool, quiet: bool) -> Re
         .matrices
         .par_iter()
         .zip(fast)
-        .map(|(q, b)| {
+        .enumerate()
+        .map(|(k, (q, b))| {
             if !exact_lmi {
                 return Ok(result(b));
             }
             let t0 = std::time::Instant::now();
             let fast_time = b.solve_time_s;
-            let mut b = exact(q.as_ref(), &parsed.structure, b)?;
+            let mut b = exact(q.as_ref(), &parsed.structure, b).map_err(|e| (Some(k), e))?;
             b.solve_time_s = fast_time + t0.elapsed().as_secs_f64();
             bar.inc(1);
-            Ok::<_, MuError>(result(b))
+            Ok(result(b))
         })
         .collect::<Result<Vec<_>, _>>()
         .map_err(failed)?;
@@ -420,11 +439,22 @@ pub fn run(input: &Path, out: Option<&Path>, exact_lmi: bool, quiet: bool) -> Re
     let json = serde_json::to_string_pretty(&MuOutput { results, peak })
         .map_err(|e| Error::Analysis(e.to_string()))?;
     match out {
-        Some(p) => std::fs::write(p, json + "\n").map_err(|source| Error::Write {
-            path: p.to_path_buf(),
-            source,
-        })?,
+        // atomic: a reader (or a run stopped half-way) never sees half a file
+        Some(p) => crate::report::write_atomic(p, (json + "\n").as_bytes())?,
         None => println!("{json}"),
     }
     Ok(())
+}
+
+/// What the user can do about a failed solve, after its cause.
+fn advice(e: &MuError) -> &'static str {
+    match e {
+        MuError::NoConvergence { .. } => {
+            "; the matrix is too ill-conditioned for that decomposition: check it for entries \
+             that differ by many orders of magnitude (a unit or scaling error), or rescale its \
+             rows and columns block by block (μ is unchanged by D Q D⁻¹ with D commuting \
+             with the structure)"
+        }
+        _ => "",
+    }
 }
