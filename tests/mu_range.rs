@@ -269,3 +269,64 @@ fn sigma_max_far_above_mu() {
         }
     }
 }
+
+#[test]
+fn issue23_warm_started_dg_bound_is_never_below_the_verified_lower_bound() {
+    // found by tests/generated_input.rs: a two-point sweep over triangular Q with a
+    // repeated real block and σ̄ = 1e8. Warm-started from the first point, the D–G search
+    // at the second returned G̃ ≈ 1e7 whose λ_max read 0.6960² while μ = 0.6983 (the
+    // triangle's largest real diagonal entry, det(I − δQ) = (1 − 0.698δ)(1 + 0.112δ)):
+    // the round-off of the certificate exceeded β² itself
+    use hsv_synth::mu::sweep::sweep;
+    let s = BlockStructure::new(vec![Block::RealScalar { repeat: 2 }]).unwrap();
+    let tri = |a: f64, b: f64| {
+        let v = [[a, 1e8], [0.0, b]];
+        CMat::from_fn(2, 2, |i, j| c64::new(v[i][j], 0.0))
+    };
+    let qs = vec![
+        tri(-0.6673515805065955, -0.9920615366839068),
+        tri(0.6983070611552309, -0.11226870707058358),
+    ];
+    let r = sweep(&[1.0, 10.0], &qs, &s, &MuSettings::default(), None).unwrap();
+    for (b, mu) in r
+        .bounds
+        .iter()
+        .zip([0.9920615366839068, 0.6983070611552309])
+    {
+        assert!(b.lower <= b.upper, "lower {} > upper {}", b.lower, b.upper);
+        assert!(
+            b.upper >= mu * (1.0 - 1e-12),
+            "upper {} below μ = {mu}",
+            b.upper
+        );
+        assert!(
+            rel(b.lower, mu) < 1e-9,
+            "lower {} against μ = {mu}",
+            b.lower
+        );
+    }
+}
+
+#[test]
+fn issue23_sweep_from_a_tiny_matrix_to_a_normal_one() {
+    // found by tests/generated_input.rs: Q = 1e-308·I then a normal Q. The first point's
+    // Δ (σ̄ = 1e308) warm-started the second, whose structure check squared it to ∞ and
+    // failed the sweep ("the warm perturbation has the wrong shape")
+    use hsv_synth::mu::sweep::sweep;
+    let s = BlockStructure::new(vec![Block::RealScalar { repeat: 2 }]).unwrap();
+    let eye = CMat::from_fn(2, 2, |i, j| {
+        c64::new(if i == j { 1e-308 } else { 0.0 }, 0.0)
+    });
+    let q = rand_mat(&mut rng(3), 2, 2);
+    let r = sweep(
+        &[1.0, 10.0],
+        &[eye, q.clone()],
+        &s,
+        &MuSettings::default(),
+        None,
+    )
+    .unwrap();
+    assert!(rel(r.bounds[0].upper, 1e-308) < 1e-12);
+    let cold = bounds(&q, &s).unwrap();
+    assert!(rel(r.bounds[1].upper, cold.upper) < 1e-6);
+}

@@ -360,6 +360,8 @@ pub fn mu_bounds(
     let t0 = Instant::now();
     settings.validate()?;
     s.validate_q(q)?;
+    let warm_in_range = warm.and_then(range::warm_delta_in_range);
+    let warm = warm_in_range.as_ref().or(warm);
     let Some(e) = range::out_of_range_exponent(q) else {
         return bounds_in_range(q, s, settings, warm, t0).map(lower_within_round_off);
     };
@@ -436,7 +438,12 @@ fn bounds_in_range(
     };
     let center = mixed.as_ref().and_then(|m| m.center.clone());
     let (upper, d, g, mixed_bound, mixed_status) = match mixed {
-        Some(m) if m.bound <= cplx.bound => (m.bound, m.d, m.g, true, m.status),
+        // a D–G "bound" below a verified lower bound is round-off, not a certificate: ‖G̃‖
+        // and ‖N‖ large against β (σ̄(Q) = 1e8 ≫ μ ≈ 0.7 on a repeated real block,
+        // warm-started, found by the generated mu inputs); the optimal-D bound stands
+        Some(m) if m.bound <= cplx.bound && lower <= m.bound * (1.0 + LOWER_ROUND_OFF) => {
+            (m.bound, m.d, m.g, true, m.status)
+        }
         Some(m) => (cplx.bound, cplx.d.clone(), None, true, m.status),
         None => (cplx.bound, cplx.d.clone(), None, false, SolveStatus::NotRun),
     };

@@ -115,6 +115,16 @@ fn scaled_g(g: &GScalings, k: i32) -> GScalings {
     }
 }
 
+/// The warm start with its Δ brought into range when it lies outside it (a Δ of 1e308
+/// from a Q of 1e-308 at the previous frequency): the lower bound reads only its direction,
+/// and the structure check squares it. None when nothing needs to change.
+pub fn warm_delta_in_range(w: &WarmStart) -> Option<WarmStart> {
+    let e = out_of_range_exponent(w.perturbation.as_ref()?.as_ref())?;
+    let mut out = w.clone();
+    out.perturbation = w.perturbation.as_ref().map(|p| scale_mat(p, -e));
+    Some(out)
+}
+
 /// A warm start for Q as one for 2^k Q (see the module doc); parts that leave the f64
 /// range are dropped.
 pub fn scaled_warm(w: &WarmStart, k: i32) -> WarmStart {
