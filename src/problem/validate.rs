@@ -418,6 +418,9 @@ fn signals(
     Ok(out)
 }
 
+/// The largest |entry| of a model or gain matrix.
+const MAX_ENTRY: f64 = 1e100;
+
 pub(super) fn matrix(
     src: &Source<'_>,
     field: &str,
@@ -456,6 +459,19 @@ pub(super) fn matrix(
                     format!("{field}[{}][{}]", i + 1, j + 1),
                     format!(
                         "entry is {}; matrix entries must be finite numbers",
+                        x.get_ref()
+                    ),
+                ));
+            }
+            // the model multiplies entries (closed loop A − B K C, signal scaling): beyond
+            // this they overflow there, far from this file (found by tests/generated_input.rs)
+            if x.get_ref().abs() > MAX_ENTRY {
+                return Err(src.error(
+                    span(x),
+                    format!("{field}[{}][{}]", i + 1, j + 1),
+                    format!(
+                        "entry {:e} is too large: matrix entries must lie within ±{MAX_ENTRY:e} \
+                         (the products of the model must stay finite); change the units",
                         x.get_ref()
                     ),
                 ));
