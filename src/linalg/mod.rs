@@ -195,6 +195,65 @@ pub fn to_rows(m: MatRef<'_, f64>) -> Vec<Vec<f64>> {
         .collect()
 }
 
+/// X = A⁻¹ B for a small real square A by Gaussian elimination with partial pivoting;
+/// None if a pivot is zero or below 1e-14 of the largest entry of A (singular to working
+/// precision), or if A is not square or B has the wrong number of rows.
+pub fn solve_real(a: &RMat, b: &RMat) -> Option<RMat> {
+    let n = a.nrows();
+    if a.ncols() != n || b.nrows() != n {
+        return None;
+    }
+    let nb = b.ncols();
+    let mut lu = a.clone();
+    let mut x = b.clone();
+    let scale = (0..n)
+        .flat_map(|j| (0..n).map(move |i| (i, j)))
+        .map(|(i, j)| lu[(i, j)].abs())
+        .fold(0.0, f64::max);
+    for k in 0..n {
+        let (p, pv) = (k..n)
+            .map(|i| (i, lu[(i, k)].abs()))
+            .fold((k, -1.0), |best, c| if c.1 > best.1 { c } else { best });
+        if !(pv > 1e-14 * scale) {
+            return None;
+        }
+        if p != k {
+            for j in 0..n {
+                let t = lu[(k, j)];
+                lu[(k, j)] = lu[(p, j)];
+                lu[(p, j)] = t;
+            }
+            for j in 0..nb {
+                let t = x[(k, j)];
+                x[(k, j)] = x[(p, j)];
+                x[(p, j)] = t;
+            }
+        }
+        let piv = lu[(k, k)];
+        for i in k + 1..n {
+            let l = lu[(i, k)] / piv;
+            if l != 0.0 {
+                for j in k + 1..n {
+                    lu[(i, j)] -= l * lu[(k, j)];
+                }
+                for j in 0..nb {
+                    x[(i, j)] -= l * x[(k, j)];
+                }
+            }
+        }
+    }
+    for k in (0..n).rev() {
+        for j in 0..nb {
+            let mut s = x[(k, j)];
+            for i in k + 1..n {
+                s -= lu[(k, i)] * x[(i, j)];
+            }
+            x[(k, j)] = s / lu[(k, k)];
+        }
+    }
+    Some(x)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

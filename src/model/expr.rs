@@ -1360,6 +1360,82 @@ impl CompiledExpr {
     }
 }
 
+/// An operand of a [`TapeStep`]: a constant, variable slot `i`, or the result of step `i`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum TapeOperand {
+    Const(f64),
+    Var(usize),
+    Step(usize),
+}
+
+/// The operation of a [`TapeStep`], in the order the compiled tape evaluates it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum TapeOp {
+    Add(TapeOperand, TapeOperand),
+    Sub(TapeOperand, TapeOperand),
+    Mul(TapeOperand, TapeOperand),
+    Div(TapeOperand, TapeOperand),
+    Neg(TapeOperand),
+    /// `x^n`, constant integer exponent
+    Powi(TapeOperand, i32),
+    /// `x^p`, constant non-integer exponent
+    Powf(TapeOperand, f64),
+    /// `x^y`, exponent that depends on variables
+    Pow(TapeOperand, TapeOperand),
+}
+
+/// One instruction of a compiled expression, with where it was written: `definition` is
+/// the definition whose text holds it (None: the compiled text itself), `at` the
+/// location within that text. Constant sub-expressions are already folded.
+#[derive(Debug, Clone, PartialEq)]
+pub struct TapeStep {
+    pub op: TapeOp,
+    pub definition: Option<String>,
+    pub at: Location,
+}
+
+fn public_operand(o: Operand) -> TapeOperand {
+    match o {
+        Operand::Const(c) => TapeOperand::Const(c),
+        Operand::Var(i) => TapeOperand::Var(i),
+        Operand::Slot(i) => TapeOperand::Step(i),
+    }
+}
+
+impl CompiledExpr {
+    /// The tape as data, for algebra on the expression other than evaluation (the exact
+    /// LFT of `model::expr_lft` builds one realization per step). Each step's operands
+    /// refer only to earlier steps.
+    pub fn steps(&self) -> Vec<TapeStep> {
+        self.tape
+            .iter()
+            .map(|i| {
+                let o = public_operand;
+                let op = match i.op {
+                    Op::Add(a, b) => TapeOp::Add(o(a), o(b)),
+                    Op::Sub(a, b) => TapeOp::Sub(o(a), o(b)),
+                    Op::Mul(a, b) => TapeOp::Mul(o(a), o(b)),
+                    Op::Div(a, b) => TapeOp::Div(o(a), o(b)),
+                    Op::Neg(a) => TapeOp::Neg(o(a)),
+                    Op::Powi(a, n) => TapeOp::Powi(o(a), n),
+                    Op::Powf(a, p) => TapeOp::Powf(o(a), p),
+                    Op::Pow(a, b) => TapeOp::Pow(o(a), o(b)),
+                };
+                TapeStep {
+                    op,
+                    definition: i.site.definition.as_deref().map(str::to_string),
+                    at: i.site.at,
+                }
+            })
+            .collect()
+    }
+
+    /// What the expression's value is: a constant, a variable, or the result of a step.
+    pub fn result_operand(&self) -> TapeOperand {
+        public_operand(self.result)
+    }
+}
+
 /// Text for `x` that parses back to exactly `x`, parenthesized when negative so it can
 /// be spliced anywhere (`-3^2` would be `-(3^2)`); `None` for inf/NaN.
 pub fn format_literal(x: f64) -> Option<String> {

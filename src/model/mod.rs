@@ -5,6 +5,7 @@
 //! Eqs. (3a)/(3b) insist on scaled signals).
 
 pub mod expr;
+pub mod expr_lft;
 mod freqresp;
 mod parametric;
 mod poles;
