@@ -214,7 +214,7 @@ pub fn solve_real(a: &RMat, b: &RMat) -> Option<RMat> {
         let (p, pv) = (k..n)
             .map(|i| (i, lu[(i, k)].abs()))
             .fold((k, -1.0), |best, c| if c.1 > best.1 { c } else { best });
-        if !(pv > 1e-14 * scale) {
+        if pv.is_nan() || pv <= 1e-14 * scale {
             return None;
         }
         if p != k {

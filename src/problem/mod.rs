@@ -43,6 +43,34 @@ pub struct AnalysisSettings {
     pub samples: usize,
     /// control-effectiveness uncertainty of Δ_cs = G_rigid·diag(±c) (default 0.2)
     pub control_power_uncertainty: f64,
+    /// which structured LFT μ(Q22) is computed on (default exact, see [`LftChoice`])
+    pub lft: LftChoice,
+}
+
+/// `[analysis] lft`: the structured model μ(Q22) is computed on.
+///
+/// The default is `Exact`: F_u(M, Δ(δ)) is then the plant the file describes at every δ
+/// of the box, so μ < 1 is robust stability of that plant, and the lower bound's
+/// destabilizing δ destabilizes it; the first-order model of seed Eqs. (6)–(8) is off by
+/// its linearization error (0.22 on Mach 8) and bounds a different plant. The price is
+/// larger repeated blocks. `FirstOrder` is the seed's model, and the choice for a file
+/// whose dependence is not rational (non-integer or variable exponents) or has a
+/// denominator that vanishes in the box; validation refuses those under `Exact`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum LftChoice {
+    #[default]
+    Exact,
+    FirstOrder,
+}
+
+impl LftChoice {
+    pub fn as_str(self) -> &'static str {
+        match self {
+            LftChoice::Exact => "exact",
+            LftChoice::FirstOrder => "first_order",
+        }
+    }
 }
 
 impl Default for AnalysisSettings {
@@ -54,6 +82,7 @@ impl Default for AnalysisSettings {
             mu_points: 41,
             samples: 200,
             control_power_uncertainty: 0.2,
+            lft: LftChoice::Exact,
         }
     }
 }

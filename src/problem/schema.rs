@@ -90,6 +90,7 @@ pub struct RawAnalysis {
     pub mu_points: Option<Spanned<i64>>,
     pub samples: Option<Spanned<i64>>,
     pub control_power_uncertainty: Option<Spanned<f64>>,
+    pub lft: Option<Spanned<String>>,
 }
 
 #[derive(Debug, Deserialize)]

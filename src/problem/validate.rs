@@ -5,9 +5,10 @@
 
 use super::location::{InputError, Source};
 use super::schema::{RawProblem, RawSignal, SpannedMatrix};
-use super::{AnalysisSettings, Controller, Problem, Signal};
+use super::{AnalysisSettings, Controller, LftChoice, Problem, Signal};
 use crate::linalg::RMat;
 use crate::model::expr::{ExprError, SymbolTable};
+use crate::model::expr_lft::{expr_lft, LftVariable};
 use crate::model::{EntryDependence, MatrixName, Parameter, ParametricPlant, StateSpace};
 use faer::Mat;
 use std::collections::HashMap;
@@ -169,6 +170,8 @@ pub fn validate(src: &Source<'_>) -> R<Problem> {
     // dependence rules
     let mut owner: HashMap<(MatrixName, usize, usize), usize> = HashMap::new();
     let mut entries: Vec<EntryDependence> = Vec::new();
+    // the rule each entry comes from, for locating exact-LFT errors
+    let mut rule_of_entry: Vec<usize> = Vec::new();
     for (k, rr) in raw.dependence.iter().enumerate() {
         let r = rr.get_ref();
         let field = |f: &str| format!("dependence[{}].{f}", k + 1);
@@ -234,6 +237,7 @@ pub fn validate(src: &Source<'_>) -> R<Problem> {
                         ),
                     ));
                 }
+                rule_of_entry.push(k);
                 entries.push(EntryDependence {
                     matrix: which,
                     row: i,
@@ -287,6 +291,17 @@ pub fn validate(src: &Source<'_>) -> R<Problem> {
     }
 
     let analysis = analysis_settings(src, &raw)?;
+    if analysis.lft == LftChoice::Exact {
+        exact_lft_check(
+            src,
+            &raw,
+            &def_spans,
+            &nominal,
+            &parameters,
+            &entries,
+            &rule_of_entry,
+        )?;
+    }
 
     let controller = match &raw.controller {
         None => None,
@@ -568,7 +583,79 @@ fn analysis_settings(src: &Source<'_>, raw: &RawProblem) -> R<AnalysisSettings> 
         }
         a.control_power_uncertainty = x;
     }
+    if let Some(v) = &r.lft {
+        a.lft = match v.get_ref().as_str() {
+            "exact" => LftChoice::Exact,
+            "first_order" => LftChoice::FirstOrder,
+            other => {
+                return Err(src.error(
+                    span(v),
+                    "analysis.lft",
+                    format!("lft must be \"exact\" (the default: the LFT equals the plant over the whole box) or \"first_order\" (the seed's linearization, Eqs. (6)–(8)), got \"{other}\""),
+                ))
+            }
+        };
+    }
     Ok(a)
+}
+
+/// Under `[analysis] lft = "exact"`, every entry needs an exact LFT
+/// ([`crate::model::expr_lft`]): the first that has none is a located error at the step
+/// that prevents it (in the rule's `expr`, or in the definition that holds it).
+fn exact_lft_check(
+    src: &Source<'_>,
+    raw: &RawProblem,
+    def_spans: &HashMap<String, (Range<usize>, Range<usize>)>,
+    nominal: &StateSpace,
+    parameters: &[Parameter],
+    entries: &[EntryDependence],
+    rule_of_entry: &[usize],
+) -> R<()> {
+    for (e, &k) in entries.iter().zip(rule_of_entry) {
+        let x0 = match e.matrix {
+            MatrixName::A => nominal.a()[(e.row, e.col)],
+            MatrixName::B => nominal.b()[(e.row, e.col)],
+            MatrixName::C => nominal.c()[(e.row, e.col)],
+            MatrixName::D => nominal.d()[(e.row, e.col)],
+        };
+        let vars: Vec<LftVariable> = parameters
+            .iter()
+            .enumerate()
+            .map(|(i, q)| LftVariable::Multiplier {
+                parameter: i,
+                range: q.range,
+            })
+            .chain([LftVariable::Constant(x0)])
+            .collect();
+        if let Err(reason) = expr_lft(&e.expr, &vars) {
+            let offset = reason.location().offset;
+            let (at, field) = match reason
+                .definition()
+                .and_then(|d| def_spans.get(d).map(|s| (d, s)))
+            {
+                Some((d, (_, value))) => (value.start + 1 + offset, format!("definitions.{d}")),
+                None => (
+                    span(&raw.dependence[k].get_ref().expr).start + 1 + offset,
+                    format!("dependence[{}].expr", k + 1),
+                ),
+            };
+            let (rows, cols) = match e.matrix {
+                MatrixName::A => ("states", "states"),
+                MatrixName::B => ("states", "inputs"),
+                MatrixName::C => ("outputs", "states"),
+                MatrixName::D => ("outputs", "inputs"),
+            };
+            return Err(src.error(
+                at..at,
+                field,
+                format!(
+                    "entry {}({}, {}) of dependence[{}] ({} × {}, 1-based) has no exact LFT: {reason}; write it as a polynomial or a quotient whose denominator stays away from zero over the box, or set [analysis] lft = \"first_order\" to use the seed's first-order LFT",
+                    e.matrix.as_str(), e.row + 1, e.col + 1, k + 1, rows, cols
+                ),
+            ));
+        }
+    }
+    Ok(())
 }
 
 /// A TOML or schema error, located, with the field guessed from the text at the span.

@@ -8,7 +8,7 @@ use super::{
 };
 use crate::model::{Pole, Stability};
 use crate::problem::Problem;
-use crate::uncertainty::{Analysis, CheckStatus, LftModel};
+use crate::uncertainty::{Analysis, CheckStatus, Factorization, LftModel};
 use serde_json::{json, Value};
 use std::fmt::Write as _;
 
@@ -81,6 +81,18 @@ pub fn report_json(problem: &Problem, a: &Analysis) -> Value {
         },
         "lft": lft_json(&a.lft_separate, a),
         "lft_joint": lft_json(&a.lft_joint, a),
+        "lft_exact": a.lft_exact.as_ref().map(|(m, r)| json!({
+            "factorization": m.factorization.as_str(),
+            "blocks": m.structure(),
+            "total_size": m.total_size(),
+            "repetitions": r.repetitions,
+            "total_built": r.total_built,
+            "reconstruction_error": r.reconstruction_error,
+            "checked_points": r.checked_points,
+            "further_tolerance": r.further_tolerance,
+            "linearization_error": a.exact_linearization.as_ref().map(|l| l.max_relative),
+        })),
+        "lft_exact_unavailable": a.exact_unavailable,
         "assumptions": {
             "nominal_closed_loop_stable": check_passed(a, "nominal_closed_loop_stable"),
             "unstable_pole_count_invariant": check_passed(a, "unstable_pole_count_invariant"),
@@ -99,6 +111,18 @@ pub fn report_json(problem: &Problem, a: &Analysis) -> Value {
     })
 }
 
+fn lft_mu_json(m: &crate::uncertainty::LftMu) -> Value {
+    json!({
+        "structure": m.structure.blocks().iter().map(|b| json!({"kind": "real", "size": b.rows()})).collect::<Vec<_>>(),
+        "peak_upper": m.mu.peak.bounds.upper,
+        "peak_lower": m.mu.peak.bounds.lower,
+        "omega_peak_rad_s": m.mu.peak.omega_rad_s,
+        "worst_delta": m.worst_delta,
+        "worst_delta_exact_closed_loop_stable": m.worst_exact.as_ref().map(|p| p.stable),
+        "crossing": m.crossing,
+    })
+}
+
 fn closed_loop_json(c: &crate::uncertainty::ClosedLoopAnalysis) -> Value {
     let mu = &c.mu;
     json!({
@@ -111,6 +135,9 @@ fn closed_loop_json(c: &crate::uncertainty::ClosedLoopAnalysis) -> Value {
             "frequencies": c.nonsquare.omega_rad_s.len(),
             "caveat": c.nonsquare.caveat,
         },
+        "lft_used": c.lft_used.as_str(),
+        "mu_q22_first_order": lft_mu_json(&c.first_order),
+        "mu_q22_exact": c.exact.as_ref().map(lft_mu_json),
         "mu_q22": {
             "structure": c.structure.blocks().iter().map(|b| json!({"kind": "real", "size": b.rows()})).collect::<Vec<_>>(),
             "peak_upper": mu.peak.bounds.upper,
@@ -470,9 +497,13 @@ pub fn write_analysis(
 
 fn closed_loop_text(c: &crate::uncertainty::ClosedLoopAnalysis) -> String {
     let b = &c.mu.peak.bounds;
+    let model = match c.lft_used {
+        Factorization::Exact => "the exact plant",
+        _ => "the first-order model",
+    };
     format!(
         "Nominal closed loop {}. Non-square criteria (seed Eqs. (3a)/(3b), {} frequencies): input peak {:.4} at {:.3} rad/s, output peak {:.4} at {:.3} rad/s, verdict {:?}. \
-         μ(Q22) with real blocks [{}]: peak upper {:.4} (D–G), {:.4} (as complex), lower {:.4}, at {:.3} rad/s{}.",
+         μ(Q22) on the {} LFT with real blocks [{}]: peak upper {:.4} (D–G), {:.4} (as complex), lower {:.4}, at {:.3} rad/s{}.",
         if c.poles.stable { "stable" } else { "UNSTABLE" },
         c.nonsquare.omega_rad_s.len(),
         c.nonsquare.input.peak,
@@ -480,21 +511,64 @@ fn closed_loop_text(c: &crate::uncertainty::ClosedLoopAnalysis) -> String {
         c.nonsquare.output.peak,
         c.nonsquare.output.peak_omega_rad_s,
         c.nonsquare.verdict,
+        lft_name(c.lft_used),
         c.structure.blocks().iter().map(|b| b.rows().to_string()).collect::<Vec<_>>().join(", "),
         b.upper,
         b.upper_complex,
         b.lower,
         c.mu.peak.omega_rad_s,
-        if b.upper < 1.0 { ": the first-order model is robustly stable on the parameter box (upper < 1)" } else if b.lower >= 1.0 { ": the first-order model has a destabilizing parameter combination inside the box (lower ≥ 1)" } else { "" },
+        if b.upper < 1.0 { format!(": {model} is robustly stable on the parameter box (upper < 1)") } else if b.lower >= 1.0 { format!(": {model} has a destabilizing parameter combination inside the box (lower ≥ 1)") } else { String::new() },
     ) + &match (&c.worst_delta, &c.worst_exact) {
         (Some(d), Some(p)) => format!(
-            " The exact plant at that δ ({}) has closed-loop spectral abscissa {:.4} ({}).",
+            " The exact plant at the lower bound's δ ({}) has closed-loop spectral abscissa {:.4} ({}).",
             d.iter().map(|x| format!("{x:.4}")).collect::<Vec<_>>().join(", "),
             p.poles.iter().map(|q| q.re).fold(f64::NEG_INFINITY, f64::max),
             if p.stable { "stable" } else { "UNSTABLE" }
         ),
         _ => String::new(),
     } + &unconverged_text(&c.mu)
+        + &side_by_side_text(c)
+}
+
+fn lft_name(f: Factorization) -> &'static str {
+    match f {
+        Factorization::Exact => "exact",
+        _ => "first-order",
+    }
+}
+
+/// Both μ(Q22) peaks, and the exact LFT's certificate: the lower bound's δ puts an
+/// eigenvalue of the exact closed loop at jω_peak.
+fn side_by_side_text(c: &crate::uncertainty::ClosedLoopAnalysis) -> String {
+    let peak = |m: &crate::uncertainty::LftMu| {
+        let b = &m.mu.peak.bounds;
+        format!(
+            "{}: upper {:.4}, lower {:.4} at {:.3} rad/s (Q {}×{})",
+            lft_name(m.factorization),
+            b.upper,
+            b.lower,
+            m.mu.peak.omega_rad_s,
+            m.structure.q_shape().0,
+            m.structure.q_shape().1
+        )
+    };
+    let mut s = format!("\nμ(Q22) peaks side by side: {}", peak(&c.first_order));
+    if let Some(e) = &c.exact {
+        s += &format!("; {}.", peak(e));
+        if let Some(x) = &e.crossing {
+            s += &format!(
+                " With the exact LFT, the lower bound's δ (scaled to the box by 1/μ) gives the exact plant's closed loop the eigenvalue {:.6} {} {:.6}j, |λ − jω_peak|/ω_peak = {:.1e}: {}.",
+                x.eigenvalue_re,
+                if x.eigenvalue_im < 0.0 { '-' } else { '+' },
+                x.eigenvalue_im.abs(),
+                x.relative_distance,
+                if x.relative_distance < 1e-8 { "the exact plant is destabilized inside the box at that δ (the lower bound is a real certificate)" } else { "NOT at jω_peak to 1e-8 (the lower bound's perturbation did not meet det(I − Q22 Δ) = 0 closely)" }
+            );
+        }
+    } else {
+        s += " (no exact LFT for this file).";
+    }
+    s
 }
 
 /// Where the D–G search ended without meeting its stopping test (empty if nowhere): those
@@ -529,7 +603,7 @@ pub fn terminal_summary(a: &Analysis) -> String {
         .map(|c| closed_loop_text(c) + "\n")
         .unwrap_or_default();
     cl + &format!(
-        "{}\n{}\nLFT blocks: separate {} (total {}), joint total {}; linearization error {:.4}\n",
+        "{}\n{}\nLFT blocks: separate {} (total {}), joint total {}; linearization error {:.4}\n{}",
         summary_table(a).to_terminal(Border::Box),
         assumption_table(a).to_terminal(Border::Box),
         a.lft_separate
@@ -541,5 +615,27 @@ pub fn terminal_summary(a: &Analysis) -> String {
         a.lft_separate.total_size(),
         a.lft_joint.total_size(),
         a.linearization.max_relative,
+        exact_lft_text(a),
     )
+}
+
+/// The exact LFT's repetitions beside the first-order sizes, per parameter.
+fn exact_lft_text(a: &Analysis) -> String {
+    match (&a.lft_exact, &a.exact_unavailable) {
+        (Some((m, r)), _) => format!(
+            "Exact LFT: repetitions {} (total {}; built {}, reduced exactly), reconstruction error {:.1e} at {} points, linearization error {}\n",
+            r.repetitions
+                .iter()
+                .map(|p| format!("{} {}→{} (first order {}/{})", p.parameter, p.built, p.reduced, p.first_order_joint, p.first_order_separate))
+                .collect::<Vec<_>>()
+                .join(", "),
+            m.total_size(),
+            r.total_built,
+            r.reconstruction_error,
+            r.checked_points,
+            a.exact_linearization.as_ref().map_or("not computed".to_string(), |l| format!("{:.1e}", l.max_relative)),
+        ),
+        (None, Some(why)) => format!("Exact LFT: none ({why})\n"),
+        _ => String::new(),
+    }
 }

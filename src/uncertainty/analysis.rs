@@ -14,11 +14,15 @@ use super::{
     LinearizationError, RefineSettings, RigidBounds, SignalScaling, UncertaintyError,
     UncertaintyWarning,
 };
+use super::{
+    build_exact_lft, ExactLftReport, ExactLftSettings, NonsquareCriteria, NonsquareSettings,
+    Q22Structured,
+};
 use super::{closed_loop_poles, nonsquare_criteria_sampled, ClosedLoopPoles, ControllerResponse};
-use super::{NonsquareCriteria, NonsquareSettings, Q22Structured};
 use crate::model::{log_grid, Pole};
 use crate::mu::{refine_peak, sweep, Block, BlockStructure, MuSettings, SweepResult};
-use crate::problem::Problem;
+use crate::problem::{LftChoice, Problem};
+use serde::Serialize;
 
 /// Largest acceptable relative linearization error of the LFT before the assumption
 /// check says Violated (10 %).
@@ -51,11 +55,48 @@ pub struct Analysis {
     pub rigid: RigidBounds,
     pub lft_separate: LftModel,
     pub lft_joint: LftModel,
+    /// the exact LFT ([`super::exact_lft`]) and what its reduction did; None when the
+    /// file's dependence has none (allowed only under `[analysis] lft = "first_order"`)
+    pub lft_exact: Option<(LftModel, ExactLftReport)>,
+    /// why there is no exact LFT, when there is none
+    pub exact_unavailable: Option<String>,
+    /// the first-order LFT's linearization error (max over the samples and the grid of
+    /// σ̄(F_u(P, δ) − G(δ)) / σ̄(G(δ)))
     pub linearization: LinearizationError,
+    /// the same measure for the exact LFT (round-off), when there is one
+    pub exact_linearization: Option<LinearizationError>,
     pub assumptions: Vec<AssumptionCheck>,
     pub warnings: Vec<UncertaintyWarning>,
     /// the parts that need the problem's controller
     pub closed_loop: Option<ClosedLoopAnalysis>,
+}
+
+/// μ(Q22) on one structured LFT, with the lower bound's destabilizing δ tried on the
+/// exact plant.
+#[derive(Debug, Clone)]
+pub struct LftMu {
+    /// which LFT: `Joint` (first order) or `Exact`
+    pub factorization: Factorization,
+    pub structure: BlockStructure,
+    pub mu: SweepResult,
+    /// the lower bound's destabilizing parameter values at the peak (δ_i, not normalized)
+    pub worst_delta: Option<Vec<f64>>,
+    /// the exact plant's nominal-controller closed loop at `worst_delta`
+    pub worst_exact: Option<ClosedLoopPoles>,
+    /// the exact plant's closed-loop eigenvalue nearest jω_peak at `worst_delta`
+    pub crossing: Option<Crossing>,
+}
+
+/// The closed-loop eigenvalue nearest jω_peak of the exact plant at the lower bound's δ.
+/// With the exact LFT, det(I − Q22(jω_peak) Δ) = 0 means the exact closed loop has an
+/// eigenvalue at jω_peak, so `relative_distance` is round-off.
+#[derive(Debug, Clone, Serialize)]
+pub struct Crossing {
+    pub omega_peak_rad_s: f64,
+    pub eigenvalue_re: f64,
+    pub eigenvalue_im: f64,
+    /// |λ − jω_peak| / ω_peak (absolute if ω_peak = 0)
+    pub relative_distance: f64,
 }
 
 /// What the analysis finds with the problem's controller.
@@ -65,17 +106,24 @@ pub struct ClosedLoopAnalysis {
     pub poles: ClosedLoopPoles,
     /// seed Eqs. (3a)/(3b) on every NONSQUARE_STRIDE-th grid frequency
     pub nonsquare: NonsquareCriteria,
-    /// the Eq. (8) structure of Q22 (joint factorization: the smallest exact one)
+    /// which LFT the fields below are on (`[analysis] lft`: `Exact` or `Joint`)
+    pub lft_used: Factorization,
+    /// the structure of Q22 on that LFT (joint first order: seed Eq. (8); exact: the
+    /// reduced repetitions of [`super::exact_lft`])
     pub structure: BlockStructure,
     /// μ bounds of Q22·R on the `mu_points` grid of the problem's `[analysis]`,
-    /// R = diag(range_i I): μ < 1 is robust stability of the first-order model over the
-    /// whole parameter box
+    /// R = diag(range_i I): μ < 1 is robust stability of the model over the whole box
+    /// (of the plant itself with the exact LFT)
     pub mu: SweepResult,
     /// the destabilizing parameter values of the lower bound at the peak (δ_i, not
     /// normalized), when one was found
     pub worst_delta: Option<Vec<f64>>,
     /// the EXACT plant's nominal-controller closed loop at `worst_delta`
     pub worst_exact: Option<ClosedLoopPoles>,
+    /// μ on the first-order (joint) LFT
+    pub first_order: LftMu,
+    /// μ on the exact LFT, when there is one
+    pub exact: Option<LftMu>,
 }
 
 /// Runs the analysis; `progress(n)` is called as n more parameter samples are done.
@@ -99,6 +147,14 @@ pub fn analyze(
     }
     let lft_separate = LftModel::build(plant, &scaling, Factorization::Separate)?;
     let lft_joint = LftModel::build(plant, &scaling, Factorization::Joint)?;
+    let (lft_exact, exact_unavailable) =
+        match build_exact_lft(plant, &scaling, &ExactLftSettings::default()) {
+            Ok(x) => (Some(x), None),
+            Err(e @ UncertaintyError::NoExactLft(_)) if a.lft == LftChoice::FirstOrder => {
+                (None, Some(e.to_string()))
+            }
+            Err(e) => return Err(e),
+        };
     // the open-loop sampling and the μ(Q22) sweep share nothing: run them side by side
     // (each is parallel inside, but neither keeps both cores busy all the time)
     let (open_loop, structured) = rayon::join(
@@ -126,6 +182,10 @@ pub fn analyze(
             )?;
             let linearization =
                 lft_separate.linearization_error(plant, &total_deltas, &omega_rad_s)?;
+            let exact_linearization = lft_exact
+                .as_ref()
+                .map(|(m, _)| m.linearization_error(plant, &total_deltas, &omega_rad_s))
+                .transpose()?;
             let nonsquare = match &problem.controller {
                 None => None,
                 Some(k) => {
@@ -145,27 +205,53 @@ pub fn analyze(
                     Some(nonsquare)
                 }
             };
-            Ok((additive, rigid, linearization, nonsquare))
+            Ok((
+                additive,
+                rigid,
+                linearization,
+                exact_linearization,
+                nonsquare,
+            ))
         },
         || {
             problem
                 .controller
                 .as_ref()
-                .map(|k| structured_mu(problem, &scaling, k, &lft_joint))
+                .map(|k| {
+                    let (first, exact) = rayon::join(
+                        || structured_mu(problem, &scaling, k, &lft_joint),
+                        || {
+                            lft_exact
+                                .as_ref()
+                                .map(|(m, _)| structured_mu(problem, &scaling, k, m))
+                                .transpose()
+                        },
+                    );
+                    Ok::<_, UncertaintyError>((first?, exact?))
+                })
                 .transpose()
         },
     );
-    let (additive, rigid, linearization, nonsquare) = open_loop?;
+    let (additive, rigid, linearization, exact_linearization, nonsquare) = open_loop?;
     let structured = structured?;
     let closed_loop = structured
         .zip(nonsquare)
-        .map(|(sm, nonsquare)| ClosedLoopAnalysis {
-            poles: sm.poles,
-            nonsquare,
-            structure: sm.structure,
-            mu: sm.mu,
-            worst_delta: sm.worst_delta,
-            worst_exact: sm.worst_exact,
+        .map(|((first, exact), nonsquare)| {
+            let used = match (&exact, a.lft) {
+                (Some(e), LftChoice::Exact) => e.lft_mu.clone(),
+                _ => first.lft_mu.clone(),
+            };
+            ClosedLoopAnalysis {
+                poles: first.poles,
+                nonsquare,
+                lft_used: used.factorization,
+                structure: used.structure,
+                mu: used.mu,
+                worst_delta: used.worst_delta,
+                worst_exact: used.worst_exact,
+                first_order: first.lft_mu,
+                exact: exact.map(|e| e.lft_mu),
+            }
         });
     let samples: Vec<(Vec<f64>, usize)> = additive
         .all_samples()
@@ -199,7 +285,10 @@ pub fn analyze(
         rigid,
         lft_separate,
         lft_joint,
+        lft_exact,
+        exact_unavailable,
         linearization,
+        exact_linearization,
         assumptions,
         warnings,
         closed_loop,
@@ -211,10 +300,7 @@ pub fn analyze(
 /// destabilizing δ tried on the exact plant.
 struct StructuredMu {
     poles: ClosedLoopPoles,
-    structure: BlockStructure,
-    mu: SweepResult,
-    worst_delta: Option<Vec<f64>>,
-    worst_exact: Option<ClosedLoopPoles>,
+    lft_mu: LftMu,
 }
 
 fn structured_mu(
@@ -292,11 +378,34 @@ fn structured_mu(
         )?),
         None => None,
     };
+    let crossing = match (&worst_exact, lft.factorization) {
+        (Some(cl), Factorization::Exact) => {
+            let w = mu.peak.omega_rad_s;
+            cl.poles
+                .iter()
+                .map(|q| {
+                    let d = q.re.hypot(q.im - w);
+                    (d, q)
+                })
+                .min_by(|a, b| a.0.total_cmp(&b.0))
+                .map(|(d, q)| Crossing {
+                    omega_peak_rad_s: w,
+                    eigenvalue_re: q.re,
+                    eigenvalue_im: q.im,
+                    relative_distance: if w > 0.0 { d / w } else { d },
+                })
+        }
+        _ => None,
+    };
     Ok(StructuredMu {
         poles,
-        structure,
-        mu,
-        worst_delta: worst,
-        worst_exact,
+        lft_mu: LftMu {
+            factorization: lft.factorization,
+            structure,
+            mu,
+            worst_delta: worst,
+            worst_exact,
+            crossing,
+        },
     })
 }

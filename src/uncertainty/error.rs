@@ -69,6 +69,10 @@ pub enum UncertaintyError {
     },
     #[error("parameter vector has {given} values for {expected} parameters")]
     DeltaLength { given: usize, expected: usize },
+    #[error("{0}; the first-order LFT (`[analysis] lft = \"first_order\"`) does not need one")]
+    NoExactLft(String),
+    #[error("the exact LFT is not well posed at a checked point of the parameter box (I − M22 Δ is singular)")]
+    ExactLftIllPosed,
     #[error(transparent)]
     Model(#[from] ModelError),
 }

@@ -50,6 +50,9 @@ pub enum Factorization {
     Separate,
     /// the stacked [A_i B_i; C_i D_i] at once (smaller blocks)
     Joint,
+    /// not a factorization of Jacobians: the exact LFT of the rational dependence
+    /// ([`super::exact_lft`]), whose F_u equals the plant at every δ
+    Exact,
 }
 
 impl Factorization {
@@ -57,6 +60,7 @@ impl Factorization {
         match self {
             Factorization::Separate => "separate",
             Factorization::Joint => "joint",
+            Factorization::Exact => "exact",
         }
     }
 }
@@ -117,6 +121,9 @@ pub struct LftModel {
     pub U2: RMat,
     pub V1: RMat,
     pub V2: RMat,
+    /// K×K feedthrough of the uncertainty channels, z = V1ᵀ x + V2ᵀ u + D22 d: zero for
+    /// the first-order model, the M22 of the exact LFT ([`super::exact_lft`])
+    pub D22: RMat,
     pub warnings: Vec<UncertaintyWarning>,
 }
 
@@ -218,7 +225,8 @@ fn block_of(
                 ],
             })
         }
-        Factorization::Joint => {
+        // Exact never reaches here (LftModel::build hands it to exact_lft)
+        Factorization::Joint | Factorization::Exact => {
             let s = Mat::from_fn(n + p, n + m, |r, c| match (r < n, c < n) {
                 (true, true) => j.A[(r, c)],
                 (true, false) => j.B[(r, c - n)],
@@ -248,6 +256,10 @@ impl LftModel {
         scaling: &SignalScaling,
         factorization: Factorization,
     ) -> Result<Self, UncertaintyError> {
+        if factorization == Factorization::Exact {
+            let settings = super::exact_lft::ExactLftSettings::default();
+            return super::exact_lft::build_exact_lft(plant, scaling, &settings).map(|r| r.0);
+        }
         let nominal = scaling.apply(plant.nominal())?;
         let jacobians: Vec<Jacobian> = plant
             .jacobians()?
@@ -270,6 +282,7 @@ impl LftModel {
         let U2 = hcat(&blocks.iter().map(|b| &b.U2).collect::<Vec<_>>(), p);
         let V1 = hcat(&blocks.iter().map(|b| &b.V1).collect::<Vec<_>>(), n);
         let V2 = hcat(&blocks.iter().map(|b| &b.V2).collect::<Vec<_>>(), m);
+        let D22 = Mat::zeros(U1.ncols(), U1.ncols());
         Ok(Self {
             factorization,
             scaling: scaling.clone(),
@@ -280,6 +293,7 @@ impl LftModel {
             U2,
             V1,
             V2,
+            D22,
             warnings,
         })
     }
@@ -342,7 +356,7 @@ impl LftModel {
             (true, true) => g.d()[(r, c)],
             (true, false) => self.U2[(r, c - m)],
             (false, true) => self.V2[(c, r - p)],
-            (false, false) => 0.0,
+            (false, false) => self.D22[(r - p, c - m)],
         });
         let mut channel = Vec::with_capacity(k);
         for b in &self.blocks {
@@ -429,8 +443,53 @@ impl LftModel {
         )?)
     }
 
+    /// F_u(P, Δ(δ)) as a state-space model: A = Ā + U1 Δ (I − D22 Δ)⁻¹ V1ᵀ and likewise
+    /// B, C, D (for the first-order model, D22 = 0, this is [`LftModel::first_order`]);
+    /// an error if I − D22 Δ is singular (the LFT is not well posed at δ).
+    pub fn at(&self, delta: &[f64]) -> Result<StateSpace, UncertaintyError> {
+        let d = self.delta_diagonal(delta)?;
+        let g = &self.nominal;
+        let (n, m, p, k) = (g.n_states(), g.n_inputs(), g.n_outputs(), self.total_size());
+        if k == 0 {
+            return Ok(g.clone());
+        }
+        let lhs = Mat::from_fn(k, k, |i, j| {
+            (if i == j { 1.0 } else { 0.0 }) - self.D22[(i, j)] * d[j]
+        });
+        // X = (I − D22 Δ)⁻¹ [V1ᵀ V2ᵀ]; [A B; C D] = M11 + [U1; U2] Δ X
+        let rhs = Mat::from_fn(k, n + m, |i, j| {
+            if j < n {
+                self.V1[(j, i)]
+            } else {
+                self.V2[(j - n, i)]
+            }
+        });
+        let x = crate::linalg::solve_real(&lhs, &rhs).ok_or(UncertaintyError::ExactLftIllPosed)?;
+        let corr = |r: usize, c: usize| -> f64 {
+            (0..k)
+                .map(|l| {
+                    let u = if r < n {
+                        self.U1[(r, l)]
+                    } else {
+                        self.U2[(r - n, l)]
+                    };
+                    u * d[l] * x[(l, c)]
+                })
+                .sum()
+        };
+        Ok(StateSpace::with_names(
+            Mat::from_fn(n, n, |r, c| g.a()[(r, c)] + corr(r, c)),
+            Mat::from_fn(n, m, |r, c| g.b()[(r, c)] + corr(r, n + c)),
+            Mat::from_fn(p, n, |r, c| g.c()[(r, c)] + corr(n + r, c)),
+            Mat::from_fn(p, m, |r, c| g.d()[(r, c)] + corr(n + r, n + c)),
+            g.states().to_vec(),
+            g.inputs().to_vec(),
+            g.outputs().to_vec(),
+        )?)
+    }
+
     /// max over `deltas` and the grid of σ̄(F_u(P, δ) − G(δ)) / σ̄(G(δ)), with
-    /// F_u(P, δ) evaluated as the first-order model it equals.
+    /// F_u(P, δ) evaluated as the state-space model it equals ([`LftModel::at`]).
     pub fn linearization_error(
         &self,
         plant: &ParametricPlant,
@@ -444,7 +503,7 @@ impl LftModel {
             .par_iter()
             .map(|d| {
                 let exact = response(&plant_at(plant, &self.scaling, d)?, omega_rad_s)?;
-                let lin = response(&self.first_order(d)?, omega_rad_s)?;
+                let lin = response(&self.at(d)?, omega_rad_s)?;
                 let mut best = (0.0, 0);
                 for (k, (e, l)) in exact.iter().zip(&lin).enumerate() {
                     let rel = sigma_max_gram(&sub(l, e)) / sigma_max_gram(e);

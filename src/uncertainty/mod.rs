@@ -25,6 +25,7 @@ pub mod additive;
 pub mod analysis;
 pub mod assumptions;
 mod error;
+pub mod exact_lft;
 pub mod factor;
 pub mod lft;
 pub mod nonsquare;
@@ -37,9 +38,13 @@ pub use additive::{
     additive_bounds, additive_bounds_with_progress, additive_sample_count, total_sample_deltas,
     AdditiveBounds, AdditiveSettings, RefineSettings, Refinement, Sample, SourceBound, SourceKind,
 };
-pub use analysis::{analyze, Analysis, AnalysisSettings, ClosedLoopAnalysis};
+pub use analysis::{analyze, Analysis, AnalysisSettings, ClosedLoopAnalysis, Crossing, LftMu};
 pub use assumptions::{check_assumptions, AssumptionCheck, AssumptionInputs, CheckStatus};
 pub use error::{UncertaintyError, UncertaintyWarning};
+pub use exact_lft::{
+    build_exact_lft, exact_lft_available, EntryLftError, ExactLftReport, ExactLftSettings,
+    Repetitions,
+};
 pub use factor::{factor_equilibrated, LowRank};
 pub use lft::{
     Factorization, LftModel, LftResponse, LinearizationError, ParameterBlock, ReconstructionError,
