@@ -265,3 +265,17 @@ fn a_rational_entry_with_a_negative_power() {
     let sizes = check_one(&pr, |a, b| 2.0 * (1.0 + a) / (1.0 + 0.5 * b).powi(2));
     assert_eq!(sizes, [1, 2]);
 }
+
+#[test]
+fn lft_for_problem_follows_the_analysis_setting() {
+    let mut pr = mach8();
+    let s = SignalScaling::scaled(&pr);
+    assert_eq!(pr.analysis.lft, hsv_synth::problem::LftChoice::Exact);
+    let exact = lft_for_problem(&pr, &s).unwrap();
+    assert_eq!(exact.factorization, Factorization::Exact);
+    assert_eq!(exact.total_size(), 32);
+    pr.analysis.lft = hsv_synth::problem::LftChoice::FirstOrder;
+    let first = lft_for_problem(&pr, &s).unwrap();
+    assert_eq!(first.factorization, Factorization::Joint);
+    assert_eq!(first.total_size(), 19);
+}

@@ -573,6 +573,20 @@ pub fn build_exact_lft(
     Ok((model, report))
 }
 
+/// The structured LFT that `[analysis] lft` asks for, in `scaling`'s signals: the exact one
+/// (default) or the first-order one with the joint factorization (seed Eqs. (6)–(8)). Both
+/// have the same form, so a caller switches by this setting alone.
+pub fn lft_for_problem(
+    problem: &crate::problem::Problem,
+    scaling: &SignalScaling,
+) -> Result<LftModel, UncertaintyError> {
+    let how = match problem.analysis.lft {
+        crate::problem::LftChoice::Exact => Factorization::Exact,
+        crate::problem::LftChoice::FirstOrder => Factorization::Joint,
+    };
+    LftModel::build(&problem.plant, scaling, how)
+}
+
 /// The reduced realization (plant units, normalized δ̃) as an [`LftModel`] in `scaling`'s
 /// signals with δ not normalized: Δ̃ = R⁻¹Δ moves 1/range_i into the columns of M12 and
 /// M22; u = S_in u_s and y = S_out y_s scale the columns of M21 and rows of M12, M11.

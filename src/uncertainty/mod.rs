@@ -42,8 +42,8 @@ pub use analysis::{analyze, Analysis, AnalysisSettings, ClosedLoopAnalysis, Cros
 pub use assumptions::{check_assumptions, AssumptionCheck, AssumptionInputs, CheckStatus};
 pub use error::{UncertaintyError, UncertaintyWarning};
 pub use exact_lft::{
-    build_exact_lft, exact_lft_available, EntryLftError, ExactLftReport, ExactLftSettings,
-    Repetitions,
+    build_exact_lft, exact_lft_available, lft_for_problem, EntryLftError, ExactLftReport,
+    ExactLftSettings, Repetitions,
 };
 pub use factor::{factor_equilibrated, LowRank};
 pub use lft::{
