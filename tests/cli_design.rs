@@ -23,6 +23,8 @@ fn matrix(v: &Value, rows: usize, cols: usize) -> RMat {
 
 fn check_design(d: &Value, model: &str, p: &Problem) {
     assert_eq!(d["model"], model);
+    // Mach 8's dependence is rational: the certificate is on its exact LFT (the default)
+    assert_eq!(d["lft"], "exact", "{model}");
     for key in [
         "gains",
         "controller",

@@ -94,7 +94,7 @@ pub fn run(path: &Path, common: &CommonArgs, asked: &[String]) -> Result<(), Err
         if let Some(c) = &flexible.certificate {
             if c.sampled.unstable > 0 {
                 failures.push(format!(
-                    "structure `{}` (flexible design): {} of {} sampled exact plants inside the certified box (scale {:.3} of the ranges) are unstable: the first-order LFT's linearization error; the μ margin does not hold for the exact plant",
+                    "structure `{}` (flexible design): {} of {} sampled exact plants inside the certified box (scale {:.3} of the ranges) are unstable: the LFT's linearization error (with the exact LFT, a defect); the μ margin does not hold for the exact plant",
                     s.name, c.sampled.unstable, c.sampled.count, c.sampled.box_scale
                 ));
             }

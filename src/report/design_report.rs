@@ -52,6 +52,7 @@ pub fn design_json(d: &Design) -> Value {
         })),
         "nominally_stable_on_flexible": d.nominally_stable_on_flexible,
         "closed_loop_poles": d.nominal_flexible.as_ref().map(|l| l.poles.iter().map(|p| json!({"re": p[0], "im": p[1]})).collect::<Vec<_>>()),
+        "lft": c.and_then(|c| c.lft).map(|l| l.as_str()),
         "mu_peak_upper": c.map(|c| finite(c.mu_peak_upper)),
         "mu_peak_lower": c.map(|c| finite(c.mu_peak_lower)),
         "omega_peak": c.map(|c| c.omega_peak),
@@ -336,7 +337,17 @@ pub fn step_figure(d: &Design) -> Option<LinePlot> {
 /// The design part of report.md.
 pub fn design_markdown(structures: &[StructureDesigns], baseline: Option<&Design>) -> String {
     let mut s = String::from("\n## Designs\n\n");
-    s += "Every μ figure is on the FLEXIBLE uncertain plant (first-order Eq. (8) LFT, box-normalized: margin = fraction of the stated ranges guaranteed); the exact-plant columns test the parametric model itself.\n\n";
+    let lft = structures
+        .iter()
+        .flat_map(|st| [&st.flexible, &st.rigid])
+        .chain(baseline)
+        .find_map(|d| d.certificate.as_ref().and_then(|c| c.lft))
+        .map(|l| match l {
+            crate::problem::LftChoice::Exact => "the exact LFT of the parametric plant",
+            crate::problem::LftChoice::FirstOrder => "the first-order Eq. (8) LFT",
+        })
+        .unwrap_or("its LFT");
+    s += &format!("Every μ figure is on the FLEXIBLE uncertain plant ({lft}, box-normalized: margin = fraction of the stated ranges guaranteed); the exact-plant columns test the parametric model itself.\n\n");
     s += &comparison_table(structures, baseline).to_markdown();
     s += "\n![μ of each design](mu_designs.svg)\n\n![D–K history](dk_history.svg)\n";
     for st in structures {
@@ -384,7 +395,7 @@ pub fn design_markdown(structures: &[StructureDesigns], baseline: Option<&Design
             if let Some(c) = &d.certificate {
                 if c.sampled.unstable > 0 {
                     s += &format!(
-                        "\n**{} of {} sampled exact plants inside the certified box are unstable**: the first-order LFT's linearization error shows here; the μ margin does not hold for the exact plant.\n",
+                        "\n**{} of {} sampled exact plants inside the certified box are unstable**: the LFT's linearization error shows here (with the exact LFT, a defect); the μ margin does not hold for the exact plant.\n",
                         c.sampled.unstable, c.sampled.count
                     );
                 }

@@ -4,7 +4,9 @@
 //! - μ of Q = Q22·R (seed Eq. (8) structure, R = diag(range_i I_{k_i})) on a grid at least
 //!   ten times denser than the design grid, with the peak refined between points: mixed
 //!   (D–G) upper and lower bounds, and the margin 1/μ_peak_upper, the fraction of the
-//!   stated ranges over which the first-order model is guaranteed robustly stable;
+//!   stated ranges over which the model is guaranteed robustly stable: on the exact LFT
+//!   (`[analysis] lft = "exact"`, the default) that is the parametric plant itself, on
+//!   the first-order one its linearization;
 //! - the lower bound's destabilizing Δ̃ as parameter values δ_i = range_i Δ̃_i, and the
 //!   EXACT plant's closed loop there;
 //! - closed-loop poles of seeded sampled EXACT plants inside the margin box, and the
@@ -12,7 +14,8 @@
 //!   lower bound's δ, the vertices and random directions; [`super::exact`]).
 //!
 //! An exact plant inside the certified box that is unstable is the linearization error
-//! of the first-order LFT showing; it is reported, not hidden.
+//! of the first-order LFT showing (on the exact LFT it would be a defect); it is reported,
+//! not hidden.
 
 use super::design_model::DesignModel;
 use super::dk::{mu_sweep, scale_columns};
@@ -56,6 +59,8 @@ impl Default for CertifySettings {
 /// What the certification found.
 #[derive(Debug, Clone, Serialize)]
 pub struct Certificate {
+    /// the LFT the μ bounds are computed on (None: the rigid model's)
+    pub lft: Option<crate::problem::LftChoice>,
     pub omega_rad_s: Vec<f64>,
     pub mu_upper: Vec<f64>,
     pub mu_lower: Vec<f64>,
@@ -127,7 +132,7 @@ pub fn certify(
         x,
         &vec![0.0; params.len()],
     )?;
-    // the lower bound's Δ̃ (σ̄ = 1/lower) as δ_i = range_i Δ̃_i: on the first-order model it
+    // the lower bound's Δ̃ (σ̄ = 1/lower) as δ_i = range_i Δ̃_i: on the model's LFT it
     // puts a closed-loop pole at jω_peak
     let mut delta = vec![0.0; params.len()];
     let mut direction = None;
@@ -171,6 +176,7 @@ pub fn certify(
         &settings.exact,
     )?;
     Ok(Certificate {
+        lft: model.lft_kind,
         mu_peak_upper: peak.upper,
         mu_peak_lower: peak.lower,
         omega_peak: sweep.peak.omega_rad_s,

@@ -12,8 +12,8 @@ use super::stabilize::{stabilize, Stabilization, StabilizeSettings};
 use super::structure::{PhysicalController, TunableStructure};
 use super::SynthesisError;
 use crate::problem::design::{ElementKindSpec, ElementSpec, LoopKind, ParamSpec, StructureSpec};
-use crate::problem::{Controller, Problem};
-use crate::uncertainty::SignalScaling;
+use crate::problem::{Controller, LftChoice, Problem};
+use crate::uncertainty::{Factorization, SignalScaling};
 use serde::Serialize;
 
 /// Settings of a design.
@@ -253,7 +253,14 @@ pub fn evaluate_on_flexible(
     if !nominal.stable {
         return Ok((nominal, None));
     }
-    let flexible = DesignModel::flexible(problem)?;
+    // on the LFT the file asks for (`[analysis] lft`, default exact): the exact LFT's
+    // bounds hold for the parametric plant itself, the first-order one's for its
+    // linearization
+    let how = match problem.analysis.lft {
+        LftChoice::Exact => Factorization::Exact,
+        LftChoice::FirstOrder => Factorization::Joint,
+    };
+    let flexible = DesignModel::flexible_with(problem, how)?;
     let cert = certify(problem, &flexible, structure, x, settings)?;
     Ok((nominal, Some(cert)))
 }

@@ -61,14 +61,23 @@ pub struct DesignModel {
     pub nominal: StateSpace,
     pub channels: Vec<ParameterChannel>,
     pub structure: BlockStructure,
+    /// which LFT of the parametric plant the flexible model is (None for the rigid model)
+    pub lft_kind: Option<crate::problem::LftChoice>,
     lft: Option<LftModel>,
 }
 
 impl DesignModel {
-    /// The flexible model: the Eq. (8) LFT of the problem's parametric plant.
+    /// The flexible model: the Eq. (8) LFT of the problem's parametric plant (the seed's
+    /// first-order one, jointly factored).
     pub fn flexible(problem: &Problem) -> Result<Self, SynthesisError> {
+        Self::flexible_with(problem, Factorization::Joint)
+    }
+
+    /// The flexible model on the LFT `how` (e.g. [`Factorization::Exact`], whose μ bounds
+    /// hold for the parametric plant itself).
+    pub fn flexible_with(problem: &Problem, how: Factorization) -> Result<Self, SynthesisError> {
         let scaling = SignalScaling::scaled(problem);
-        let lft = LftModel::build(&problem.plant, &scaling, Factorization::Joint)?;
+        let lft = LftModel::build(&problem.plant, &scaling, how)?;
         let channels: Vec<ParameterChannel> = lft
             .blocks
             .iter()
@@ -85,6 +94,10 @@ impl DesignModel {
             nominal: lft.nominal.clone(),
             structure: structure_of(&channels)?,
             channels,
+            lft_kind: Some(match how {
+                Factorization::Exact => crate::problem::LftChoice::Exact,
+                _ => crate::problem::LftChoice::FirstOrder,
+            }),
             lft: Some(lft),
         })
     }
@@ -107,6 +120,7 @@ impl DesignModel {
             nominal: rigid,
             structure: structure_of(&channels)?,
             channels,
+            lft_kind: None,
             lft: None,
         })
     }
