@@ -417,11 +417,11 @@ fn mu_points_sets_the_mu_grid_and_defaults_to_41() {
 }
 
 #[test]
-fn issue23_huge_plant_entry_is_located_not_a_model_error() {
+fn huge_plant_entry_is_located_not_a_model_error() {
     // found by tests/generated_input.rs: C(1,1) = 1e308 passed validation and overflowed in
     // the closed loop, reported as "matrix A holds a non-finite value" with no location
     bad(
-        "issue23_huge_entry",
+        "huge_entry",
         "  [ 0.0,         0.0,         1.0,         0.0,  0.0,         1.7453e-02,  0.0        ],",
         "  [ 1e308,       0.0,         1.0,         0.0,  0.0,         1.7453e-02,  0.0        ],",
         "[ 1e308,",

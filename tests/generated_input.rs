@@ -1,4 +1,4 @@
-//! Generated inputs through the real binary (issue 23): problem files mutated from
+//! Generated inputs through the real binary: problem files mutated from
 //! problems/mach8_flex.toml for `check` (and a few for `analyze`), and `mu` inputs with
 //! random block structures, ragged and empty matrices, extreme and non-finite entries,
 //! rank-one and nearly defective matrices. Properties: no panic; exit code 2 with

@@ -1,4 +1,4 @@
-//! μ at the edges of the f64 range and of its definition (issue 23): scale covariance
+//! μ at the edges of the f64 range and of its definition: scale covariance
 //! μ(cQ) = c μ(Q) (seed Eq. (2b)) at magnitudes 1e±300, matrices with exact zero rows or
 //! columns, and Q whose σ̄ lies far above μ, each against a closed form or an invariant.
 
@@ -17,7 +17,7 @@ fn scaled(q: &CMat, c: f64) -> CMat {
     CMat::from_fn(q.nrows(), q.ncols(), |i, j| q[(i, j)] * c)
 }
 
-/// The structure of the issue's report: [real 2, complex 1, full 1×1].
+/// The structure of a reported defect: [real 2, complex 1, full 1×1].
 fn issue_structure() -> BlockStructure {
     BlockStructure::new(vec![
         Block::RealScalar { repeat: 2 },
@@ -42,7 +42,7 @@ fn rel(a: f64, b: f64) -> f64 {
 }
 
 #[test]
-fn issue23_tiny_and_huge_matrices_give_the_scaled_bounds() {
+fn tiny_and_huge_matrices_give_the_scaled_bounds() {
     let s = issue_structure();
     let q = rand_mat(&mut rng(23), 4, 4);
     let b = bounds(&q, &s).unwrap();
@@ -271,7 +271,7 @@ fn sigma_max_far_above_mu() {
 }
 
 #[test]
-fn issue23_warm_started_dg_bound_is_never_below_the_verified_lower_bound() {
+fn warm_started_dg_bound_is_never_below_the_verified_lower_bound() {
     // found by tests/generated_input.rs: a two-point sweep over triangular Q with a
     // repeated real block and σ̄ = 1e8. Warm-started from the first point, the D–G search
     // at the second returned G̃ ≈ 1e7 whose λ_max read 0.6960² while μ = 0.6983 (the
@@ -308,7 +308,7 @@ fn issue23_warm_started_dg_bound_is_never_below_the_verified_lower_bound() {
 }
 
 #[test]
-fn issue23_sweep_from_a_tiny_matrix_to_a_normal_one() {
+fn sweep_from_a_tiny_matrix_to_a_normal_one() {
     // found by tests/generated_input.rs: Q = 1e-308·I then a normal Q. The first point's
     // Δ (σ̄ = 1e308) warm-started the second, whose structure check squared it to ∞ and
     // failed the sweep ("the warm perturbation has the wrong shape")
