@@ -1,7 +1,7 @@
 //! The exact LFT of the parametric plant: for the rational dependence the problem file
 //! writes,
 //!
-//!   [A B; C D](δ) = M11 + M12 Δ (I − M22 Δ)⁻¹ M21 = F_u(M, Δ),
+//!   \[A B; C D\](δ) = M11 + M12 Δ (I − M22 Δ)⁻¹ M21 = F_u(M, Δ),
 //!   Δ = diag(δ_1 I_{r_1}, …, δ_N I_{r_N}),
 //!
 //! with no truncation: F_u(M, Δ(δ)) is the plant at every δ in the box, not a first-order
