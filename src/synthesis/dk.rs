@@ -267,9 +267,7 @@ pub struct HeldObjective<'a> {
 
 impl HeldObjective<'_> {
     fn q(&self, k: usize, x: &[f64]) -> Result<(CMat, super::ClosedLoopPoint), SynthesisError> {
-        let K = self.structure.response(x, self.plant.omega_rad_s[k])?;
-        let pt = self.plant.point(k, &K)?;
-        Ok((scale_columns(&pt.N, &self.columns), pt))
+        scaled_point(self.plant, self.structure, &self.columns, k, x)
     }
 
     /// h_k at every grid frequency (+∞ where the loop is singular).
@@ -397,18 +395,16 @@ impl BoundObjective<'_> {
         let mut cache = self.cache.lock().expect("the cache lock");
         let points: Vec<Option<(CMat, super::ClosedLoopPoint, f64)>> = (0..self.plant.len())
             .into_par_iter()
-            .map(|k| {
-                let K = self.structure.response(x, self.plant.omega_rad_s[k])?;
-                match self.plant.point(k, &K) {
-                    Ok(pt) => {
-                        let Q = scale_columns(&pt.N, &self.columns);
+            .map(
+                |k| match scaled_point(self.plant, self.structure, &self.columns, k, x) {
+                    Ok((Q, pt)) => {
                         let h = cache[k].1.bound(&Q)?.0;
                         Ok(Some((Q, pt, h)))
                     }
                     Err(SynthesisError::SingularReturnDifference { .. }) => Ok(None),
                     Err(e) => Err(e),
-                }
-            })
+                },
+            )
             .collect::<Result<_, SynthesisError>>()?;
         if points.iter().any(|p| p.is_none()) {
             return Ok(None);
@@ -489,6 +485,20 @@ impl BoundObjective<'_> {
         }
         Ok(Some(out))
     }
+}
+
+/// Q(jω_k, x) = N·diag(columns) at design frequency k, with the closed-loop point it
+/// came from (for the gradient).
+fn scaled_point(
+    plant: &GeneralizedPlant,
+    structure: &TunableStructure,
+    columns: &[f64],
+    k: usize,
+    x: &[f64],
+) -> Result<(CMat, super::ClosedLoopPoint), SynthesisError> {
+    let K = structure.response(x, plant.omega_rad_s[k])?;
+    let pt = plant.point(k, &K)?;
+    Ok((scale_columns(&pt.N, columns), pt))
 }
 
 /// Q = N·diag(columns): the closed loop with its columns scaled by the parameter ranges.
