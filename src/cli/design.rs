@@ -98,6 +98,12 @@ pub fn run(path: &Path, common: &CommonArgs, asked: &[String]) -> Result<(), Err
                     s.name, c.sampled.unstable, c.sampled.count, c.sampled.box_scale
                 ));
             }
+            if let Some(p) = c.performance.as_ref().filter(|p| !p.sampled.within_bound) {
+                failures.push(format!(
+                    "structure `{}` (flexible design): robust performance does not hold as certified: of {} sampled exact plants in the box scaled by {:.3}, {} are unstable and the largest weighted ‖T_p‖ is {:.4} against μ_RP upper {:.4}",
+                    s.name, p.sampled.count, p.sampled.box_scale, p.sampled.unstable, p.sampled.worst_norm, p.mu_peak_upper
+                ));
+            }
         }
         if flexible.iterations.len() > 1
             && flexible

@@ -30,6 +30,7 @@ pub fn design_json(d: &Design) -> Value {
     let c = d.certificate.as_ref();
     json!({
         "model": d.model.as_str(),
+        "objective": d.objective,
         "structure": d.structure,
         "gains": d.gains,
         "parameters": d.parameters.iter().map(|(l, v)| json!({"name": l, "value": finite(*v)})).collect::<Vec<_>>(),
@@ -75,6 +76,23 @@ pub fn design_json(d: &Design) -> Value {
             "vertices": c.destabilizing.vertices.as_ref().and_then(|s| s.scale),
             "random": c.destabilizing.random.as_ref().and_then(|s| s.scale),
             "directions_searched": c.destabilizing.directions_searched,
+        })),
+        "robust_performance": c.and_then(|c| c.performance.as_ref()).map(|p| json!({
+            "mu_peak_upper": finite(p.mu_peak_upper),
+            "mu_peak_lower": finite(p.mu_peak_lower),
+            "omega_peak": p.omega_peak,
+            "robust_performance": p.robust_performance,
+            "worst_delta": p.worst_delta.iter().map(|(n, v)| (n.clone(), json!(v))).collect::<Map<_, _>>(),
+            "worst_delta_exact_norm": p.worst_norm.map(finite),
+            "sampled_exact_plants": {
+                "count": p.sampled.count,
+                "box_scale": p.sampled.box_scale,
+                "unstable": p.sampled.unstable,
+                "worst_norm": finite(p.sampled.worst_norm),
+                "worst_delta": p.sampled.worst_delta,
+                "within_bound": p.sampled.within_bound,
+            },
+            "mu_points": p.omega_rad_s.iter().zip(&p.mu_upper).zip(&p.mu_lower).map(|((w, u), l)| json!({"omega_rad_s": w, "upper": finite(*u), "lower": finite(*l)})).collect::<Vec<_>>(),
         })),
         "mu_points": c.map(|c| c.omega_rad_s.iter().zip(&c.mu_upper).zip(&c.mu_lower).map(|((w, u), l)| json!({"omega_rad_s": w, "upper": finite(*u), "lower": finite(*l)})).collect::<Vec<_>>()),
     })
@@ -153,6 +171,56 @@ pub fn comparison_table(structures: &[StructureDesigns], baseline: Option<&Desig
         row("[controller]", b);
     }
     t
+}
+
+/// The robust-performance table (None when no design has performance channels): μ of
+/// the structure with Δ_p, and the exact plants' weighted performance ‖T_p‖ beside it.
+pub fn performance_table(
+    structures: &[StructureDesigns],
+    baseline: Option<&Design>,
+) -> Option<Table> {
+    let mut t = Table::new([
+        "design",
+        "model",
+        "D–K objective",
+        "μ_RP upper",
+        "μ_RP lower",
+        "ω peak (rad/s)",
+        "‖T_p‖ at lower bound's δ",
+        "sampled exact ‖T_p‖ max (box)",
+    ]);
+    let mut any = false;
+    let mut row = |name: &str, d: &Design| {
+        let p = d.certificate.as_ref().and_then(|c| c.performance.as_ref());
+        any |= p.is_some();
+        t.push_row([
+            name.to_string(),
+            d.model.as_str().to_string(),
+            match d.objective {
+                crate::synthesis::compare::Objective::RobustStability => "stability".into(),
+                crate::synthesis::compare::Objective::RobustPerformance => "performance".into(),
+            },
+            opt(p.map(|p| p.mu_peak_upper), 4),
+            opt(p.map(|p| p.mu_peak_lower), 4),
+            opt(p.map(|p| p.omega_peak), 3),
+            opt(p.and_then(|p| p.worst_norm), 4),
+            p.map(|p| {
+                format!(
+                    "{:.4} ({}/{} unstable, box {:.3})",
+                    p.sampled.worst_norm, p.sampled.unstable, p.sampled.count, p.sampled.box_scale
+                )
+            })
+            .unwrap_or_else(|| "—".into()),
+        ]);
+    };
+    for s in structures {
+        row(&s.name, &s.flexible);
+        row(&s.name, &s.rigid);
+    }
+    if let Some(b) = baseline {
+        row("[controller]", b);
+    }
+    any.then_some(t)
 }
 
 /// μ upper and lower bounds against frequency for each certified design.
@@ -349,6 +417,10 @@ pub fn design_markdown(structures: &[StructureDesigns], baseline: Option<&Design
         .unwrap_or("its LFT");
     s += &format!("Every μ figure is on the FLEXIBLE uncertain plant ({lft}, box-normalized: margin = fraction of the stated ranges guaranteed); the exact-plant columns test the parametric model itself.\n\n");
     s += &comparison_table(structures, baseline).to_markdown();
+    if let Some(t) = performance_table(structures, baseline) {
+        s += "\n### Robust performance\n\nμ_RP is μ with the performance channels closed by the fictitious full block Δ_p (seed \"Performance Robustness\"): μ_RP < 1 means ‖T_p‖_∞ < 1 on the weighted errors and controls for every δ in the box, and every exact plant in the box scaled by min(1, 1/μ_RP) has ‖T_p‖ ≤ μ_RP (main loop theorem); the lower bound's δ leaves ‖T_p‖ ≥ μ_RP lower at its frequency.\n\n";
+        s += &t.to_markdown();
+    }
     s += "\n![μ of each design](mu_designs.svg)\n\n![D–K history](dk_history.svg)\n";
     for st in structures {
         for d in [&st.flexible, &st.rigid] {
@@ -393,6 +465,12 @@ pub fn design_markdown(structures: &[StructureDesigns], baseline: Option<&Design
             s += "\n";
             s += &h.to_markdown();
             if let Some(c) = &d.certificate {
+                if let Some(p) = c.performance.as_ref().filter(|p| !p.sampled.within_bound) {
+                    s += &format!(
+                        "\n**Robust performance does not hold as certified**: of {} sampled exact plants in the box scaled by {:.3}, {} are unstable and the largest ‖T_p‖ is {:.4} against μ_RP upper {:.4}.\n",
+                        p.sampled.count, p.sampled.box_scale, p.sampled.unstable, p.sampled.worst_norm, p.mu_peak_upper
+                    );
+                }
                 if c.sampled.unstable > 0 {
                     s += &format!(
                         "\n**{} of {} sampled exact plants inside the certified box are unstable**: the LFT's linearization error shows here (with the exact LFT, a defect); the μ margin does not hold for the exact plant.\n",
@@ -407,5 +485,10 @@ pub fn design_markdown(structures: &[StructureDesigns], baseline: Option<&Design
 
 /// The terminal summary of the designs.
 pub fn terminal_summary(structures: &[StructureDesigns], baseline: Option<&Design>) -> String {
-    comparison_table(structures, baseline).to_terminal(Border::Box)
+    let mut s = comparison_table(structures, baseline).to_terminal(Border::Box);
+    if let Some(t) = performance_table(structures, baseline) {
+        s += "\nrobust performance (μ with the performance block Δ_p):\n";
+        s += &t.to_terminal(Border::Box);
+    }
+    s
 }

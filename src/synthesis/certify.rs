@@ -23,6 +23,7 @@ use super::exact::{
     closed_loop_at, destabilizing_scale, sample_exact, DestabilizingScale, ExactLoop,
     ExactSettings, SampledPlants,
 };
+use super::performance::PerformanceCertificate;
 use super::structure::TunableStructure;
 use super::SynthesisError;
 use crate::linalg::CMat;
@@ -42,6 +43,9 @@ pub struct CertifySettings {
     /// add ω = 0 where K(0) is finite (default true)
     pub include_dc: bool,
     pub exact: ExactSettings,
+    /// exact plants whose weighted performance is sampled, with performance channels
+    /// (default 200: each is a frequency response on the whole dense grid)
+    pub performance_samples: usize,
 }
 
 impl Default for CertifySettings {
@@ -52,6 +56,7 @@ impl Default for CertifySettings {
             omega_max_rad_s: 1000.0,
             include_dc: true,
             exact: ExactSettings::default(),
+            performance_samples: 200,
         }
     }
 }
@@ -81,6 +86,23 @@ pub struct Certificate {
     /// sampled exact plants inside the box scaled by min(margin, 1)
     pub sampled: SampledPlants,
     pub destabilizing: DestabilizingScale,
+    /// robust performance on the same LFT, when the problem has performance channels
+    /// and the structure tracks an output
+    pub performance: Option<PerformanceCertificate>,
+}
+
+/// The certification grid: `points` log-spaced frequencies, and ω = 0 where K(0) is
+/// finite.
+pub fn dense_grid(settings: &CertifySettings, structure: &TunableStructure) -> Vec<f64> {
+    let mut grid = log_grid(
+        settings.omega_min_rad_s,
+        settings.omega_max_rad_s,
+        settings.points,
+    );
+    if settings.include_dc && !structure.has_integrator() {
+        grid.insert(0, 0.0);
+    }
+    grid
 }
 
 /// Certifies `x` on the flexible model `model` of `problem`.
@@ -91,14 +113,7 @@ pub fn certify(
     x: &[f64],
     settings: &CertifySettings,
 ) -> Result<Certificate, SynthesisError> {
-    let mut grid = log_grid(
-        settings.omega_min_rad_s,
-        settings.omega_max_rad_s,
-        settings.points,
-    );
-    if settings.include_dc && !structure.has_integrator() {
-        grid.insert(0, 0.0);
-    }
+    let grid = dense_grid(settings, structure);
     let mu = MuSettings::default();
     let mut sweep = mu_sweep(model, structure, x, &grid, &mu, None)?;
     let columns = model.column_ranges();
@@ -195,5 +210,6 @@ pub fn certify(
         worst_exact,
         sampled,
         destabilizing,
+        performance: None,
     })
 }

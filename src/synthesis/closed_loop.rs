@@ -294,6 +294,46 @@ impl GeneralizedPlant {
         )
     }
 
+    /// The plant with its performance channels padded square by zeros: zero columns of w
+    /// (inputs that drive nothing) or zero rows of z (outputs that read nothing) until
+    /// there are as many performance inputs as outputs. The fictitious full block Δ_p
+    /// that closes them is then square; μ does not change (the padded entries of Δ_p
+    /// multiply zeros) and neither do its D–G bounds (d_p I scales zeros).
+    pub fn with_square_performance(mut self) -> Self {
+        let (nr, nz) = (self.performance_inputs, self.performance_outputs);
+        let n = nr.max(nz);
+        if n == nr && n == nz {
+            return self;
+        }
+        let pad_cols = |m: &CMat, extra: usize| {
+            Mat::from_fn(m.nrows(), m.ncols() + extra, |i, j| {
+                if j < m.ncols() {
+                    m[(i, j)]
+                } else {
+                    c64::new(0.0, 0.0)
+                }
+            })
+        };
+        let pad_rows = |m: &CMat, extra: usize| {
+            Mat::from_fn(m.nrows() + extra, m.ncols(), |i, j| {
+                if i < m.nrows() {
+                    m[(i, j)]
+                } else {
+                    c64::new(0.0, 0.0)
+                }
+            })
+        };
+        let (dc, dr) = (n - nr, n - nz);
+        for k in 0..self.len() {
+            self.P_zw[k] = pad_rows(&pad_cols(&self.P_zw[k], dc), dr);
+            self.P_vw[k] = pad_cols(&self.P_vw[k], dc);
+            self.P_zu[k] = pad_rows(&self.P_zu[k], dr);
+        }
+        self.performance_inputs = n;
+        self.performance_outputs = n;
+        self
+    }
+
     pub fn len(&self) -> usize {
         self.omega_rad_s.len()
     }

@@ -4,9 +4,11 @@
 //! certified on the FLEXIBLE uncertain plant, beside the file's `[controller]`.
 
 use super::certify::{certify, Certificate, CertifySettings};
+use super::closed_loop::PerformanceWeights;
 use super::design_model::{DesignModel, ModelKind};
 use super::dk::{dk_iteration, DkIteration, DkSettings, DkStatus};
 use super::exact::{closed_loop_at, ExactLoop};
+use super::performance::certify_performance;
 use super::response::{step_responses, StepResponses};
 use super::stabilize::{stabilize, Stabilization, StabilizeSettings};
 use super::structure::{PhysicalController, TunableStructure};
@@ -52,10 +54,22 @@ pub struct Gains {
     pub K2: Vec<Vec<f64>>,
 }
 
+/// What a D–K iteration minimizes.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Objective {
+    /// μ of the uncertainty channels
+    RobustStability,
+    /// μ with the performance channels and their full block Δ_p
+    RobustPerformance,
+}
+
 /// One finished design.
 #[derive(Debug, Clone, Serialize)]
 pub struct Design {
     pub model: ModelKind,
+    /// what the D–K iteration's peaks (`iterations`, `design_peak`) are μ of
+    pub objective: Objective,
     pub structure: String,
     pub gains: Gains,
     /// every tuned parameter in physical units
@@ -166,6 +180,13 @@ pub fn design(
             DesignModel::rigid(problem, problem.analysis.control_power_uncertainty)?
         }
     };
+    let (model, objective) = match performance_weights(problem, &structure)? {
+        Some(w) => (
+            model.with_performance(w, &structure)?,
+            Objective::RobustPerformance,
+        ),
+        None => (model, Objective::RobustStability),
+    };
     progress(&format!(
         "{} on the {} model: stabilizing",
         spec.name,
@@ -182,6 +203,7 @@ pub fn design(
     )?;
     let mut out = Design {
         model: kind,
+        objective,
         structure: spec.name.clone(),
         gains: gains(&structure, &st.x),
         parameters: structure.physical_parameters(&st.x),
@@ -261,8 +283,26 @@ pub fn evaluate_on_flexible(
         LftChoice::FirstOrder => Factorization::Joint,
     };
     let flexible = DesignModel::flexible_with(problem, how)?;
-    let cert = certify(problem, &flexible, structure, x, settings)?;
+    let mut cert = certify(problem, &flexible, structure, x, settings)?;
+    if let Some(w) = performance_weights(problem, structure)? {
+        let with = flexible.with_performance(w, structure)?;
+        cert.performance = Some(certify_performance(problem, &with, structure, x, settings)?);
+    }
     Ok((nominal, Some(cert)))
+}
+
+/// The weights of the file's `[design.performance]` for `structure`: None without the
+/// section, or when the structure tracks no output (no reference r for Δ_p to drive).
+pub fn performance_weights(
+    problem: &Problem,
+    structure: &TunableStructure,
+) -> Result<Option<PerformanceWeights>, SynthesisError> {
+    match problem.design.as_ref().and_then(|d| d.performance.as_ref()) {
+        Some(spec) if !structure.tracked.is_empty() => {
+            Ok(Some(PerformanceWeights::new(spec, structure)?))
+        }
+        _ => Ok(None),
+    }
 }
 
 /// The file's `[controller]` certified on the flexible plant like a design, for the
@@ -278,6 +318,7 @@ pub fn baseline(
     let (nominal, certificate) = evaluate_on_flexible(problem, &st, &x, settings)?;
     Ok(Design {
         model: ModelKind::Flexible,
+        objective: Objective::RobustStability,
         structure: "[controller]".into(),
         gains: Gains {
             K1: crate::linalg::to_rows(c.K1.as_ref()),

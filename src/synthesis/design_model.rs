@@ -10,10 +10,16 @@
 //! columns of Q = N·R with R = diag(range_i I_{k_i}): μ(Q) < 1 at every frequency is
 //! robust stability of the model over the whole box, and 1/sup_ω μ is the fraction of
 //! the stated ranges that is guaranteed.
+//!
+//! With performance channels (seed "Performance Robustness"), the weighted errors and
+//! controls z_p and the references r join Q, and the fictitious full complex block Δ_p
+//! (r = Δ_p z_p, padded square) joins Δ after the parameters' blocks: by the main loop
+//! theorem, μ_Δ̂(Q(jω)) < β at every frequency iff for every δ̃ in the box scaled by 1/β
+//! the loop is stable and ‖F_u(Q, Δ(δ̃))‖_∞ < β on the performance channels.
 
 #![allow(non_snake_case)]
 
-use super::closed_loop::GeneralizedPlant;
+use super::closed_loop::{GeneralizedPlant, PerformanceWeights};
 use super::structure::TunableStructure;
 use super::SynthesisError;
 use crate::linalg::{c64, CMat};
@@ -63,6 +69,9 @@ pub struct DesignModel {
     pub structure: BlockStructure,
     /// which LFT of the parametric plant the flexible model is (None for the rigid model)
     pub lft_kind: Option<crate::problem::LftChoice>,
+    /// the performance channels closed by Δ_p, when the model is one of robust
+    /// performance (the last block of `structure` is then Δ_p)
+    pub performance: Option<PerformanceWeights>,
     lft: Option<LftModel>,
 }
 
@@ -98,6 +107,7 @@ impl DesignModel {
                 Factorization::Exact => crate::problem::LftChoice::Exact,
                 _ => crate::problem::LftChoice::FirstOrder,
             }),
+            performance: None,
             lft: Some(lft),
         })
     }
@@ -121,28 +131,82 @@ impl DesignModel {
             structure: structure_of(&channels)?,
             channels,
             lft_kind: None,
+            performance: None,
             lft: None,
         })
     }
 
-    /// R = diag(range_i I_{k_i}), the column scaling of Q.
+    /// This model with the performance channels of `weights` closed by the fictitious
+    /// full complex block Δ_p, so that its μ is that of robust performance. The
+    /// structure must track an output (the references r are Δ_p's outputs).
+    pub fn with_performance(
+        mut self,
+        weights: PerformanceWeights,
+        structure: &TunableStructure,
+    ) -> Result<Self, SynthesisError> {
+        let inputs = structure.tracked.len();
+        if inputs == 0 || weights.is_empty() {
+            return Err(SynthesisError::NoPerformanceChannel {
+                structure: structure.name.clone(),
+            });
+        }
+        let n = inputs.max(weights.tracking_error.len() + weights.control.len());
+        let mut blocks = self.structure.blocks().to_vec();
+        blocks.push(Block::FullComplex { rows: n, cols: n });
+        self.structure = BlockStructure::new(blocks).map_err(SynthesisError::Mu)?;
+        self.performance = Some(weights);
+        Ok(self)
+    }
+
+    /// The side of the (padded) performance block Δ_p; 0 without one.
+    pub fn performance_size(&self) -> usize {
+        match (&self.performance, self.structure.blocks().last()) {
+            (Some(_), Some(Block::FullComplex { rows, .. })) => *rows,
+            _ => 0,
+        }
+    }
+
+    /// The model without its performance channels: the robust-stability model.
+    pub fn stability_model(&self) -> Result<Self, SynthesisError> {
+        let mut m = self.clone();
+        if m.performance.take().is_some() {
+            m.structure = structure_of(&m.channels)?;
+        }
+        Ok(m)
+    }
+
+    /// R = diag(range_i I_{k_i}), the column scaling of Q (and 1 on the performance
+    /// inputs).
     pub fn column_ranges(&self) -> Vec<f64> {
         self.channels
             .iter()
             .flat_map(|c| std::iter::repeat_n(c.range, c.size))
+            .chain(std::iter::repeat_n(1.0, self.performance_size()))
             .collect()
     }
 
-    /// The generalized plant on a grid (uncertainty channels only).
+    /// The generalized plant on a grid: the uncertainty channels, and the performance
+    /// channels (padded square) when the model has them.
     pub fn plant_on(
         &self,
         structure: &TunableStructure,
         omega_rad_s: &[f64],
     ) -> Result<GeneralizedPlant, SynthesisError> {
+        Ok(self
+            .open_plant_on(structure, omega_rad_s)?
+            .with_square_performance())
+    }
+
+    fn open_plant_on(
+        &self,
+        structure: &TunableStructure,
+        omega_rad_s: &[f64],
+    ) -> Result<GeneralizedPlant, SynthesisError> {
+        let weights = self.performance.as_ref();
         match &self.lft {
             Some(lft) => {
                 let r = lft.response(omega_rad_s)?;
-                GeneralizedPlant::structured(&r, structure, None)
+                GeneralizedPlant::structured(&r, structure, weights)
             }
             None => {
                 let fr = FrequencyResponder::new(&self.nominal)?;
@@ -162,7 +226,7 @@ impl DesignModel {
                     &vec![ident; n],
                     &vec![CMat::zeros(m, m); n],
                     structure,
-                    None,
+                    weights,
                 )
             }
         }

@@ -27,6 +27,7 @@ pub mod elements;
 pub mod exact;
 pub mod minimax;
 pub mod nonsmooth;
+pub mod performance;
 pub mod poles;
 pub mod response;
 pub mod stabilize;
@@ -65,6 +66,11 @@ pub enum SynthesisError {
          (tracking-error weights need a K2 element reading that output)"
     )]
     UntrackedWeight { signal: String, structure: String },
+    #[error(
+        "robust performance needs a performance channel: the structure `{structure}` tracks \
+         no output (add a K2 element) or [design.performance] lists no weight"
+    )]
+    NoPerformanceChannel { structure: String },
     #[error("grid mismatch: {given} frequencies given, {expected} expected")]
     GridMismatch { given: usize, expected: usize },
     #[error(transparent)]
@@ -87,6 +93,7 @@ impl SynthesisError {
             | SynthesisError::NoDesign
             | SynthesisError::UnknownStructure { .. }
             | SynthesisError::UntrackedWeight { .. }
+            | SynthesisError::NoPerformanceChannel { .. }
             | SynthesisError::CoordinateLength { .. }
             | SynthesisError::GridMismatch { .. }
             | SynthesisError::Model(_) => 2,
