@@ -438,3 +438,83 @@ fn mach8_exact_plant_around_the_stabilized_classical_structure() {
 fn json<T: serde::Serialize>(v: &T) -> String {
     serde_json::to_string(v).unwrap()
 }
+
+/// λ(δ) = −1 + 2 δ_c − 4 δ_f² (u = −0·y): along d, δ = s d r with r = 0.25, λ = 0 at
+/// 0.5 s d_c − 0.25 s² d_f² = 1, smallest s = 2 at d = (0, 1), a point inside a face. No
+/// vertex destabilizes (s² − 2s + 4 has no real root); random directions land above 2;
+/// the local search from the best of them reaches 2.
+#[test]
+fn local_search_finds_the_destabilizing_scale_inside_a_face() {
+    let text = r#"
+[problem]
+name = "face"
+[[states]]
+name = "x"
+[[inputs]]
+name = "u"
+[[outputs]]
+name = "y"
+[plant]
+A = [[-1.0]]
+B = [[1.0]]
+C = [[1.0]]
+D = [[0.0]]
+[[parameters]]
+name = "curvature"
+multiplier = "f"
+range = 0.25
+[[parameters]]
+name = "slope"
+multiplier = "c"
+range = 0.25
+[[dependence]]
+matrix = "A"
+rows = ["x"]
+cols = ["x"]
+expr = "X0 + 2*(c - 1) - 4*(f - 1)^2"
+[design]
+[[design.structures]]
+name = "gain"
+[[design.structures.elements]]
+name = "k"
+loop = "K1"
+inputs = ["y"]
+output = "u"
+kind = "gain"
+gain = { initial = [0.0] }
+"#;
+    let p = Problem::parse(Path::new("face.toml"), text).unwrap();
+    let s = structure(&p, "gain");
+    let x = s.initial();
+    let scaling = SignalScaling::scaled(&p);
+    let set = ExactSettings {
+        random_directions: 30,
+        ..ExactSettings::default()
+    };
+    let r = destabilizing_scale(&p.plant, &scaling, &s, &x, None, &set).unwrap();
+    assert_eq!(r.vertices_destabilizing, 0);
+    let random = r.random.as_ref().unwrap().scale.unwrap();
+    assert!(random > 2.0 * (1.0 + 1e-3), "random best {random}");
+    let refined = r.refined.as_ref().unwrap();
+    let scale = refined.scale.unwrap();
+    assert!(
+        scale >= 2.0 * (1.0 - 1e-12) && scale <= 2.0 * (1.0 + 2e-3),
+        "refined {scale} at {:?}",
+        refined.direction
+    );
+    assert!(refined.direction[0].abs() < 0.05 && refined.direction[1] == 1.0);
+    assert_eq!(r.smallest.as_ref().unwrap().scale, Some(scale));
+    // the scale is a stability boundary of the exact loop
+    let stable = |t: f64| {
+        closed_loop_at(
+            &p.plant,
+            &scaling,
+            &s,
+            &x,
+            &at(t, &refined.direction, &[0.25, 0.25]),
+        )
+        .unwrap()
+        .stable
+    };
+    assert!(!stable(scale) && stable(refined.stable_scale.unwrap()));
+}

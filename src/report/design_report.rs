@@ -75,6 +75,8 @@ pub fn design_json(d: &Design) -> Value {
             "along_lower_bound": c.destabilizing.along_lower_bound.as_ref().and_then(|s| s.scale),
             "vertices": c.destabilizing.vertices.as_ref().and_then(|s| s.scale),
             "random": c.destabilizing.random.as_ref().and_then(|s| s.scale),
+            "refined": c.destabilizing.refined.as_ref().and_then(|s| s.scale),
+            "smallest_direction": c.destabilizing.smallest.as_ref().filter(|s| s.scale.is_some()).map(|s| s.direction.iter().zip(&c.worst_delta).map(|(d, (n, _))| (n.clone(), json!(d))).collect::<Map<_, _>>()),
             "directions_searched": c.destabilizing.directions_searched,
         })),
         "robust_performance": c.and_then(|c| c.performance.as_ref()).map(|p| json!({

@@ -31,7 +31,8 @@
 //!   model loses stability, so the exact plant's scale there shows the linearization
 //!   error directly), the 2^N vertices of the box (where an instability of a multi-affine
 //!   dependence is most often first reached, though the stable set need not be convex,
-//!   hence also) random directions.
+//!   hence also) random directions; then a local search moves the best of these
+//!   directions while its scale drops.
 //!
 //! Search along one direction: the nominal loop (s = 0) is checked first (if it is not
 //! stable, the scale is 0). Then s is scanned on `scan_points` UNIFORMLY spaced values
@@ -95,6 +96,9 @@ pub struct ExactSettings {
     pub scan_points: usize,
     /// relative tolerance of the bisection on s (default 1e-4)
     pub bisection_tolerance: f64,
+    /// rounds of the local search that shrinks the smallest scale found by moving its
+    /// direction (default 200; 0: no local search)
+    pub refine_rounds: usize,
 }
 
 impl Default for ExactSettings {
@@ -106,6 +110,7 @@ impl Default for ExactSettings {
             scale_max: 4.0,
             scan_points: 24,
             bisection_tolerance: 1e-4,
+            refine_rounds: 200,
         }
     }
 }
@@ -179,7 +184,10 @@ pub struct DestabilizingScale {
     pub random: Option<DirectionScale>,
     /// random directions on which stability was lost within s_max
     pub random_destabilizing: usize,
-    /// the smallest of the three (None if nothing was searched)
+    /// the local search's result from the smallest of the three (None if none of them
+    /// destabilizes, or the search is off)
+    pub refined: Option<DirectionScale>,
+    /// the smallest of the four (None if nothing was searched)
     pub smallest: Option<DirectionScale>,
     pub directions_searched: usize,
     /// exact closed loops evaluated in all
@@ -538,12 +546,19 @@ pub fn destabilizing_scale(
     let along_lower_bound = g.first().cloned();
     let vertices_best = smallest_of(v);
     let random_best = smallest_of(rnd);
-    let smallest = smallest_of(
+    let found_best = smallest_of(
         along_lower_bound
             .iter()
             .chain(&vertices_best)
             .chain(&random_best),
     );
+    let refined = match &found_best {
+        Some(b) if settings.refine_rounds > 0 && b.scale.is_some_and(|s| s > 0.0) => {
+            Some(refine(&ev, &r, b, settings)?)
+        }
+        _ => None,
+    };
+    let smallest = smallest_of(found_best.iter().chain(&refined));
     let destabilizing = |s: &[DirectionScale]| s.iter().filter(|d| d.scale.is_some()).count();
     Ok(DestabilizingScale {
         along_lower_bound,
@@ -556,6 +571,70 @@ pub fn destabilizing_scale(
         smallest,
         directions_searched: found.len(),
         // + 1: the nominal loop
-        evaluations: 1 + found.iter().map(|d| d.evaluations).sum::<usize>(),
+        evaluations: 1
+            + found.iter().map(|d| d.evaluations).sum::<usize>()
+            + refined.as_ref().map_or(0, |d| d.evaluations),
+        refined,
     })
+}
+
+/// The local search from a destabilizing direction: a compass search on d over the faces
+/// of the cube (each d_i moved by ±h, then d normalized to max |d_i| = 1). A move is
+/// taken when the exact loop is already unstable along it at s(1 − 2·tolerance), s the
+/// smallest scale so far, and its own scale (scan and bisection, as every direction) is
+/// smaller; h halves from 1/4 when no move is, down to 1/512. Every scale it reports is
+/// that of an unstable exact loop, so it stays an upper bound on the exact margin; it
+/// finds a local minimum of s(d), where the vertices and random directions only sample.
+/// `evaluations` counts the whole search.
+fn refine(
+    ev: &Evaluator,
+    ranges: &[f64],
+    start: &DirectionScale,
+    settings: &ExactSettings,
+) -> Result<DirectionScale, SynthesisError> {
+    let mut best = start.clone();
+    let mut evaluations = 0;
+    let mut h = 0.25;
+    let n = best.direction.len();
+    for _ in 0..settings.refine_rounds {
+        if h < 1.0 / 512.0 {
+            break;
+        }
+        let s = best.scale.expect("a destabilizing start");
+        let t = s * (1.0 - 2.0 * settings.bisection_tolerance);
+        let candidates: Vec<Vec<f64>> = (0..2 * n)
+            .map(|c| {
+                let mut d = best.direction.clone();
+                let sign = if c % 2 == 0 { 1.0 } else { -1.0 };
+                d[c / 2] = (d[c / 2] + sign * h).clamp(-1.0, 1.0);
+                normalized(&d)
+            })
+            .filter(|d| d != &best.direction)
+            .collect();
+        let below = ordered(candidates.len(), |i| {
+            let d = &candidates[i];
+            if t > direction_cap(d, ranges, settings.scale_max) {
+                return Ok(false);
+            }
+            let delta: Vec<f64> = d.iter().zip(ranges).map(|(&d, &r)| t * d * r).collect();
+            Ok(!ev.stable(&delta)?)
+        })?;
+        evaluations += candidates.len();
+        let moves: Vec<&Vec<f64>> = candidates
+            .iter()
+            .zip(&below)
+            .filter(|(_, &b)| b)
+            .map(|(d, _)| d)
+            .collect();
+        let searched = ordered(moves.len(), |i| {
+            search(ev, ranges, moves[i].clone(), true, settings)
+        })?;
+        evaluations += searched.iter().map(|d| d.evaluations).sum::<usize>();
+        match smallest_of(&searched) {
+            Some(m) if m.scale.is_some_and(|m| m < s) => best = m,
+            _ => h *= 0.5,
+        }
+    }
+    best.evaluations = start.evaluations + evaluations;
+    Ok(best)
 }
