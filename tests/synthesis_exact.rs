@@ -498,7 +498,7 @@ gain = { initial = [0.0] }
     let refined = r.refined.as_ref().unwrap();
     let scale = refined.scale.unwrap();
     assert!(
-        scale >= 2.0 * (1.0 - 1e-12) && scale <= 2.0 * (1.0 + 2e-3),
+        (2.0 * (1.0 - 1e-12)..=2.0 * (1.0 + 2e-3)).contains(&scale),
         "refined {scale} at {:?}",
         refined.direction
     );
