@@ -273,13 +273,15 @@ fn dk_reaches_the_closed_form_best_margin_of_a_scalar_loop() {
     assert!(r.iterations[0].mu_peak > r.mu_peak);
 }
 
-/// The K step's bound with re-optimized scalings: φ at x is the D step's peak, and its
-/// gradient (the envelope theorem with ONE top eigenvector of the optimal scalings) is a
-/// direction of ascent of the re-optimized μ̄²: the derivative along it, from central
-/// differences of fresh D–G searches, is at least half its length. It is not the
-/// derivative itself: at the D–G optimum the top eigenvalues coalesce, and one
-/// eigenvector gives componentwise errors of up to 40 % of the largest component (measured
-/// here on classical at 2.7 and 17.6 rad/s); the minimax step's line search absorbs them.
+/// The K step's bound with re-optimized scalings: φ at x is the D step's peak, its
+/// gradient (⟨Z, ∂F/∂x⟩ with the dual matrix Z of the D–G LMI, src/synthesis/dual.rs) is a
+/// direction of ascent of the re-optimized μ̄² at every frequency, and where the D–G
+/// optimum's dual conditions can be met it matches central differences of fresh D–G
+/// searches componentwise. Measured on classical (max error relative to the largest
+/// component): 1.7e-3 at 0.3 rad/s and 8.5e-2 at 2.7 rad/s, where the one-eigenvector
+/// envelope gradient was off by 8.7e-2 and 3.8e-1 (the top eigenvalues coalesce at the
+/// optimum); at 17.6 rad/s no W meets the conditions (the search's bound on G̃ is active)
+/// and the one-eigenvector gradient stays, off by 3.2e-1.
 #[test]
 fn reoptimized_bound_is_the_d_step_peak_and_its_gradient_the_derivative() {
     use hsv_synth::synthesis::dk::BoundObjective;
@@ -326,8 +328,33 @@ fn reoptimized_bound_is_the_d_step_peak_and_its_gradient_the_derivative() {
                 .upper
                 .powi(2)
         };
-        let norm = g.iter().map(|v| v * v).sum::<f64>().sqrt();
         let h = 1e-4;
+        let fd: Vec<f64> = (0..x.len())
+            .map(|i| {
+                let mut a = x.clone();
+                a[i] += h;
+                let mut b = x.clone();
+                b[i] -= h;
+                (bound(&a) - bound(&b)) / (2.0 * h)
+            })
+            .collect();
+        let largest = fd.iter().fold(0.0_f64, |m, v| m.max(v.abs()));
+        let error = g
+            .iter()
+            .zip(&fd)
+            .map(|(a, b)| (a - b).abs())
+            .fold(0.0_f64, f64::max)
+            / largest;
+        let limit = match w {
+            0.3 => 1e-2,
+            2.7 => 0.15,
+            _ => f64::INFINITY,
+        };
+        assert!(
+            error <= limit,
+            "ω = {w}: gradient {g:?} against central differences {fd:?}: error {error:.3e}"
+        );
+        let norm = g.iter().map(|v| v * v).sum::<f64>().sqrt();
         let along =
             |t: f64| -> Vec<f64> { x.iter().zip(&g).map(|(a, b)| a + t * b / norm).collect() };
         let slope = (bound(&along(h)) - bound(&along(-h))) / (2.0 * h);

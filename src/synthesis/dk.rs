@@ -36,6 +36,7 @@
 use std::time::Instant;
 
 use super::design_model::DesignModel;
+use super::dual::dual_gradient;
 use super::minimax::{minimize_max, MinimaxSettings, MinimaxStatus, Piece};
 use super::nonsmooth::{BfgsSettings, BfgsStatus};
 use super::stabilize::abscissa_at;
@@ -468,18 +469,24 @@ impl BoundObjective<'_> {
         for k in 0..h.len() {
             if solved[k] && h[k] >= floor(best) {
                 let (Q, pt, _) = &points[k];
+                let (w, hs) = (self.plant.omega_rad_s[k], &cache[k].1);
+                let gradient = match dual_gradient(
+                    self.structure,
+                    &self.model.structure,
+                    w,
+                    x,
+                    &self.columns,
+                    hs,
+                    Q,
+                    pt,
+                )? {
+                    Some(g) => g,
+                    None => bound_gradient(self.structure, w, x, &self.columns, hs, Q, pt)?,
+                };
                 out.push(Piece {
                     index: k,
                     value: h[k],
-                    gradient: bound_gradient(
-                        self.structure,
-                        self.plant.omega_rad_s[k],
-                        x,
-                        &self.columns,
-                        &cache[k].1,
-                        Q,
-                        pt,
-                    )?,
+                    gradient,
                 });
             }
         }

@@ -23,6 +23,7 @@ pub mod closed_loop;
 pub mod compare;
 pub mod design_model;
 pub mod dk;
+pub mod dual;
 pub mod elements;
 pub mod exact;
 pub mod minimax;
