@@ -1,0 +1,75 @@
+//! The design of Mach 8 `classical` on the flexible model in its two parts: the
+//! stabilization toward the damped start plus the D–K iteration (what `design` spends on
+//! one model before certifying; its certification cut to one frequency and one sample),
+//! and the certification of the result on the exact LFT
+//! (400 frequencies, refined peak, 1000 sampled exact plants, destabilizing-scale search).
+//! Each sample is a minute or more, so criterion's 10 samples take about half an hour:
+//! `cargo bench --bench design`. The command-line figure in README.md is measured with
+//! farm-bench on the binary; this bench splits it.
+
+use criterion::{criterion_group, criterion_main, Criterion};
+use hsv_synth::problem::Problem;
+use hsv_synth::synthesis::compare::{design, evaluate_on_flexible, DesignSettings};
+use hsv_synth::synthesis::design_model::ModelKind;
+use hsv_synth::synthesis::TunableStructure;
+use std::path::Path;
+use std::time::Duration;
+
+fn mach8() -> Problem {
+    Problem::load(Path::new(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/problems/mach8_flex.toml"
+    )))
+    .unwrap()
+}
+
+fn bench(c: &mut Criterion) {
+    let p = mach8();
+    let spec = p
+        .design
+        .as_ref()
+        .unwrap()
+        .structure("classical")
+        .unwrap()
+        .clone();
+    let settings = DesignSettings::default();
+    let mut g = c.benchmark_group("mach8_design");
+    g.sample_size(10);
+    g.measurement_time(Duration::from_secs(600));
+    // D–K only: certification is measured apart below
+    let dk_only = DesignSettings {
+        certify: hsv_synth::synthesis::certify::CertifySettings {
+            points: 1,
+            exact: hsv_synth::synthesis::exact::ExactSettings {
+                samples: 1,
+                random_directions: 0,
+                refine_rounds: 0,
+                ..Default::default()
+            },
+            ..Default::default()
+        },
+        ..settings.clone()
+    };
+    let mut x = Vec::new();
+    g.bench_function("classical_flexible_stabilize_and_dk", |b| {
+        b.iter(|| {
+            let d = design(&p, &spec, ModelKind::Flexible, &dk_only, &|_| {}).unwrap();
+            x = d.parameters.iter().map(|(_, v)| *v).collect();
+            d
+        })
+    });
+    let s = TunableStructure::from_spec(&spec, &p.inputs, &p.outputs).unwrap();
+    let xc: Vec<f64> = s
+        .coordinates()
+        .iter()
+        .zip(&x)
+        .map(|(c, &v)| c.map.from_physical(v))
+        .collect();
+    g.bench_function("classical_flexible_certify_exact_lft", |b| {
+        b.iter(|| evaluate_on_flexible(&p, &s, &xc, &settings.certify).unwrap())
+    });
+    g.finish();
+}
+
+criterion_group!(benches, bench);
+criterion_main!(benches);
