@@ -300,8 +300,7 @@ impl HeldObjective<'_> {
     /// φ(x) = max_k h_k with its gradient (+∞ outside the nominally stable set).
     pub fn evaluate(&self, x: &[f64]) -> Result<(f64, Vec<f64>, usize), SynthesisError> {
         let n = self.structure.n_coordinates();
-        let (alpha, _, _) = abscissa_at(&self.model.nominal, self.structure, x, &[])?;
-        if alpha.is_nan() || alpha >= -self.nominal_margin_rad_s {
+        if !in_domain(self.model, self.structure, x, self.nominal_margin_rad_s)? {
             return Ok((f64::INFINITY, vec![0.0; n], 0));
         }
         let h = self.bounds(x)?;
@@ -389,8 +388,7 @@ impl BoundObjective<'_> {
     /// The frequencies whose μ̄_k² is within `tolerance`·max(φ, 1) of φ(x), each with
     /// its gradient (None outside the nominally stable set or where the loop is singular).
     pub fn pieces(&self, x: &[f64], tolerance: f64) -> Result<Option<Vec<Piece>>, SynthesisError> {
-        let (alpha, _, _) = abscissa_at(&self.model.nominal, self.structure, x, &[])?;
-        if alpha.is_nan() || alpha >= -self.nominal_margin_rad_s {
+        if !in_domain(self.model, self.structure, x, self.nominal_margin_rad_s)? {
             return Ok(None);
         }
         let mut cache = self.cache.lock().expect("the cache lock");
@@ -492,6 +490,18 @@ impl BoundObjective<'_> {
         }
         Ok(Some(out))
     }
+}
+
+/// The K step's domain: the nominal closed loop of the design model has spectral
+/// abscissa below −margin (rad/s).
+fn in_domain(
+    model: &DesignModel,
+    structure: &TunableStructure,
+    x: &[f64],
+    margin_rad_s: f64,
+) -> Result<bool, SynthesisError> {
+    let (alpha, _, _) = abscissa_at(&model.nominal, structure, x, &[])?;
+    Ok(alpha < -margin_rad_s)
 }
 
 /// Q(jω_k, x) = N·diag(columns) at design frequency k, with the closed-loop point it
