@@ -30,9 +30,26 @@ pub enum Error {
     /// or a file system error naming the path (exit code 1).
     #[error(transparent)]
     Report(#[from] crate::report::ReportError),
+    /// μ bounds of given matrices (`hsv-synth mu`) that failed, on the matrix of that index
+    /// when one is named: exit code 2 for a bad setting or shape, 1 for a numerical failure
+    /// ([`crate::mu::MuError::exit_code`]).
+    #[error("μ bounds failed{}: {source}{}", matrix.map_or(String::new(), |k| format!(" on matrices[{k}]")), source.advice())]
+    Mu {
+        matrix: Option<usize>,
+        source: crate::mu::MuError,
+    },
     /// An analysis that ran but failed (exit code 1).
     #[error("{0}")]
     Analysis(String),
+}
+
+impl From<crate::mu::MuError> for Error {
+    fn from(source: crate::mu::MuError) -> Self {
+        Error::Mu {
+            matrix: None,
+            source,
+        }
+    }
 }
 
 impl Error {
@@ -41,6 +58,7 @@ impl Error {
             Error::Input(_) | Error::Model(_) => 2,
             Error::Uncertainty(e) => e.exit_code(),
             Error::Synthesis(e) => e.exit_code(),
+            Error::Mu { source, .. } => source.exit_code(),
             Error::Write { .. } | Error::Report(_) | Error::Analysis(_) => 1,
         }
     }

@@ -302,3 +302,102 @@ fn a_frequency_response_is_swept_as_the_library_sweeps_it_on_any_thread_count() 
         assert_eq!(v["peak"]["upper"].as_f64().unwrap(), lib.peak.bounds.upper);
     }
 }
+
+/// The Mach 8 Q22 files of tests/data are `mu` inputs with a `"comment"` on where they
+/// came from: the command reads them, and its D–G bound matches the clarabel LMI value
+/// each comment records (clarabel 0.11.1, through `hsv-synth mu --exact` and
+/// `mu::lmi::upper_mixed_lmi`) to the 1e-6 that tests/mu_lmi.rs asks of the fast bound,
+/// with the lower bound below it. The warm pair has `omega_rad_s`: its second point is
+/// warm-started from the first, as in analyze's sweep.
+#[test]
+fn the_commented_mach8_data_files_are_mu_inputs() {
+    for (file, k, lmi) in [
+        ("mach8_q22_peak.json", 0, 1.0791790004),
+        ("mach8_q22_warm_pair.json", 1, 0.5339384570),
+    ] {
+        let p = Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("tests/data")
+            .join(file);
+        let (code, out, err) = run(&p);
+        assert_eq!(code, Some(0), "{file}: {err}");
+        let v: serde_json::Value = serde_json::from_str(&out).unwrap();
+        let r = &v["results"][k];
+        let (lower, upper) = (r["lower"].as_f64().unwrap(), r["upper"].as_f64().unwrap());
+        assert!(
+            (upper - lmi).abs() <= 1e-6 * lmi,
+            "{file}: upper {upper} against the LMI's {lmi}"
+        );
+        assert!(lower <= upper, "{file}: lower {lower} above upper {upper}");
+    }
+}
+
+/// Where the D–G search ran but did not give `upper` (its bound no lower than the optimal-D
+/// one: `g` is empty), `status.upper` is the optimal-D search's, whose bound `upper` is.
+/// Triangular Q with a repeated real block: det(I − δQ) = Π(1 − δ q_ii), so μ = max |q_ii|
+/// (real diagonal), which the D–G bound cannot improve on; on these two the D–G search
+/// stalled while the optimal-D one converged.
+#[test]
+fn the_upper_status_is_that_of_the_search_that_gave_upper() {
+    let tri: [[f64; 3]; 2] = [
+        [-0.9130254192869451, 705812679.2627953, 0.406764177207672],
+        [0.5111735505043964, 9.6693581274597, -0.5008815486931544],
+    ];
+    let mats: Vec<String> = tri
+        .iter()
+        .map(|[a, c, b]| format!("{{\"re\": [[{a:e}, {c:e}], [0, {b:e}]]}}"))
+        .collect();
+    let p = write(
+        "triangular.json",
+        &format!(
+            r#"{{"blocks": [{{"kind": "real", "size": 2}}], "matrices": [{}]}}"#,
+            mats.join(", ")
+        ),
+    );
+    let (code, out, err) = run(&p);
+    assert_eq!(code, Some(0), "{err}");
+    let v: serde_json::Value = serde_json::from_str(&out).unwrap();
+    for (r, [a, _, b]) in v["results"].as_array().unwrap().iter().zip(tri) {
+        let mu = a.abs().max(b.abs());
+        let (lower, upper) = (r["lower"].as_f64().unwrap(), r["upper"].as_f64().unwrap());
+        assert!(lower <= upper && (lower - mu).abs() <= 1e-9 * mu, "{r}");
+        assert!(upper <= mu * (1.0 + 1e-6), "{r}");
+        assert!(r["status"]["mixed_bound"].as_bool().unwrap());
+        assert!(r["g"].as_array().unwrap().is_empty(), "{r}");
+        assert_eq!(r["upper"], r["upper_complex"]);
+        assert_eq!(r["status"]["upper"], r["status"]["upper_complex"], "{r}");
+    }
+}
+
+/// A μ error keeps its type up to the exit code: input the engine cannot take exits with
+/// 2, a solve that failed on valid input with 1, and the message names the matrix.
+#[test]
+fn mu_errors_reach_the_exit_code_by_kind() {
+    use hsv_synth::mu::MuError;
+    use hsv_synth::Error;
+    let bad_setting = MuError::Settings {
+        field: "sweep_chunk",
+        reason: "must be at least 1".into(),
+    };
+    let shape = MuError::Dimension {
+        rows: 2,
+        cols: 2,
+        expected_rows: 3,
+        expected_cols: 3,
+    };
+    let failed = MuError::NoConvergence {
+        what: "SVD",
+        size: 3,
+    };
+    assert_eq!(Error::from(bad_setting).exit_code(), 2);
+    assert_eq!(Error::from(shape).exit_code(), 2);
+    let e = Error::Mu {
+        matrix: Some(4),
+        source: failed,
+    };
+    assert_eq!(e.exit_code(), 1);
+    let msg = e.to_string();
+    assert!(
+        msg.contains("matrices[4]") && msg.contains("SVD did not converge"),
+        "{msg}"
+    );
+}

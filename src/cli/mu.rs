@@ -4,7 +4,8 @@
 //!
 //! Input: `{ "blocks": [{"kind": "real"|"complex", "size": r} | {"kind": "full", "rows": m,
 //! "cols": n}], "matrices": [{"re": [[..]], "im": [[..]]}], "omega_rad_s": [..] }` (`im`
-//! and `omega_rad_s` may be left out).
+//! and `omega_rad_s` may be left out), with an optional `"comment"` string that is read and
+//! ignored (where the matrices came from, as in tests/data).
 //! Output: `{ "results": [{ "lower", "upper", "upper_complex", "upper_osborne",
 //! "upper_perron", "sigma_max", "perturbation": {"re", "im"} | null, "d", "g",
 //! "solve_time_s", "status" }] }`, and `"peak": { "index", "omega_rad_s", "upper" }` with
@@ -38,6 +39,9 @@ struct RawInput {
     blocks: Vec<RawBlock>,
     matrices: Vec<RawMatrix>,
     omega_rad_s: Option<Vec<f64>>,
+    /// Free text for the reader (provenance); not used.
+    #[serde(rename = "comment")]
+    _comment: Option<String>,
 }
 
 #[derive(Deserialize)]
@@ -301,11 +305,7 @@ fn result(b: MuBounds) -> MuResult {
         solve_time_s: b.solve_time_s,
         status: Status {
             lower: status_name(b.status.lower),
-            upper: status_name(if b.mixed_bound {
-                b.status.upper_mixed
-            } else {
-                b.status.upper_complex
-            }),
+            upper: status_name(b.status.upper),
             upper_complex: status_name(b.status.upper_complex),
             mixed_bound: b.mixed_bound,
         },
@@ -338,9 +338,10 @@ fn exact_in_range(
     if c.bound < b.upper_complex {
         b.upper_complex = c.bound;
         b.status.upper_complex = c.status;
-        if !b.mixed_bound {
+        if b.g.is_none() {
             b.upper = c.bound;
             b.d = c.d.clone();
+            b.status.upper = c.status;
         }
     }
     if b.mixed_bound {
@@ -350,6 +351,7 @@ fn exact_in_range(
             b.d = m.d;
             b.g = m.g;
             b.status.upper_mixed = m.status;
+            b.status.upper = m.status;
         }
     }
     Ok(b)
@@ -365,10 +367,7 @@ pub fn run(input: &Path, out: Option<&Path>, exact_lmi: bool, quiet: bool) -> Re
     })?;
     let parsed = parse_input(input, &text)?;
     let settings = MuSettings::default();
-    let failed = |(k, e): (Option<usize>, MuError)| {
-        let which = k.map_or(String::new(), |k| format!(" on matrices[{k}]"));
-        Error::Analysis(format!("μ bounds failed{which}: {e}{}", advice(&e)))
-    };
+    let failed = |(matrix, source): (Option<usize>, MuError)| Error::Mu { matrix, source };
     let n = parsed.matrices.len() as u64;
     let bar = progress_bar(
         n,
@@ -444,17 +443,4 @@ pub fn run(input: &Path, out: Option<&Path>, exact_lmi: bool, quiet: bool) -> Re
         None => println!("{json}"),
     }
     Ok(())
-}
-
-/// What the user can do about a failed solve, after its cause.
-fn advice(e: &MuError) -> &'static str {
-    match e {
-        MuError::NoConvergence { .. } => {
-            "; the matrix is too ill-conditioned for that decomposition: check it for entries \
-             that differ by many orders of magnitude (a unit or scaling error), or rescale its \
-             rows and columns block by block (μ is unchanged by D Q D⁻¹ with D commuting \
-             with the structure)"
-        }
-        _ => "",
-    }
 }

@@ -49,3 +49,38 @@ pub enum MuError {
     #[error(transparent)]
     Lmi(#[from] crate::lmi::LmiError),
 }
+
+impl MuError {
+    /// 2 for input the engine cannot take (a structure, a matrix or a warm start of the
+    /// wrong shape, non-finite entries, settings out of range), 1 for valid input whose
+    /// solve failed (a decomposition that did not converge, a figure beyond f64)
+    /// (architecture.md).
+    pub fn exit_code(&self) -> i32 {
+        match self {
+            MuError::EmptyStructure
+            | MuError::ZeroSizeBlock { .. }
+            | MuError::Dimension { .. }
+            | MuError::NonFinite { .. }
+            | MuError::Parts { .. }
+            | MuError::Settings { .. }
+            | MuError::WarmStart { .. }
+            | MuError::SweepLength { .. }
+            | MuError::Lmi(crate::lmi::LmiError::Settings { .. }) => 2,
+            MuError::OutOfRange { .. } | MuError::NoConvergence { .. } | MuError::Lmi(_) => 1,
+        }
+    }
+
+    /// What the user can do about a failed solve, to follow its cause ("" where the message
+    /// says it already).
+    pub fn advice(&self) -> &'static str {
+        match self {
+            MuError::NoConvergence { .. } => {
+                "; the matrix is too ill-conditioned for that decomposition: check it for \
+                 entries that differ by many orders of magnitude (a unit or scaling error), or \
+                 rescale its rows and columns block by block (μ is unchanged by D Q D⁻¹ with D \
+                 commuting with the structure)"
+            }
+            _ => "",
+        }
+    }
+}

@@ -205,6 +205,9 @@ impl WarmStart {
 /// Status of each part of a [`MuBounds`].
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct MuStatus {
+    /// Of the search that produced `upper`: the D–G search's where `g` is there, else that
+    /// of `upper_complex` (the D–G search may have run and lost, see `upper_mixed`).
+    pub upper: SolveStatus,
     pub lower: SolveStatus,
     pub upper_complex: SolveStatus,
     pub upper_mixed: SolveStatus,
@@ -235,8 +238,9 @@ pub struct MuBounds {
     pub g: Option<GScalings>,
     /// The scalings of `upper_complex`.
     pub d_complex: Scalings,
-    /// Whether `upper` is a genuine D–G bound (true only for structures with real blocks
-    /// and the mixed bound enabled).
+    /// Whether the D–G bound was searched for (structures with real blocks, the mixed bound
+    /// enabled). `upper` is that bound only where `g` is there: elsewhere it lost to the
+    /// optimal-D bound, whose D and status `upper` then carries.
     pub mixed_bound: bool,
     /// A point on the D–G search's path of centers, for the next warm start.
     pub center: Option<CentralPoint>,
@@ -437,15 +441,29 @@ fn bounds_in_range(
         (lb.bound, lb.perturbation, lb.status)
     };
     let center = mixed.as_ref().and_then(|m| m.center.clone());
-    let (upper, d, g, mixed_bound, mixed_status) = match mixed {
+    let (upper, d, g, mixed_bound, mixed_status, upper_status) = match mixed {
         // a D–G "bound" below a verified lower bound is round-off, not a certificate: ‖G̃‖
         // and ‖N‖ large against β (σ̄(Q) = 1e8 ≫ μ ≈ 0.7 on a repeated real block,
         // warm-started, found by the generated mu inputs); the optimal-D bound stands
         Some(m) if m.bound <= cplx.bound && lower <= m.bound * (1.0 + LOWER_ROUND_OFF) => {
-            (m.bound, m.d, m.g, true, m.status)
+            (m.bound, m.d, m.g, true, m.status, m.status)
         }
-        Some(m) => (cplx.bound, cplx.d.clone(), None, true, m.status),
-        None => (cplx.bound, cplx.d.clone(), None, false, SolveStatus::NotRun),
+        Some(m) => (
+            cplx.bound,
+            cplx.d.clone(),
+            None,
+            true,
+            m.status,
+            cplx.status,
+        ),
+        None => (
+            cplx.bound,
+            cplx.d.clone(),
+            None,
+            false,
+            SolveStatus::NotRun,
+            cplx.status,
+        ),
     };
     Ok(MuBounds {
         lower,
@@ -462,6 +480,7 @@ fn bounds_in_range(
         center,
         center_complex: opt.bound.center.clone(),
         status: MuStatus {
+            upper: upper_status,
             lower: lower_status,
             upper_complex: cplx.status,
             upper_mixed: mixed_status,
