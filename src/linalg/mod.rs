@@ -1,6 +1,7 @@
 //! Dense linear algebra helpers built on faer: the complex and real matrix types used
 //! throughout, σ̄(M) = max_i σ_i(M) with its singular vectors (M v = σ̄ u), the spectral
-//! radius ρ(M) = max |λ_i(M)|, and the one tolerance type of the crate.
+//! radius ρ(M) = max |λ_i(M)|, and [`Tolerance`], the absolute-plus-relative tolerance of
+//! the settings that compare against a scale (most tolerances elsewhere are one `f64`).
 
 use faer::{Mat, MatRef};
 use thiserror::Error;
@@ -35,8 +36,8 @@ pub enum LinalgError {
     },
 }
 
-/// Absolute plus relative tolerance: `|a − b| ≤ abs + rel·scale`.
-/// The one tolerance type of the crate; every algorithm takes it explicitly.
+/// Absolute plus relative tolerance: `|a − b| ≤ abs + rel·scale`, for the settings that
+/// need both parts (a stopping rule of one kind is a plain `f64`).
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
 pub struct Tolerance {
     /// absolute part (default 1e-12)

@@ -88,15 +88,13 @@ pub struct CentersSettings {
     pub theta: f64,
     /// Barrier weight of the level constraint relative to the other barriers' parameter
     /// (default 5). A heavier level barrier keeps the centers nearer the level set's
-    /// boundary, away from where X ≻ 0 alone would put them: on analyze's μ(Q22) sweep 5
-    /// took 13 % fewer Newton steps than 1 (9630 against 11096), on 60 points of the
-    /// random 23×23 sweep 6 % fewer, with the same bounds to 4e-9.
+    /// boundary, away from where X ≻ 0 alone would put them, which saves Newton steps
+    /// (measured in docs/performance.md).
     pub weight: f64,
     /// γ of |G̃| ≤ γ on the real blocks, relative to the starting bound (default 1e7). A
     /// warm-started D–G search raises it to twice the |G̃| of its start, up to 1e3 times
-    /// this. The box costs tightness where it is active: 1e3 cost ~4e-6 on 23×23 repeated
-    /// real cases, 1e5 cost up to 2.4e-6 on analyze's μ(Q22) at 13–18 rad/s; 1e7 and 1e9
-    /// give the same bounds there to 3e-8.
+    /// this. The box costs tightness where it is active; from 1e7 on that cost is below
+    /// 3e-8 on the cases of docs/performance.md.
     pub g_bound: f64,
     /// A centering stops when the squared Newton decrement is below this (default 0.1).
     pub newton_tol: f64,
@@ -113,15 +111,9 @@ pub struct CentersSettings {
     /// (λ_k − λ_max)/λ_max is at most this (default 1e-4; see [`CentralPoint`]).
     pub center_gap: f64,
     /// κ of the model-based level update (module doc): each level aims at κ times the
-    /// previous distance to the estimated optimum (default 0.2; 0 turns the model off). On
-    /// the 1000-point random 23×23 sweep, with the secant predictor only, 0.1 took 114
-    /// Newton steps per frequency against 145 without the model, with the same bounds to
-    /// 4e-9 (first 48 points: 69 against 99; 0.03 took 76, 0.05 lost up to 3e-8 on points
-    /// 400–464). With the tangent predictor, instructions (callgrind, upper bounds only,
-    /// the 16-point chunks from points 0, 304 and 608, a cold start each) against the
-    /// secant-only 0.1: 0.2 took 0.92, 1.04 and 0.86 times as many (15.9e9 against
-    /// 17.4e9 in all), 0.4 took 1.47, 1.07 and 0.86 times; since convergence needs H
-    /// factored at the last level (module doc), 0.2 takes 18.15e9 against 19.61e9.
+    /// previous distance to the estimated optimum (default 0.2; 0 turns the model off).
+    /// Smaller κ moves the levels faster, too small ones overshoot into round-off; 0.2 was
+    /// the cheapest measured (docs/performance.md).
     pub path_factor: f64,
 }
 
@@ -1453,8 +1445,8 @@ impl Solution {
 /// starts there when its first level is no higher, at a relative gap of half the
 /// tolerance (or its own gap, if smaller) or [`WARM_GAP_FACTOR`] times how much its λ_max
 /// moved, whichever is larger, and not at all once that reaches `warm_start_gap`. With Q
-/// unchanged it is nearly centred: on 8 points of a `[4,2,1]` sweep the D–G re-solves
-/// took 38 Newton steps from there against 120 without it (`tests/mu_sweep.rs`).
+/// unchanged it is nearly centred, and a re-solve takes a fraction of the Newton steps
+/// (`tests/mu_sweep.rs` counts them).
 #[derive(Debug, Clone)]
 pub struct CentralPoint {
     pub x: Vec<CMat>,
@@ -1544,9 +1536,7 @@ const PATH_RHO_MAX: f64 = 0.95;
 
 /// The path model's ρ at the first center, before two centers give an estimate (the
 /// tangent is then the only predictor). An underestimate only puts the first target
-/// higher: on 64-point stretches of the random 23×23 sweep from points 0, 300 and 600, 0.6
-/// took 20.2, 18.2 and 44.9 Newton steps per D–G solve, 0.8 took 22.6, – and 49.8, and
-/// without a first model step 22.6, 22.9 and 55.2 (path_factor 0.4).
+/// higher (measured in docs/performance.md).
 const FIRST_RHO: f64 = 0.6;
 
 /// The tangent's conjugate gradients (see [`Gevp::tangent`]): relative residual and
@@ -1619,8 +1609,8 @@ struct NewtonWork {
 }
 
 /// The storage of [`NewtonWork`]'s buffers (hh, h, the Cholesky factor), per thread:
-/// a sweep runs two searches per frequency, and the ~3.8 MB they took afresh at m = 346
-/// came from the system (page faults and zeroing) every time.
+/// a sweep runs two searches per frequency, and megabytes taken afresh for each come from
+/// the system (page faults and zeroing) every time.
 type Buffers = (Vec<c64>, Vec<f64>, Mat<f64>);
 
 thread_local! {
@@ -1791,17 +1781,12 @@ fn dot_wide(a: &[f64], b: &[f64]) -> f64 {
 /// Conjugate gradients only where m³ ≥ this × n³ (m unknowns, Q n×n): a Hessian-vector
 /// product costs about six n×n products, ~24 n³ flops, and a CG step takes 1–2 of them plus
 /// the preconditioner's substitutions, against ~m³/3 + 16 m² for assembling and factoring
-/// H. On 23×23 `[11,1,1,5,5]` (m = 346, m/n = 15) CG halves a sweep's time; cold AB13MD-size
-/// cases with one unknown per block (m ≈ n to 2n) ran 1.2–1.7× slower with it (100
-/// complex scalars 351 ms, 50 and 100 real scalars 185 and 748 ms, against 211, 154 and
-/// 603 ms without it, `benches/compare_ab13md.sh`).
+/// H; with one unknown per block (m ≈ n to 2n) CG is slower (docs/performance.md).
 pub const PCG_MIN_RATIO: f64 = 200.0;
 
-/// Conjugate-gradient iterations per Newton step before the Hessian is refactored. With
-/// [`PCG_TOL`], timed on the first 40 points of the random 23×23 `[11,1,1,5,5]` sweep
-/// (upper bounds only, one thread) against (0.05, 8), (0.2, 8), (0.3, 6) and (0.5, 6):
-/// fewer Hessian-vector products for a few more Newton steps, 1.85 s of CPU against
-/// 1.86–2.49 s.
+/// Conjugate-gradient iterations per Newton step before the Hessian is refactored: with
+/// [`PCG_TOL`], fewer Hessian-vector products for a few more Newton steps, the fastest pair
+/// timed (docs/performance.md).
 pub const PCG_MAX_ITER: usize = 4;
 /// The step is accepted when the preconditioned residual has fallen by this factor.
 pub const PCG_TOL: f64 = 0.5;

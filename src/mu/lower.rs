@@ -41,13 +41,9 @@ pub struct LowerSettings {
     /// See `restarts` (default 0.02).
     pub restart_gap: f64,
     /// Further random directions tried, all of them, on structures with real blocks when
-    /// no planned start has given a verified Δ (default 4). On a real-coefficient 23×23
-    /// system with real blocks [11, 1, 1, 5, 5] the real eigenvalue of QΔ found at ω = 0
-    /// is lost for ω ≥ 1e-6 (real μ is discontinuous there) and the planned starts found
-    /// nothing; on 100 frequencies of that system the mean (upper − lower)/upper fell from
-    /// 0.49 to 0.35 with 4 (0.33 with 8, none found with 2 at ω = 1e-3). On analyze's
-    /// μ(Q22), where the six points above 200 rad/s stay without a Δ, the run time did not
-    /// change measurably (6.1–6.5 s of CPU in three runs each, alternated).
+    /// no planned start has given a verified Δ (default 4): real μ is discontinuous, and
+    /// where the planned starts find nothing these narrow the gap to the upper bound at
+    /// no measurable cost (docs/performance.md).
     pub restarts_if_none: usize,
     /// Power iterations per start (default 100).
     pub power_max_iter: usize,

@@ -291,9 +291,8 @@ pub struct MuSettings {
     /// real blocks, `mixed.enabled`; default false), e.g. in a sweep or a D–K step that
     /// needs only the D–G bound and the lower bound. `upper_complex` is then σ̄(D Q D⁻¹)
     /// for the better of Osborne's and Perron's D, with status `NotRun`, and the D–G search
-    /// starts from that D. On the random 23×23 `[11,1,1,5,5]` sweep (`mu_perf`, 64-point
-    /// stretches from points 0, 600 and 900, upper bounds only) it took 1608, 3206 and 2198
-    /// Newton steps against 2725, 4799 and 3735, with the same D–G bounds to 4.3e-9.
+    /// starts from that D: a third to 40 % fewer Newton steps for the same D–G bound
+    /// (docs/performance.md).
     pub skip_complex: bool,
     /// Frequencies per warm-start chain in a sweep (default 16). Results depend on it, not
     /// on the number of threads.
