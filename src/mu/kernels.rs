@@ -258,9 +258,9 @@ pub(crate) fn matvec_adj(m: MatRef<'_, c64>, x: &[c64]) -> Vec<c64> {
 /// instruction). Every version runs the same code, and Rust never fuses a product and a
 /// sum into one rounding on its own, so results are bit-identical on every CPU.
 macro_rules! widest_simd {
-    ($(#[$attr:meta])* fn $name:ident($($arg:ident: $ty:ty),* $(,)?) $(-> $ret:ty)? => $imp:path) => {
+    ($(#[$attr:meta])* $vis:vis fn $name:ident($($arg:ident: $ty:ty),* $(,)?) $(-> $ret:ty)? => $imp:path) => {
         $(#[$attr])*
-        fn $name($($arg: $ty),*) $(-> $ret)? {
+        $vis fn $name($($arg: $ty),*) $(-> $ret)? {
             #[cfg(target_arch = "x86_64")]
             {
                 #[target_feature(enable = "avx512f")]
