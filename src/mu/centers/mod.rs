@@ -132,6 +132,17 @@ pub struct CentersSettings {
     /// Smaller κ moves the levels faster, too small ones overshoot into round-off; 0.2 was
     /// the cheapest measured (docs/performance.md).
     pub path_factor: f64,
+    /// Halvings of G at most to bring a start inside |G̃| ≤ γ (default 60); G is set to 0
+    /// after `start_zero_after` of them (default 50), where halving is not getting there.
+    pub start_halvings: usize,
+    /// See `start_halvings`.
+    pub start_zero_after: usize,
+    /// Step halvings of the line search per Newton step (default 40: steps down to 2⁻³⁹,
+    /// past which round-off decides).
+    pub line_search_halvings: usize,
+    /// The Armijo fraction of the decrease the Newton model promises that a step must
+    /// achieve (default 0.25, the usual choice for barrier methods).
+    pub armijo: f64,
 }
 
 impl Default for CentersSettings {
@@ -149,6 +160,10 @@ impl Default for CentersSettings {
             warm_start_gap: 1e-3,
             center_gap: 1e-4,
             path_factor: 0.2,
+            start_halvings: 60,
+            start_zero_after: 50,
+            line_search_halvings: 40,
+            armijo: 0.25,
         }
     }
 }
@@ -177,11 +192,18 @@ impl CentersSettings {
             field: "centers",
             reason: reason.to_string(),
         };
-        if self.max_outer == 0 || self.max_newton == 0 || self.max_newton_per_center == 0 {
+        if self.max_outer == 0
+            || self.max_newton == 0
+            || self.max_newton_per_center == 0
+            || self.line_search_halvings == 0
+        {
             return Err(bad("iteration limits must be at least 1"));
         }
         if !(self.theta > 0.0 && self.theta < 1.0) {
             return Err(bad("theta must lie in (0, 1)"));
+        }
+        if !(self.armijo > 0.0 && self.armijo < 1.0) {
+            return Err(bad("armijo must lie in (0, 1)"));
         }
         if !(self.path_factor >= 0.0 && self.path_factor < 1.0) {
             return Err(bad("path_factor must lie in [0, 1)"));

@@ -6,7 +6,81 @@
 
 use super::*;
 
+/// How the search finds its Newton steps: the factor kept as preconditioner, whether
+/// conjugate gradients are used (see [`PCG_MIN_RATIO`]), the level at which H was last
+/// factored (convergence is claimed only there, see the parent module), and whether the
+/// next step must be exact.
+pub(super) struct Steps {
+    pub(super) work: NewtonWork,
+    pub(super) use_pcg: bool,
+    pub(super) factored_at: f64,
+    pub(super) force_exact: bool,
+}
+
 impl<'a> Gevp<'a> {
+    /// The Newton step −H⁻¹g on aᵀd = 0: by conjugate gradients preconditioned with the
+    /// last factored Hessian (H d costs O(n³ + m), assembling and factoring H O(m²) and
+    /// O(m³)), refactored when they do not converge quickly; None if H cannot be factored.
+    pub(super) fn newton_step(
+        &self,
+        g: &[f64],
+        cur: &Curvature,
+        lam: f64,
+        w: f64,
+        steps: &mut Steps,
+    ) -> Option<Vec<f64>> {
+        let pre = (steps.work.precond.as_ref()).filter(|_| steps.use_pcg && !steps.force_exact);
+        steps.force_exact = false;
+        let inexact = pre.and_then(|pre| {
+            pcg(
+                pre,
+                g,
+                |p| self.hessian_times(cur, lam, w, p),
+                PCG_TOL,
+                PCG_MAX_ITER,
+            )
+        });
+        if inexact.is_some() {
+            return inexact;
+        }
+        let work = &mut steps.work;
+        self.hessian(cur, lam, w, work);
+        let storage = work.factor_storage();
+        let chol = ScaledCholesky::new(&work.h, self.m, storage, &mut work.ridge_at)?;
+        let pre = Precond::new(chol, &self.norm_a);
+        let mut d = pre.project_solve(g);
+        d.iter_mut().for_each(|x| *x = -*x);
+        work.precond = Some(pre);
+        steps.factored_at = lam;
+        Some(d)
+    }
+
+    /// v + t d for the first t = 1, ½, ¼, … (`line_search_halvings` of them) that lowers
+    /// the barrier Φ₀ by at least `armijo`·t·δ² (δ² = −gᵀd, the squared decrement); None
+    /// if none does.
+    #[allow(clippy::too_many_arguments)]
+    pub(super) fn line_search(
+        &self,
+        v: &[f64],
+        d: &[f64],
+        lam: f64,
+        w: f64,
+        phi0: f64,
+        dec2: f64,
+        st: &CentersSettings,
+    ) -> Option<Vec<f64>> {
+        let mut t = 1.0;
+        for _ in 0..st.line_search_halvings {
+            let vt: Vec<f64> = v.iter().zip(d).map(|(a, b)| a + t * b).collect();
+            let phi = self.barrier(&vt, lam, w);
+            if phi <= phi0 - st.armijo * t * dec2 {
+                return Some(vt);
+            }
+            t *= 0.5;
+        }
+        None
+    }
+
     /// The Hessian of Φ at the point of `cur` into `work.h` (dense row-major m×m, upper
     /// triangle only).
     pub(super) fn hessian(&self, cur: &Curvature, lam: f64, w: f64, work: &mut NewtonWork) {

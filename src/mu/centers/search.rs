@@ -4,6 +4,24 @@
 
 use super::*;
 
+/// The scale below which |λ_max| is not taken as the unit of the first gap (λ_max = 0).
+const LEVEL_SCALE_FLOOR: f64 = 1e-12;
+/// Likewise for the stopping test's relative gap.
+const GAP_SCALE_FLOOR: f64 = 1e-300;
+
+/// How a centering ended (see [`Gevp::center`]).
+struct Centering {
+    /// It could not take a Newton step and left v where it was: the level update would
+    /// then pinch λ onto λ_max(v) and fake convergence.
+    failed: bool,
+    /// It ended at a center (small decrement, or no descent left in round-off) rather than
+    /// at the step limit: only at a center does a small gap λ_k − λ_max(v_k) say that
+    /// λ_max(v_k) is near the optimum.
+    centered: bool,
+    /// The curvature at the center, for the tangent predictor.
+    last_cur: Option<Curvature>,
+}
+
 impl<'a> Gevp<'a> {
     /// The method of centers from v0 (must satisfy the local constraints; G is shrunk
     /// otherwise), with the first level `start_gap` (relative) above λ_max(v0).
@@ -14,30 +32,7 @@ impl<'a> Gevp<'a> {
         start_gap: f64,
         stop_below: f64,
     ) -> Result<Solution, MuError> {
-        let mut v = v0;
-        self.normalize(&mut v);
-        // shrink G until |G̃| ≤ γ holds strictly
-        let gidx: Vec<usize> = self
-            .g_blocks
-            .iter()
-            .flat_map(|&(_, r, o)| o..o + r * r)
-            .collect();
-        let mut tries = 0;
-        while !self.locals_ok(&v) {
-            tries += 1;
-            if tries > 60 {
-                return Err(MuError::NoConvergence {
-                    what: "centers start",
-                    size: self.m,
-                });
-            }
-            for &i in &gidx {
-                v[i] *= 0.5;
-            }
-            if tries > 50 {
-                gidx.iter().for_each(|&i| v[i] = 0.0);
-            }
-        }
+        let mut v = self.feasible_start(v0, st)?;
         let mut lm = self.lambda_max(&v)?;
         if !lm.is_finite() {
             return Err(MuError::NoConvergence {
@@ -48,99 +43,30 @@ impl<'a> Gevp<'a> {
         let mut best = (v.clone(), lm);
         let nu_local: f64 = self.locals.iter().map(|l| l.dim as f64).sum();
         let w = st.weight * nu_local.max(1.0) / self.q.ncols().max(1) as f64;
-        let mut lam = lm + start_gap * lm.abs().max(1e-12);
+        let mut lam = lm + start_gap * lm.abs().max(LEVEL_SCALE_FLOOR);
         let mut newton = 0;
         let mut status = SolveStatus::IterationLimit;
         let m = self.m;
         let mut prev: Option<(Vec<f64>, f64)> = None;
         // the last finished center with its level and λ_max, for the path model
         let mut last_center: Option<(Vec<f64>, f64, f64)> = None;
-        let mut work = NewtonWork::new();
         let mut path_point = None;
         let mut converged_center = None;
-        let use_pcg = (m as f64).powi(3) >= PCG_MIN_RATIO * (self.q.ncols() as f64).powi(3);
-        // the level at which H was last factored (see the module doc): convergence is
-        // claimed only at that level, else the centering goes on from an exact Newton step
-        let mut factored_at = f64::NAN;
-        let mut force_exact = false;
-        'outer: for _ in 0..st.max_outer {
-            // a centering that cannot take a Newton step leaves v where it is; the level
-            // update would then pinch λ onto λ_max(v) and fake convergence
-            let mut centering_failed = false;
-            // whether the centering ended at a center (small decrement, or no descent left
-            // in round-off) rather than at the step limit: only at a center does a small
-            // gap λ_k − λ_max(v_k) say that λ_max(v_k) is near the optimum
-            let mut centered = false;
-            let mut last_cur = None;
-            for _ in 0..st.max_newton_per_center {
-                if newton >= st.max_newton {
-                    break 'outer;
-                }
-                newton += 1;
-                let Some((g, phi0, cur)) = self.gradient(&v, lam, w) else {
-                    centering_failed = true;
-                    break;
-                };
-                // the step by conjugate gradients preconditioned with the last factored
-                // Hessian (H d costs O(n³ + m), assembling and factoring H O(m²) and
-                // O(m³)); refactored when they do not converge quickly
-                let pre = work.precond.as_ref().filter(|_| use_pcg && !force_exact);
-                force_exact = false;
-                let inexact = pre.and_then(|pre| {
-                    pcg(
-                        pre,
-                        &g,
-                        |p| self.hessian_times(&cur, lam, w, p),
-                        PCG_TOL,
-                        PCG_MAX_ITER,
-                    )
-                });
-                let d = match inexact {
-                    Some(d) => d,
-                    None => {
-                        self.hessian(&cur, lam, w, &mut work);
-                        let storage = work.factor_storage();
-                        let Some(chol) =
-                            ScaledCholesky::new(&work.h, m, storage, &mut work.ridge_at)
-                        else {
-                            centering_failed = true;
-                            break;
-                        };
-                        let pre = Precond::new(chol, &self.norm_a);
-                        let mut d = pre.project_solve(&g);
-                        d.iter_mut().for_each(|x| *x = -*x);
-                        work.precond = Some(pre);
-                        factored_at = lam;
-                        d
-                    }
-                };
-                let dec2: f64 = -g.iter().zip(&d).map(|(a, b)| a * b).sum::<f64>();
-                if !(dec2.is_finite()) {
-                    break;
-                }
-                if dec2 <= st.newton_tol {
-                    centered = true;
-                    last_cur = Some(cur);
-                    break;
-                }
-                let mut t = 1.0;
-                let mut moved = false;
-                for _ in 0..40 {
-                    let vt: Vec<f64> = v.iter().zip(&d).map(|(a, b)| a + t * b).collect();
-                    let phi = self.barrier(&vt, lam, w);
-                    if phi <= phi0 - 0.25 * t * dec2 {
-                        v = vt;
-                        moved = true;
-                        break;
-                    }
-                    t *= 0.5;
-                }
-                if !moved {
-                    centered = true;
-                    last_cur = Some(cur);
-                    break;
-                }
-            }
+        let mut pcg = Steps {
+            work: NewtonWork::new(),
+            use_pcg: (m as f64).powi(3) >= PCG_MIN_RATIO * (self.q.ncols() as f64).powi(3),
+            factored_at: f64::NAN,
+            force_exact: false,
+        };
+        for _ in 0..st.max_outer {
+            let Some(Centering {
+                failed: centering_failed,
+                centered,
+                last_cur,
+            }) = self.center(&mut v, lam, w, st, &mut newton, &mut pcg)
+            else {
+                break;
+            };
             self.normalize(&mut v);
             let l_new = self.lambda_max(&v)?;
             if l_new < best.1 {
@@ -158,15 +84,15 @@ impl<'a> Gevp<'a> {
             if centered && path_point.is_none() && gap > 0.0 && gap <= st.center_gap * l_new {
                 path_point = Some((v.clone(), gap / l_new));
             }
-            if centered && gap <= st.rel_tol * l_new.abs().max(1e-300) {
-                if factored_at == lam {
+            if centered && gap <= st.rel_tol * l_new.abs().max(GAP_SCALE_FLOOR) {
+                if pcg.factored_at == lam {
                     status = SolveStatus::Converged;
                     if gap > 0.0 {
                         converged_center = Some((v.clone(), gap / l_new, l_new));
                     }
                     break;
                 }
-                force_exact = true;
+                pcg.force_exact = true;
                 continue;
             }
             if gap.is_nan() || gap <= 0.0 {
@@ -186,7 +112,7 @@ impl<'a> Gevp<'a> {
                 last_center = Some((v.clone(), lam, lm));
                 let tan = last_cur
                     .as_ref()
-                    .zip(work.precond.as_ref())
+                    .zip(pcg.work.precond.as_ref())
                     .filter(|_| st.path_factor > 0.0)
                     .and_then(|(c, pre)| self.tangent(&v, c, lam, w, pre));
                 let rho = match &before {
@@ -273,5 +199,84 @@ impl<'a> Gevp<'a> {
             path_point,
             last_center: converged_center,
         })
+    }
+
+    /// v shrunk onto the local constraints: G halved until |G̃| ≤ γ holds strictly (set to 0
+    /// after `start_zero_after` halvings), an error after `start_halvings`.
+    fn feasible_start(&self, v0: Vec<f64>, st: &CentersSettings) -> Result<Vec<f64>, MuError> {
+        let mut v = v0;
+        self.normalize(&mut v);
+        let gidx: Vec<usize> = self
+            .g_blocks
+            .iter()
+            .flat_map(|&(_, r, o)| o..o + r * r)
+            .collect();
+        let mut tries = 0;
+        while !self.locals_ok(&v) {
+            tries += 1;
+            if tries > st.start_halvings {
+                return Err(MuError::NoConvergence {
+                    what: "centers start",
+                    size: self.m,
+                });
+            }
+            for &i in &gidx {
+                v[i] *= 0.5;
+            }
+            if tries > st.start_zero_after {
+                gidx.iter().for_each(|&i| v[i] = 0.0);
+            }
+        }
+        Ok(v)
+    }
+
+    /// Damped Newton steps on the barrier of level `lam` from v (moved in place), at most
+    /// `max_newton_per_center` of them; None once the search's `max_newton` is spent.
+    fn center(
+        &self,
+        v: &mut Vec<f64>,
+        lam: f64,
+        w: f64,
+        st: &CentersSettings,
+        newton: &mut usize,
+        steps: &mut Steps,
+    ) -> Option<Centering> {
+        let mut end = Centering {
+            failed: false,
+            centered: false,
+            last_cur: None,
+        };
+        for _ in 0..st.max_newton_per_center {
+            if *newton >= st.max_newton {
+                return None;
+            }
+            *newton += 1;
+            let Some((g, phi0, cur)) = self.gradient(v, lam, w) else {
+                end.failed = true;
+                break;
+            };
+            let Some(d) = self.newton_step(&g, &cur, lam, w, steps) else {
+                end.failed = true;
+                break;
+            };
+            let dec2: f64 = -g.iter().zip(&d).map(|(a, b)| a * b).sum::<f64>();
+            if !(dec2.is_finite()) {
+                break;
+            }
+            if dec2 <= st.newton_tol {
+                end.centered = true;
+                end.last_cur = Some(cur);
+                break;
+            }
+            match self.line_search(v, &d, lam, w, phi0, dec2, st) {
+                Some(vt) => *v = vt,
+                None => {
+                    end.centered = true;
+                    end.last_cur = Some(cur);
+                    break;
+                }
+            }
+        }
+        Some(end)
     }
 }
