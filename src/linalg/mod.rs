@@ -1,15 +1,19 @@
 //! Dense linear algebra helpers built on faer: the complex and real matrix types used
-//! throughout, σ̄(M) = max_i σ_i(M) with its singular vectors (M v = σ̄ u), the spectral
+//! throughout, σ̄(M) = max_i σ_i(M) with its singular vectors (M v = σ̄ u; the sequential
+//! kernels of the μ bounds in `kernels`, those of the uncertainty sweeps' small matrices
+//! in [`small`]), the spectral
 //! radius ρ(M) = max |λ_i(M)|, and [`Tolerance`], the absolute-plus-relative tolerance of
 //! the settings that compare against a scale (most tolerances elsewhere are one `f64`).
 
 use faer::{Mat, MatRef};
 use thiserror::Error;
 
+pub(crate) mod kernels;
 /// The BLAS/LAPACK subset clarabel's SDP cone calls, served by faer.
 #[cfg(not(feature = "system-lapack"))]
 pub mod lapack;
 mod rank;
+pub mod small;
 pub use rank::{rank_equilibrated, RANK_TOLERANCE};
 
 pub use faer::c64;
@@ -81,20 +85,24 @@ pub struct SingularTriple {
     pub v: Vec<c64>,
 }
 
-fn check_finite_c(m: MatRef<'_, c64>, what: &'static str) -> Result<(), LinalgError> {
+/// The first entry (row, column), column by column, of `m` that is NaN or ±∞.
+pub fn first_non_finite(m: MatRef<'_, c64>) -> Option<(usize, usize)> {
     for j in 0..m.ncols() {
         for i in 0..m.nrows() {
             let z = m[(i, j)];
             if !(z.re.is_finite() && z.im.is_finite()) {
-                return Err(LinalgError::NonFinite {
-                    what,
-                    row: i,
-                    col: j,
-                });
+                return Some((i, j));
             }
         }
     }
-    Ok(())
+    None
+}
+
+fn check_finite_c(m: MatRef<'_, c64>, what: &'static str) -> Result<(), LinalgError> {
+    match first_non_finite(m) {
+        Some((row, col)) => Err(LinalgError::NonFinite { what, row, col }),
+        None => Ok(()),
+    }
 }
 
 /// σ̄(M) with its singular vectors. An empty matrix has σ̄ = 0 and empty vectors.

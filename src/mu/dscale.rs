@@ -19,10 +19,10 @@ use faer::{c64, MatRef};
 
 use super::bfgs::{self, BfgsSettings};
 use super::centers::{self, CentersSettings, CentralPoint, Gevp};
-use super::kernels;
 use super::scaling::{self, upper_inverse, Scalings};
 use super::structure::BlockStructure;
 use super::{osborne, perron, MuError, MuSettings, SolveStatus, UpperBound, WarmStart};
+use crate::linalg::kernels;
 use crate::linalg::CMat;
 
 /// Settings of the optimal-D bound.

@@ -50,6 +50,21 @@ pub enum MuError {
     Lmi(#[from] crate::lmi::LmiError),
 }
 
+/// A decomposition inside a bound: a non-finite entry there (Q itself is checked first) or
+/// no convergence, both failures of the solve.
+impl From<crate::linalg::LinalgError> for MuError {
+    fn from(e: crate::linalg::LinalgError) -> Self {
+        use crate::linalg::LinalgError;
+        match e {
+            LinalgError::NonFinite { row, col, .. } => MuError::NonFinite { row, col },
+            LinalgError::NoConvergence { what, rows, cols } => MuError::NoConvergence {
+                what,
+                size: rows.max(cols),
+            },
+        }
+    }
+}
+
 impl MuError {
     /// 2 for input the engine cannot take (a structure, a matrix or a warm start of the
     /// wrong shape, non-finite entries, settings out of range), 1 for valid input whose

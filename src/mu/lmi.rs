@@ -55,10 +55,10 @@ use std::time::Instant;
 use faer::linalg::solvers::DenseSolveCore;
 use faer::{c64, MatRef};
 
-use super::kernels;
 use super::scaling::{GScalings, Scalings};
 use super::structure::{Block, BlockStructure};
 use super::{lower, osborne, perron, MuError, MuSettings, SolveStatus, UpperBound, WarmStart};
+use crate::linalg::kernels;
 use crate::linalg::{CMat, Tolerance};
 use crate::lmi::{Lmi, LmiProblem, LmiSettings, LmiStatus, SparseHermitian};
 

@@ -26,9 +26,9 @@ use rand_chacha::ChaCha8Rng;
 
 use crate::linalg::{CMat, Tolerance};
 
-use super::kernels::{self, matvec, matvec_adj, norm};
 use super::structure::{Block, BlockStructure, DeltaPart};
 use super::{MuError, MuSettings, SolveStatus, WarmStart};
+use crate::linalg::kernels::{self, matvec, matvec_adj, norm};
 
 /// Settings of the lower bound.
 #[derive(Debug, Clone, Copy, PartialEq)]

@@ -23,10 +23,10 @@ use faer::{c64, MatRef};
 use super::bfgs::{self, BfgsSettings};
 use super::centers::{CentralPoint, Gevp};
 use super::dscale::{add_outer_diff, DOptimum, DParam};
-use super::kernels;
 use super::scaling::{self, upper_inverse, GScalings, Scalings};
 use super::structure::BlockStructure;
 use super::{MuError, MuSettings, SolveStatus, UpperBound, WarmStart};
+use crate::linalg::kernels;
 use crate::linalg::CMat;
 
 /// Settings of the D–G bound.

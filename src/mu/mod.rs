@@ -21,7 +21,6 @@ pub mod bfgs;
 pub mod centers;
 pub mod dscale;
 mod error;
-mod kernels;
 pub mod lmi;
 pub mod lower;
 pub mod mixed;
@@ -48,7 +47,7 @@ pub use scaling::{GScalings, Scalings};
 pub use structure::{Block, BlockStructure, DeltaPart};
 pub use sweep::{refine_peak, sweep, PeakInfo, SweepResult};
 
-use crate::linalg::CMat;
+use crate::linalg::{kernels, CMat};
 
 /// How an iterative bound ended. Only `Converged` means the stopping rule was met; the
 /// others still come with a valid bound (the best found).

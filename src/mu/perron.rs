@@ -14,10 +14,10 @@ use faer::{c64, MatRef};
 
 use crate::linalg::Tolerance;
 
-use super::kernels;
 use super::scaling::Scalings;
 use super::structure::BlockStructure;
 use super::{MuError, MuSettings, SolveStatus, UpperBound, WarmStart};
+use crate::linalg::kernels;
 
 /// Settings of the Perron bound.
 #[derive(Debug, Clone, Copy, PartialEq)]

@@ -50,8 +50,7 @@ fn scale_mat(m: &CMat, k: i32) -> CMat {
 }
 
 fn all_finite(m: &CMat) -> bool {
-    (0..m.ncols())
-        .all(|j| (0..m.nrows()).all(|i| m[(i, j)].re.is_finite() && m[(i, j)].im.is_finite()))
+    crate::linalg::first_non_finite(m.as_ref()).is_none()
 }
 
 /// The binary exponent e of Q's largest |Re| or |Im| when that lies outside the range of

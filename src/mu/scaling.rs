@@ -126,15 +126,10 @@ impl Scalings {
                     reason: format!("D block {i} is {}×{}, needs {r}×{r}", b.nrows(), b.ncols()),
                 });
             }
-            for jj in 0..r {
-                for ii in 0..r {
-                    let z = b[(ii, jj)];
-                    if !(z.re.is_finite() && z.im.is_finite()) {
-                        return Err(MuError::WarmStart {
-                            reason: format!("D block {i} holds a non-finite entry"),
-                        });
-                    }
-                }
+            if crate::linalg::first_non_finite(b.as_ref()).is_some() {
+                return Err(MuError::WarmStart {
+                    reason: format!("D block {i} holds a non-finite entry"),
+                });
             }
         }
         Ok(())

@@ -164,15 +164,10 @@ impl BlockStructure {
                 expected_cols: ec,
             });
         }
-        for j in 0..q.ncols() {
-            for i in 0..q.nrows() {
-                let z = q[(i, j)];
-                if !(z.re.is_finite() && z.im.is_finite()) {
-                    return Err(MuError::NonFinite { row: i, col: j });
-                }
-            }
+        match crate::linalg::first_non_finite(q) {
+            Some((row, col)) => Err(MuError::NonFinite { row, col }),
+            None => Ok(()),
         }
-        Ok(())
     }
 
     /// Build Δ = diag(parts) with the structure's shapes.

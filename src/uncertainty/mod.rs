@@ -32,7 +32,8 @@ pub mod nonsquare;
 pub mod q22;
 pub mod rigid;
 mod scaling;
-pub mod small;
+/// The small dense kernels of the sweeps, kept with the others in [`crate::linalg`].
+pub use crate::linalg::small;
 
 pub use additive::{
     additive_bounds, additive_bounds_with_progress, additive_sample_count, total_sample_deltas,

@@ -71,10 +71,10 @@
 use faer::dyn_stack::{MemBuffer, MemStack};
 use faer::{c64, Mat, MatRef, Par};
 
-use super::kernels::{self, dot};
 use super::scaling::Scalings;
 use super::structure::BlockStructure;
 use super::{MuError, SolveStatus};
+use crate::linalg::kernels::{self, dot};
 use crate::linalg::CMat;
 
 mod barrier;

@@ -1,6 +1,7 @@
-//! Sequential dense kernels for the μ bounds: σ̄(M) with singular vectors (through the
-//! Hermitian eigenproblem of MᴴM), the eigen-decomposition of a general complex matrix with
-//! left and right eigenvectors, and eigenvalues alone.
+//! Sequential dense kernels of the μ bounds' inner loops: σ̄(M) = max_i σ_i(M) with unit
+//! singular vectors (M v = σ̄ u, through the Hermitian eigenproblem of MᴴM) or alone (by
+//! SVD), the eigen-decomposition of a Hermitian matrix and of a general complex one with
+//! left and right eigenvectors (A x = λ x, yᴴ A = λ yᴴ), and eigenvalues alone.
 //!
 //! [`widest_simd!`] compiles a hot loop for the vector instructions of the CPU it runs on.
 //!
@@ -15,30 +16,28 @@ use faer::{c64, Mat, MatRef, Par, Spec};
 
 use crate::linalg::CMat;
 
-use super::MuError;
+use super::{first_non_finite, LinalgError};
 
-fn non_finite(m: MatRef<'_, c64>) -> Option<(usize, usize)> {
-    for j in 0..m.ncols() {
-        for i in 0..m.nrows() {
-            let z = m[(i, j)];
-            if !(z.re.is_finite() && z.im.is_finite()) {
-                return Some((i, j));
-            }
-        }
+fn no_convergence(what: &'static str, n: usize) -> LinalgError {
+    LinalgError::NoConvergence {
+        what,
+        rows: n,
+        cols: n,
     }
-    None
 }
 
-fn no_convergence(what: &'static str, n: usize) -> MuError {
-    MuError::NoConvergence { what, size: n }
+/// The error of a non-finite entry of `m`, if it holds one.
+fn finite(m: MatRef<'_, c64>, what: &'static str) -> Result<(), LinalgError> {
+    match first_non_finite(m) {
+        Some((row, col)) => Err(LinalgError::NonFinite { what, row, col }),
+        None => Ok(()),
+    }
 }
 
 /// Eigen-decomposition of a Hermitian matrix (lower triangle read), ascending eigenvalues.
-pub(crate) fn herm_eig(h: MatRef<'_, c64>) -> Result<(Vec<f64>, CMat), MuError> {
+pub(crate) fn herm_eig(h: MatRef<'_, c64>) -> Result<(Vec<f64>, CMat), LinalgError> {
     let n = h.nrows();
-    if let Some((row, col)) = non_finite(h) {
-        return Err(MuError::NonFinite { row, col });
-    }
+    finite(h, "Hermitian eigen-decomposition")?;
     let mut s = Diag::<c64>::zeros(n);
     let mut u = Mat::<c64>::zeros(n, n);
     let par = Par::Seq;
@@ -62,7 +61,7 @@ pub(crate) fn herm_eig(h: MatRef<'_, c64>) -> Result<(Vec<f64>, CMat), MuError> 
 }
 
 /// The largest eigenvalue of a Hermitian matrix with a unit eigenvector.
-pub(crate) fn herm_max(h: MatRef<'_, c64>) -> Result<(f64, Vec<c64>), MuError> {
+pub(crate) fn herm_max(h: MatRef<'_, c64>) -> Result<(f64, Vec<c64>), LinalgError> {
     let n = h.nrows();
     let (vals, u) = herm_eig(h)?;
     Ok((vals[n - 1], (0..n).map(|i| u[(i, n - 1)]).collect()))
@@ -71,11 +70,9 @@ pub(crate) fn herm_max(h: MatRef<'_, c64>) -> Result<(f64, Vec<c64>), MuError> {
 /// σ̄(M) with unit singular vectors, `M v = σ̄ u`. Computed from the top eigenpair of MᴴM
 /// (or MMᴴ, whichever is smaller): σ̄² is then accurate to machine precision relative to
 /// σ̄², which is all the bounds need, at a fraction of the cost of a full SVD.
-pub(crate) fn sigma_max_vec(m: MatRef<'_, c64>) -> Result<(f64, Vec<c64>, Vec<c64>), MuError> {
+pub(crate) fn sigma_max_vec(m: MatRef<'_, c64>) -> Result<(f64, Vec<c64>, Vec<c64>), LinalgError> {
     let (r, c) = (m.nrows(), m.ncols());
-    if let Some((row, col)) = non_finite(m) {
-        return Err(MuError::NonFinite { row, col });
-    }
+    finite(m, "σ̄")?;
     if c <= r {
         let g = m.adjoint() * m;
         let (lam, v) = herm_max(g.as_ref())?;
@@ -107,14 +104,12 @@ pub(crate) fn sigma_max_vec(m: MatRef<'_, c64>) -> Result<(f64, Vec<c64>, Vec<c6
 }
 
 /// σ̄(M) alone, from the full SVD (used where the value itself is the reported bound).
-pub(crate) fn sigma_max_value(m: MatRef<'_, c64>) -> Result<f64, MuError> {
+pub(crate) fn sigma_max_value(m: MatRef<'_, c64>) -> Result<f64, LinalgError> {
     let (r, c) = (m.nrows(), m.ncols());
     if r == 0 || c == 0 {
         return Ok(0.0);
     }
-    if let Some((row, col)) = non_finite(m) {
-        return Err(MuError::NonFinite { row, col });
-    }
+    finite(m, "σ̄")?;
     let k = r.min(c);
     let mut s = Diag::<c64>::zeros(k);
     let par = Par::Seq;
@@ -146,11 +141,9 @@ pub(crate) struct EigLr {
     pub right: CMat,
 }
 
-pub(crate) fn eig_lr(a: MatRef<'_, c64>) -> Result<EigLr, MuError> {
+pub(crate) fn eig_lr(a: MatRef<'_, c64>) -> Result<EigLr, LinalgError> {
     let n = a.nrows();
-    if let Some((row, col)) = non_finite(a) {
-        return Err(MuError::NonFinite { row, col });
-    }
+    finite(a, "eigen-decomposition")?;
     let mut s = Diag::<c64>::zeros(n);
     let mut ul = Mat::<c64>::zeros(n, n);
     let mut ur = Mat::<c64>::zeros(n, n);
@@ -180,14 +173,12 @@ pub(crate) fn eig_lr(a: MatRef<'_, c64>) -> Result<EigLr, MuError> {
 }
 
 /// Eigenvalues of a general complex matrix.
-pub(crate) fn eigvals(a: MatRef<'_, c64>) -> Result<Vec<c64>, MuError> {
+pub(crate) fn eigvals(a: MatRef<'_, c64>) -> Result<Vec<c64>, LinalgError> {
     let n = a.nrows();
     if n == 0 {
         return Ok(Vec::new());
     }
-    if let Some((row, col)) = non_finite(a) {
-        return Err(MuError::NonFinite { row, col });
-    }
+    finite(a, "eigenvalues")?;
     let mut s = Diag::<c64>::zeros(n);
     let par = Par::Seq;
     let mut mem = MemBuffer::new(evd::evd_scratch::<c64>(
