@@ -21,7 +21,6 @@ pub mod bfgs;
 pub mod centers;
 pub mod dscale;
 mod error;
-mod kernels;
 pub mod lmi;
 pub mod lower;
 pub mod mixed;
@@ -48,7 +47,7 @@ pub use scaling::{GScalings, Scalings};
 pub use structure::{Block, BlockStructure, DeltaPart};
 pub use sweep::{refine_peak, sweep, PeakInfo, SweepResult};
 
-use crate::linalg::CMat;
+use crate::linalg::{kernels, CMat};
 
 /// How an iterative bound ended. Only `Converged` means the stopping rule was met; the
 /// others still come with a valid bound (the best found).
@@ -205,6 +204,9 @@ impl WarmStart {
 /// Status of each part of a [`MuBounds`].
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct MuStatus {
+    /// Of the search that produced `upper`: the D–G search's where `g` is there, else that
+    /// of `upper_complex` (the D–G search may have run and lost, see `upper_mixed`).
+    pub upper: SolveStatus,
     pub lower: SolveStatus,
     pub upper_complex: SolveStatus,
     pub upper_mixed: SolveStatus,
@@ -235,8 +237,9 @@ pub struct MuBounds {
     pub g: Option<GScalings>,
     /// The scalings of `upper_complex`.
     pub d_complex: Scalings,
-    /// Whether `upper` is a genuine D–G bound (true only for structures with real blocks
-    /// and the mixed bound enabled).
+    /// Whether the D–G bound was searched for (structures with real blocks, the mixed bound
+    /// enabled). `upper` is that bound only where `g` is there: elsewhere it lost to the
+    /// optimal-D bound, whose D and status `upper` then carries.
     pub mixed_bound: bool,
     /// A point on the D–G search's path of centers, for the next warm start.
     pub center: Option<CentralPoint>,
@@ -287,9 +290,8 @@ pub struct MuSettings {
     /// real blocks, `mixed.enabled`; default false), e.g. in a sweep or a D–K step that
     /// needs only the D–G bound and the lower bound. `upper_complex` is then σ̄(D Q D⁻¹)
     /// for the better of Osborne's and Perron's D, with status `NotRun`, and the D–G search
-    /// starts from that D. On the random 23×23 `[11,1,1,5,5]` sweep (`mu_perf`, 64-point
-    /// stretches from points 0, 600 and 900, upper bounds only) it took 1608, 3206 and 2198
-    /// Newton steps against 2725, 4799 and 3735, with the same D–G bounds to 4.3e-9.
+    /// starts from that D: a third to 40 % fewer Newton steps for the same D–G bound
+    /// (docs/performance.md).
     pub skip_complex: bool,
     /// Frequencies per warm-start chain in a sweep (default 16). Results depend on it, not
     /// on the number of threads.
@@ -437,15 +439,29 @@ fn bounds_in_range(
         (lb.bound, lb.perturbation, lb.status)
     };
     let center = mixed.as_ref().and_then(|m| m.center.clone());
-    let (upper, d, g, mixed_bound, mixed_status) = match mixed {
+    let (upper, d, g, mixed_bound, mixed_status, upper_status) = match mixed {
         // a D–G "bound" below a verified lower bound is round-off, not a certificate: ‖G̃‖
         // and ‖N‖ large against β (σ̄(Q) = 1e8 ≫ μ ≈ 0.7 on a repeated real block,
         // warm-started, found by the generated mu inputs); the optimal-D bound stands
         Some(m) if m.bound <= cplx.bound && lower <= m.bound * (1.0 + LOWER_ROUND_OFF) => {
-            (m.bound, m.d, m.g, true, m.status)
+            (m.bound, m.d, m.g, true, m.status, m.status)
         }
-        Some(m) => (cplx.bound, cplx.d.clone(), None, true, m.status),
-        None => (cplx.bound, cplx.d.clone(), None, false, SolveStatus::NotRun),
+        Some(m) => (
+            cplx.bound,
+            cplx.d.clone(),
+            None,
+            true,
+            m.status,
+            cplx.status,
+        ),
+        None => (
+            cplx.bound,
+            cplx.d.clone(),
+            None,
+            false,
+            SolveStatus::NotRun,
+            cplx.status,
+        ),
     };
     Ok(MuBounds {
         lower,
@@ -462,6 +478,7 @@ fn bounds_in_range(
         center,
         center_complex: opt.bound.center.clone(),
         status: MuStatus {
+            upper: upper_status,
             lower: lower_status,
             upper_complex: cplx.status,
             upper_mixed: mixed_status,
