@@ -149,7 +149,7 @@ fn closed_loop_json(c: &crate::uncertainty::ClosedLoopAnalysis) -> Value {
             "worst_delta_exact_spectral_abscissa": c.worst_exact.as_ref().map(|p| p.poles.iter().map(|q| q.re).fold(f64::NEG_INFINITY, f64::max)),
             "points": mu.omega_rad_s.iter().zip(&mu.bounds).map(|(w, b)| json!({
                 "omega_rad_s": w, "lower": b.lower, "upper": b.upper, "upper_complex": b.upper_complex,
-                "status": format!("{:?}", b.status.upper_mixed).to_lowercase(),
+                "status": format!("{:?}", b.status.upper).to_lowercase(),
             })).collect::<Vec<_>>(),
         },
     })
@@ -580,9 +580,9 @@ fn unconverged_text(mu: &crate::mu::SweepResult) -> String {
         .zip(&mu.bounds)
         .filter(|(_, b)| {
             use crate::mu::SolveStatus::{Converged, NotRun};
-            !matches!(b.status.upper_mixed, Converged | NotRun)
+            !matches!(b.status.upper, Converged | NotRun)
         })
-        .map(|(w, b)| format!("{w:.3} rad/s ({:?})", b.status.upper_mixed).to_lowercase())
+        .map(|(w, b)| format!("{w:.3} rad/s ({:?})", b.status.upper).to_lowercase())
         .collect();
     if at.is_empty() {
         return String::new();

@@ -99,6 +99,7 @@ impl SynthesisError {
             | SynthesisError::GridMismatch { .. }
             | SynthesisError::Model(_) => 2,
             SynthesisError::Uncertainty(e) => e.exit_code(),
+            SynthesisError::Mu(e) => e.exit_code(),
             _ => 1,
         }
     }
