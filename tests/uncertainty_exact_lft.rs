@@ -1,8 +1,10 @@
 //! The exact LFT (src/uncertainty/exact_lft.rs): F_u(M, Δ(δ)) against the parametric plant
 //! evaluated from its expressions (an independent path: the compiled tape evaluated in
 //! f64, no LFT arithmetic), at 1000 random points and at every vertex of Mach 8's box,
-//! where the first-order LFT is off by its linearization error; and hand-checkable
-//! one-entry problems whose minimal repetitions are known by hand.
+//! where the first-order LFT is off by its linearization error; Mach 8's repetitions
+//! against lower bounds from the plant itself (the McMillan degree of the plant as a
+//! polynomial in one parameter); and hand-checkable one-entry problems whose minimal
+//! repetitions are known by hand.
 
 #![allow(non_snake_case)]
 
@@ -158,6 +160,92 @@ fn mach8_repetitions_shrink_and_are_reported_beside_the_first_order_sizes() {
     }
 }
 
+/// [A B; C D] as a polynomial in t = δ_i/range_i with the other parameters held at `at`:
+/// its coefficients F_0, …, F_5 from the plant at six Chebyshev nodes of [−1, 1] (exact for
+/// degree ≤ 5; Mach 8's entries have degree ≤ 2 in each parameter, which the coefficients
+/// above that check).
+fn coefficients_in_one_parameter(pr: &Problem, i: usize, at: &[f64]) -> Vec<RMat> {
+    const N: usize = 6;
+    let range = pr.plant.parameters()[i].range;
+    let t: Vec<f64> = (0..N)
+        .map(|k| (std::f64::consts::PI * (k as f64 + 0.5) / N as f64).cos())
+        .collect();
+    let values: Vec<RMat> = t
+        .iter()
+        .map(|&tk| {
+            let mut d = at.to_vec();
+            d[i] = range * tk;
+            stacked(&pr.plant.at(&d).unwrap())
+        })
+        .collect();
+    let (r, c) = (values[0].nrows(), values[0].ncols());
+    let vandermonde = Mat::from_fn(N, N, |k, j| t[k].powi(j as i32));
+    let rhs = Mat::from_fn(N, r * c, |k, e| values[k][(e / c, e % c)]);
+    let x = hsv_synth::linalg::solve_real(&vandermonde, &rhs).unwrap();
+    let mut out: Vec<RMat> = (0..N)
+        .map(|j| Mat::from_fn(r, c, |a, b| x[(j, a * c + b)]))
+        .collect();
+    // interpolation round-off (~1e-15 of the entry) is not a coefficient
+    for a in 0..r {
+        for b in 0..c {
+            let size = out.iter().map(|f| f[(a, b)].abs()).fold(0.0, f64::max);
+            for f in out.iter_mut() {
+                if f[(a, b)].abs() <= 1e-9 * size {
+                    f[(a, b)] = 0.0;
+                }
+            }
+        }
+    }
+    out
+}
+
+/// A lower bound on the repetitions of parameter i in ANY exact LFT: with the other
+/// parameters held fixed, F_u(M, Δ) is an LFT in δ_i alone with r_i channels, so r_i is at
+/// least the McMillan degree of the polynomial Σ_k F_k t^k, the rank of the block Hankel
+/// matrix [F_{j+k+1}] (j, k = 0 … deg − 1).
+fn one_parameter_lower_bound(pr: &Problem, i: usize, at: &[f64]) -> usize {
+    let f = coefficients_in_one_parameter(pr, i, at);
+    let degree = (1..f.len())
+        .rev()
+        .find(|&k| (0..f[k].nrows()).any(|a| (0..f[k].ncols()).any(|b| f[k][(a, b)] != 0.0)))
+        .unwrap_or(0);
+    assert!(degree <= 2, "parameter {i}: degree {degree} > 2");
+    let (r, c) = (f[0].nrows(), f[0].ncols());
+    let hankel = Mat::from_fn(degree * r, degree * c, |a, b| {
+        let k = a / r + b / c + 1;
+        if k <= degree {
+            f[k][(a % r, b % c)]
+        } else {
+            0.0
+        }
+    });
+    hsv_synth::linalg::rank_equilibrated(hankel.as_ref())
+}
+
+#[test]
+fn mach8_repetitions_are_the_smallest_any_exact_lft_can_have() {
+    let pr = mach8();
+    let ranges: Vec<f64> = pr.plant.parameters().iter().map(|p| p.range).collect();
+    let mut rng = ChaCha8Rng::seed_from_u64(5);
+    let mut lower = vec![0; ranges.len()];
+    for _ in 0..3 {
+        let at: Vec<f64> = ranges.iter().map(|r| rng.gen_range(-r..=*r)).collect();
+        for (i, l) in lower.iter_mut().enumerate() {
+            *l = (*l).max(one_parameter_lower_bound(&pr, i, &at));
+        }
+    }
+    let scaling = SignalScaling::from_problem(&pr, false);
+    let (lft, rep) = build_exact_lft(&pr.plant, &scaling, &ExactLftSettings::default()).unwrap();
+    let sizes: Vec<usize> = lft.blocks.iter().map(|b| b.size).collect();
+    println!("repetitions {sizes:?}, one-parameter lower bounds {lower:?}, report {rep:?}");
+    // by hand (docs/exact-lft.md): P_inf scales 8 rows; ω enters as w² beside z·w in one
+    // row (degree 2, one row); each mode-shape slope as two elastic columns plus the
+    // η̇ row; each control power as one input column
+    assert_eq!(lower, [8, 2, 1, 3, 3, 1, 1, 1]);
+    assert_eq!(sizes, lower);
+    assert!(rep.word_order.is_some(), "{rep:?}");
+}
+
 // ---------------------------------------------------------------------------------------
 // Hand-checkable one-entry problems
 // ---------------------------------------------------------------------------------------
@@ -273,7 +361,7 @@ fn lft_for_problem_follows_the_analysis_setting() {
     assert_eq!(pr.analysis.lft, hsv_synth::problem::LftChoice::Exact);
     let exact = lft_for_problem(&pr, &s).unwrap();
     assert_eq!(exact.factorization, Factorization::Exact);
-    assert_eq!(exact.total_size(), 32);
+    assert_eq!(exact.total_size(), 20);
     pr.analysis.lft = hsv_synth::problem::LftChoice::FirstOrder;
     let first = lft_for_problem(&pr, &s).unwrap();
     assert_eq!(first.factorization, Factorization::Joint);

@@ -24,7 +24,9 @@
 //! denominator that changes sign, or cannot be proved nonzero, is an error naming the
 //! step. Non-integer and variable exponents have no finite LFT and are errors too.
 //! Repetitions are not reduced here: `uncertainty::exact_lft` reduces the assembled
-//! matrix LFT.
+//! matrix LFT. [`expr_polynomial`] expands the same tape into monomials of δ̃ when the
+//! expression is a polynomial, so that `uncertainty::exact_lft` can write every entry's
+//! products in one parameter order.
 
 #![allow(non_snake_case)]
 
@@ -313,6 +315,135 @@ pub fn expr_lft(expr: &CompiledExpr, variables: &[LftVariable]) -> Result<Scalar
         done.push(lft);
     }
     Ok(get(expr.result_operand(), &done))
+}
+
+// ---------------------------------------------------------------------------------------
+// The same expression as a polynomial in δ̃, when it is one.
+// ---------------------------------------------------------------------------------------
+
+/// A polynomial in the normalized δ̃: exponent vector (one entry per parameter) to
+/// coefficient, no zero coefficients.
+pub type Polynomial = std::collections::BTreeMap<Vec<u32>, f64>;
+
+/// Most terms [`expr_polynomial`] builds before it gives up on an expression.
+pub const POLYNOMIAL_TERMS: usize = 512;
+
+/// The expression expanded into monomials of the normalized δ̃, when it is a polynomial
+/// (constants, multipliers, sums, products, non-negative integer powers, quotients by a
+/// constant); `None` otherwise (a non-constant denominator, a non-integer or variable
+/// exponent: [`expr_lft`] realizes or rejects those) and when an intermediate result has
+/// more than [`POLYNOMIAL_TERMS`] terms. A coefficient that cancels to within the
+/// round-off of the terms it sums (4 ε Σ|terms|) is dropped.
+pub fn expr_polynomial(
+    expr: &CompiledExpr,
+    variables: &[LftVariable],
+    n_params: usize,
+) -> Option<Polynomial> {
+    let constant = |k: f64| -> Polynomial {
+        let mut p = Polynomial::new();
+        if k != 0.0 {
+            p.insert(vec![0; n_params], k);
+        }
+        p
+    };
+    let value_of = |p: &Polynomial| -> Option<f64> {
+        match p.len() {
+            0 => Some(0.0),
+            1 => p
+                .iter()
+                .next()
+                .filter(|(e, _)| e.iter().all(|&x| x == 0))
+                .map(|(_, c)| *c),
+            _ => None,
+        }
+    };
+    let steps = expr.steps();
+    let mut done: Vec<Polynomial> = Vec::with_capacity(steps.len());
+    let get = |o: TapeOperand, done: &[Polynomial]| -> Polynomial {
+        match o {
+            TapeOperand::Const(c) => constant(c),
+            TapeOperand::Var(j) => match variables[j] {
+                LftVariable::Multiplier { parameter, range } => {
+                    let mut p = constant(1.0);
+                    let mut e = vec![0; n_params];
+                    e[parameter] = 1;
+                    if range != 0.0 {
+                        p.insert(e, range);
+                    }
+                    p
+                }
+                LftVariable::Constant(c) => constant(c),
+            },
+            TapeOperand::Step(k) => done[k].clone(),
+        }
+    };
+    for step in &steps {
+        let p = match step.op {
+            TapeOp::Add(a, b) => poly_sum(&get(a, &done), &get(b, &done), 1.0),
+            TapeOp::Sub(a, b) => poly_sum(&get(a, &done), &get(b, &done), -1.0),
+            TapeOp::Neg(a) => poly_scaled(get(a, &done), -1.0),
+            TapeOp::Mul(a, b) => poly_product(&get(a, &done), &get(b, &done))?,
+            TapeOp::Div(a, b) => {
+                let d = value_of(&get(b, &done)).filter(|d| *d != 0.0)?;
+                poly_scaled(get(a, &done), 1.0 / d)
+            }
+            TapeOp::Powi(a, n) => {
+                let base = get(a, &done);
+                if n < 0 {
+                    constant(value_of(&base).filter(|d| *d != 0.0)?.powi(n))
+                } else {
+                    let mut out = constant(1.0);
+                    for _ in 0..n {
+                        out = poly_product(&out, &base)?;
+                    }
+                    out
+                }
+            }
+            TapeOp::Powf(..) | TapeOp::Pow(..) => return None,
+        };
+        done.push(p);
+    }
+    Some(get(expr.result_operand(), &done))
+}
+
+fn poly_scaled(mut p: Polynomial, k: f64) -> Polynomial {
+    p.values_mut().for_each(|c| *c *= k);
+    p.retain(|_, c| *c != 0.0);
+    p
+}
+
+fn poly_sum(a: &Polynomial, b: &Polynomial, sign: f64) -> Polynomial {
+    let mut out = a.clone();
+    for (e, c) in b {
+        let x = out.entry(e.clone()).or_insert(0.0);
+        let size = x.abs() + c.abs();
+        *x += sign * c;
+        if x.abs() <= 4.0 * f64::EPSILON * size {
+            out.remove(e);
+        }
+    }
+    out
+}
+
+fn poly_product(a: &Polynomial, b: &Polynomial) -> Option<Polynomial> {
+    let mut acc: std::collections::BTreeMap<Vec<u32>, (f64, f64)> = Default::default();
+    for (ea, ca) in a {
+        for (eb, cb) in b {
+            let e: Vec<u32> = ea.iter().zip(eb).map(|(x, y)| x + y).collect();
+            let t = acc.entry(e).or_insert((0.0, 0.0));
+            t.0 += ca * cb;
+            t.1 += (ca * cb).abs();
+        }
+        if acc.len() > POLYNOMIAL_TERMS {
+            return None;
+        }
+    }
+    Some(
+        acc.into_iter()
+            .filter(|(_, (c, size))| c.abs() > 4.0 * f64::EPSILON * size)
+            .map(|(e, (c, _))| (e, c))
+            .collect(),
+    )
 }
 
 // ---------------------------------------------------------------------------------------

@@ -90,6 +90,7 @@ pub fn report_json(problem: &Problem, a: &Analysis) -> Value {
             "reconstruction_error": r.reconstruction_error,
             "checked_points": r.checked_points,
             "further_tolerance": r.further_tolerance,
+            "word_order": r.word_order,
             "linearization_error": a.exact_linearization.as_ref().map(|l| l.max_relative),
         })),
         "lft_exact_unavailable": a.exact_unavailable,
