@@ -18,7 +18,10 @@ use super::{
     build_exact_lft, ExactLftReport, ExactLftSettings, NonsquareCriteria, NonsquareSettings,
     Q22Structured,
 };
-use super::{closed_loop_poles, nonsquare_criteria_sampled, ClosedLoopPoles, ControllerResponse};
+use super::{
+    closed_loop_poles, linearization_errors, nonsquare_criteria_sampled, ClosedLoopPoles,
+    ControllerResponse,
+};
 use crate::model::{log_grid, Pole};
 use crate::mu::{refine_peak, sweep, Block, BlockStructure, MuSettings, SweepResult};
 use crate::problem::{LftChoice, Problem};
@@ -180,12 +183,13 @@ pub fn analyze(
                 &total_deltas,
                 a.control_power_uncertainty,
             )?;
-            let linearization =
-                lft_separate.linearization_error(plant, &total_deltas, &omega_rad_s)?;
-            let exact_linearization = lft_exact
-                .as_ref()
-                .map(|(m, _)| m.linearization_error(plant, &total_deltas, &omega_rad_s))
-                .transpose()?;
+            // both LFTs against the same G(δ) at the same samples: computed once
+            let mut models = vec![&lft_separate];
+            models.extend(lft_exact.as_ref().map(|(m, _)| m));
+            let mut errors =
+                linearization_errors(&models, plant, &total_deltas, &omega_rad_s)?.into_iter();
+            let linearization = errors.next().ok_or(UncertaintyError::ZeroSamples)?;
+            let exact_linearization = errors.next();
             let nonsquare = match &problem.controller {
                 None => None,
                 Some(k) => {

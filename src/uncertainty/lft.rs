@@ -496,37 +496,72 @@ impl LftModel {
         deltas: &[Vec<f64>],
         omega_rad_s: &[f64],
     ) -> Result<LinearizationError, UncertaintyError> {
-        if deltas.is_empty() {
-            return Err(UncertaintyError::ZeroSamples);
-        }
-        let per: Vec<(f64, usize)> = deltas
-            .par_iter()
-            .map(|d| {
-                let exact = response(&plant_at(plant, &self.scaling, d)?, omega_rad_s)?;
-                let lin = response(&self.at(d)?, omega_rad_s)?;
-                let mut best = (0.0, 0);
-                for (k, (e, l)) in exact.iter().zip(&lin).enumerate() {
-                    let rel = sigma_max_gram(&sub(l, e)) / sigma_max_gram(e);
-                    if rel > best.0 {
-                        best = (rel, k);
-                    }
-                }
-                Ok(best)
-            })
-            .collect::<Result<Vec<_>, UncertaintyError>>()?;
-        let mut at = 0;
-        for (i, p) in per.iter().enumerate() {
-            if p.0 > per[at].0 {
-                at = i;
-            }
-        }
-        Ok(LinearizationError {
-            max_relative: per[at].0,
-            at_sample: at,
-            at_omega_rad_s: omega_rad_s[per[at].1],
-            per_sample: per.iter().map(|p| p.0).collect(),
-        })
+        let mut out = linearization_errors(&[self], plant, deltas, omega_rad_s)?;
+        Ok(out.remove(0))
     }
+}
+
+/// [`LftModel::linearization_error`] of several models at once, the plant's response G(δ)
+/// at each sample computed once for all the models in the first one's scaling.
+pub fn linearization_errors(
+    models: &[&LftModel],
+    plant: &ParametricPlant,
+    deltas: &[Vec<f64>],
+    omega_rad_s: &[f64],
+) -> Result<Vec<LinearizationError>, UncertaintyError> {
+    if deltas.is_empty() {
+        return Err(UncertaintyError::ZeroSamples);
+    }
+    let Some(first) = models.first() else {
+        return Ok(Vec::new());
+    };
+    // per sample, per model: (max over the grid, where)
+    let per: Vec<Vec<(f64, usize)>> = deltas
+        .par_iter()
+        .map(|d| {
+            let exact = response(&plant_at(plant, &first.scaling, d)?, omega_rad_s)?;
+            let size: Vec<f64> = exact.iter().map(sigma_max_gram).collect();
+            models
+                .iter()
+                .map(|m| {
+                    let own;
+                    let (exact, size) = if m.scaling == first.scaling {
+                        (&exact, &size)
+                    } else {
+                        let e = response(&plant_at(plant, &m.scaling, d)?, omega_rad_s)?;
+                        let s: Vec<f64> = e.iter().map(sigma_max_gram).collect();
+                        own = (e, s);
+                        (&own.0, &own.1)
+                    };
+                    let lin = response(&m.at(d)?, omega_rad_s)?;
+                    let mut best = (0.0, 0);
+                    for (k, (e, l)) in exact.iter().zip(&lin).enumerate() {
+                        let rel = sigma_max_gram(&sub(l, e)) / size[k];
+                        if rel > best.0 {
+                            best = (rel, k);
+                        }
+                    }
+                    Ok(best)
+                })
+                .collect::<Result<Vec<_>, UncertaintyError>>()
+        })
+        .collect::<Result<Vec<_>, UncertaintyError>>()?;
+    Ok((0..models.len())
+        .map(|j| {
+            let mut at = 0;
+            for (i, p) in per.iter().enumerate() {
+                if p[j].0 > per[at][j].0 {
+                    at = i;
+                }
+            }
+            LinearizationError {
+                max_relative: per[at][j].0,
+                at_sample: at,
+                at_omega_rad_s: omega_rad_s[per[at][j].1],
+                per_sample: per.iter().map(|p| p[j].0).collect(),
+            }
+        })
+        .collect())
 }
 
 impl LftResponse {

@@ -47,8 +47,8 @@ pub use exact_lft::{
 };
 pub use factor::{factor_equilibrated, LowRank};
 pub use lft::{
-    Factorization, LftModel, LftResponse, LinearizationError, ParameterBlock, ReconstructionError,
-    UncertaintyBlock,
+    linearization_errors, Factorization, LftModel, LftResponse, LinearizationError, ParameterBlock,
+    ReconstructionError, UncertaintyBlock,
 };
 pub use nonsquare::{
     input_criterion, nonsquare_criteria, nonsquare_criteria_sampled, output_criterion,
