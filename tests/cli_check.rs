@@ -103,6 +103,52 @@ fn check_on_mach8_prints_size_poles_and_ranks() {
 }
 
 #[test]
+fn check_on_mach8_prints_the_exact_lft_repetitions_beside_the_first_order_sizes() {
+    let out = check(Path::new(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/problems/mach8_flex.toml"
+    )));
+    assert_eq!(out.status.code(), Some(0));
+    let s = String::from_utf8_lossy(&out.stdout);
+    let table = s
+        .split("exact LFT F_u(M, Δ)")
+        .nth(1)
+        .unwrap_or_else(|| panic!("no exact LFT table: {s}"));
+    let row = |name: &str| -> Vec<usize> {
+        let line = table
+            .lines()
+            .find(|l| l.split_whitespace().next() == Some(name))
+            .unwrap_or_else(|| panic!("no row {name}: {table}"));
+        line.split_whitespace()
+            .skip(1)
+            .map(|x| x.parse().unwrap())
+            .collect()
+    };
+    // reduced (minimal: tests/uncertainty_exact_lft.rs), first order joint and separate
+    // (seed Eq. (8), the ∂ ranks of the parameter table)
+    for (name, reduced, joint, separate) in [
+        ("P_inf", 8, 8, 14),
+        ("omega", 2, 1, 1),
+        ("zeta", 1, 1, 1),
+        ("dtau1", 3, 3, 6),
+        ("dtau2", 3, 3, 6),
+        ("elev_power", 1, 1, 2),
+        ("diff_power", 1, 1, 2),
+        ("fuel_power", 1, 1, 2),
+        ("total", 20, 19, 34),
+    ] {
+        let r = row(name);
+        assert_eq!(r.len(), 5, "{name}: {r:?}");
+        assert_eq!(&r[2..], &[reduced, joint, separate], "{name}: {r:?}");
+        assert!(
+            r[0] >= r[1] && r[1] >= r[2],
+            "{name}: built ≥ Kalman ≥ reduced: {r:?}"
+        );
+    }
+    assert!(table.contains("reconstruction error"), "{table}");
+}
+
+#[test]
 fn malformed_toml() {
     bad(
         "malformed",

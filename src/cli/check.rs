@@ -1,7 +1,8 @@
 //! `hsv-synth check P.toml`: parse and validate, then print the plant's size, its poles
 //! (value, frequency, damping, stability), the number of unstable poles, the parameters
-//! with range and the ranks of their Jacobians, the rigid-body model, and the nominal
-//! closed loop with the problem's controller, if it has one.
+//! with range and the ranks of their Jacobians, the exact LFT's repetitions per parameter
+//! beside the first-order sizes, the rigid-body model, and the nominal closed loop with the
+//! problem's controller, if it has one.
 
 use crate::error::Error;
 use crate::model::{Pole, Stability};
@@ -149,6 +150,68 @@ fn design_summary(
     Ok(())
 }
 
+/// The exact LFT's repetitions per parameter: as built, after the exact (Kalman)
+/// reduction, after any further reduction, beside the first-order block sizes; or why the
+/// file has none.
+fn exact_lft_summary(out: &mut String, problem: &Problem, unscaled: bool) {
+    use crate::uncertainty::{build_exact_lft, ExactLftSettings, SignalScaling};
+    let scaling = SignalScaling::from_problem(problem, unscaled);
+    let r = match build_exact_lft(&problem.plant, &scaling, &ExactLftSettings::default()) {
+        Ok((_, r)) => r,
+        Err(e) => {
+            let _ = writeln!(out, "\nexact LFT: none ({e})");
+            return;
+        }
+    };
+    let _ = writeln!(
+        out,
+        "\nexact LFT F_u(M, Δ), Δ = diag(δ_i I_r_i): repetitions r_i per parameter ([analysis] lft = \"{}\" is used by analyze and design)",
+        problem.analysis.lft.as_str()
+    );
+    let _ = writeln!(
+        out,
+        "  {:<12} {:>6} {:>7} {:>8}  {:>11} {:>9}",
+        "name", "built", "Kalman", "reduced", "first order", "separate"
+    );
+    for p in &r.repetitions {
+        let _ = writeln!(
+            out,
+            "  {:<12} {:>6} {:>7} {:>8}  {:>11} {:>9}",
+            p.parameter, p.built, p.kalman, p.reduced, p.first_order_joint, p.first_order_separate
+        );
+    }
+    let sum = |f: fn(&crate::uncertainty::exact_lft::Repetitions) -> usize| -> usize {
+        r.repetitions.iter().map(f).sum()
+    };
+    let _ = writeln!(
+        out,
+        "  {:<12} {:>6} {:>7} {:>8}  {:>11} {:>9}",
+        "total",
+        r.total_built,
+        sum(|p| p.kalman),
+        r.total_reduced,
+        sum(|p| p.first_order_joint),
+        sum(|p| p.first_order_separate)
+    );
+    let _ = writeln!(
+        out,
+        "  built: one set of channels per entry ({}); Kalman: the exact n-D reduction; reduced: after further reduction ({}); first order: seed Eq. (8) joint / separate factorization",
+        match &r.word_order {
+            Some(o) => format!("polynomial entries in sorted words, output side first: {}", o.join(", ")),
+            None => "along each expression's tape".into(),
+        },
+        match r.further_tolerance {
+            Some(t) => format!("threshold {t:.0e} kept"),
+            None => "none kept".into(),
+        }
+    );
+    let _ = writeln!(
+        out,
+        "  reconstruction error {:.1e} (entrywise relative, at {} vertices and random points of the box)",
+        r.reconstruction_error, r.checked_points
+    );
+}
+
 /// The text `check` prints (also used by tests).
 pub fn summary(problem: &Problem, unscaled: bool) -> Result<String, Error> {
     let mut out = String::new();
@@ -236,6 +299,8 @@ pub fn summary(problem: &Problem, unscaled: bool) -> Result<String, Error> {
         out,
         "  Jacobian ranks of ∂(A,B,C,D)/∂δ_i (seed Eq. (6)); block = repeated real scalar size when A, B, C, D are factored separately (seed Fig. 4), total {total}"
     );
+
+    exact_lft_summary(&mut out, problem, unscaled);
 
     if !problem.rigid_states.is_empty() {
         let names: Vec<&str> = problem.rigid_states.iter().map(|s| s.as_str()).collect();
