@@ -636,7 +636,10 @@ fn stacked(g: &StateSpace) -> RMat {
 /// Entrywise relative error of `approx` against `exact`: max over entries of
 /// |approx_ij − exact_ij| / |exact_ij|; an entry that is zero in `exact` is compared
 /// against the largest entry of its row or column instead (it is zero by structure, and
-/// round-off there is relative to the channels that pass through it).
+/// round-off there is relative to the channels that pass through it), and a nonzero entry
+/// never against less than ε = 2⁻⁵² of that largest entry (an entry such as 5e-324 beside
+/// 8e4 in its row is below the precision of the sums that form it: measured against
+/// itself, the round-off of its row would read as an infinite error).
 pub fn reconstruction_error(approx: &RMat, exact: &RMat) -> f64 {
     let (r, c) = (exact.nrows(), exact.ncols());
     let row_max: Vec<f64> = (0..r)
@@ -653,7 +656,9 @@ pub fn reconstruction_error(approx: &RMat, exact: &RMat) -> f64 {
                 continue;
             }
             let scale = if exact[(i, j)] != 0.0 {
-                exact[(i, j)].abs()
+                exact[(i, j)]
+                    .abs()
+                    .max(f64::EPSILON * row_max[i].max(col_max[j]))
             } else {
                 row_max[i].max(col_max[j])
             };
