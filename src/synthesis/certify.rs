@@ -28,7 +28,7 @@ use super::structure::TunableStructure;
 use super::SynthesisError;
 use crate::linalg::CMat;
 use crate::model::log_grid;
-use crate::mu::{refine_peak, MuSettings};
+use crate::mu::{refine_peak, MuSettings, SweepResult};
 use crate::problem::Problem;
 use crate::uncertainty::SignalScaling;
 use serde::Serialize;
@@ -105,6 +105,52 @@ pub fn dense_grid(settings: &CertifySettings, structure: &TunableStructure) -> V
     grid
 }
 
+/// All bounds of Q(jω, x) = N·R on `grid`, the peak refined between points.
+pub fn refined_sweep(
+    model: &DesignModel,
+    structure: &TunableStructure,
+    x: &[f64],
+    grid: &[f64],
+) -> Result<SweepResult, SynthesisError> {
+    let mu = MuSettings::default();
+    let mut sweep = mu_sweep(model, structure, x, grid, &mu, None)?;
+    let columns = model.column_ranges();
+    let (nr, nc) = model.structure.q_shape();
+    refine_peak(
+        &mut sweep,
+        |w| {
+            model
+                .plant_on(structure, &[w])
+                .and_then(|gp| gp.closed_loop(structure, x))
+                .map(|n| scale_columns(&n[0], &columns))
+                .unwrap_or_else(|_| CMat::zeros(nr, nc))
+        },
+        &model.structure,
+        &mu,
+    )?;
+    Ok(sweep)
+}
+
+/// A lower bound's Δ̃ (σ̄ = 1/lower) in parameter order: its direction Δ̃_i and the
+/// relative variations δ_i = range_i Δ̃_i, which on the model's LFT put a closed-loop
+/// pole at jω_peak (0 for parameters without a block).
+pub fn perturbation_delta(
+    model: &DesignModel,
+    parameters: usize,
+    perturbation: &CMat,
+) -> (Vec<f64>, Vec<f64>) {
+    let (mut direction, mut delta) = (vec![0.0; parameters], vec![0.0; parameters]);
+    let mut row = 0;
+    for c in &model.channels {
+        if let Some(i) = c.parameter {
+            direction[i] = perturbation[(row, row)].re;
+            delta[i] = c.range * direction[i];
+        }
+        row += c.size;
+    }
+    (direction, delta)
+}
+
 /// Certifies `x` on the flexible model `model` of `problem`.
 pub fn certify(
     problem: &Problem,
@@ -114,20 +160,7 @@ pub fn certify(
     settings: &CertifySettings,
 ) -> Result<Certificate, SynthesisError> {
     let grid = dense_grid(settings, structure);
-    let mu = MuSettings::default();
-    let mut sweep = mu_sweep(model, structure, x, &grid, &mu, None)?;
-    let columns = model.column_ranges();
-    let plant_at = |w: f64| -> Result<CMat, SynthesisError> {
-        let gp = model.plant_on(structure, &[w])?;
-        Ok(scale_columns(&gp.closed_loop(structure, x)?[0], &columns))
-    };
-    let (nr, nc) = model.structure.q_shape();
-    refine_peak(
-        &mut sweep,
-        |w| plant_at(w).unwrap_or_else(|_| CMat::zeros(nr, nc)),
-        &model.structure,
-        &mu,
-    )?;
+    let sweep = refined_sweep(model, structure, x, &grid)?;
     let peak = &sweep.peak.bounds;
     let margin = (peak.upper > 0.0).then(|| 1.0 / peak.upper);
     let mu_upper: Vec<f64> = sweep.bounds.iter().map(|b| b.upper).collect();
@@ -149,20 +182,13 @@ pub fn certify(
     )?;
     // the lower bound's Δ̃ (σ̄ = 1/lower) as δ_i = range_i Δ̃_i: on the model's LFT it
     // puts a closed-loop pole at jω_peak
-    let mut delta = vec![0.0; params.len()];
-    let mut direction = None;
-    if let Some(p) = &peak.perturbation {
-        let mut d = vec![0.0; params.len()];
-        let mut row = 0;
-        for c in &model.channels {
-            if let Some(i) = c.parameter {
-                d[i] = p[(row, row)].re;
-                delta[i] = c.range * d[i];
-            }
-            row += c.size;
+    let (direction, delta) = match &peak.perturbation {
+        Some(p) => {
+            let (d, delta) = perturbation_delta(model, params.len(), p);
+            (Some(d), delta)
         }
-        direction = Some(d);
-    }
+        None => (None, vec![0.0; params.len()]),
+    };
     let worst_exact = match peak.perturbation {
         Some(_) => Some(closed_loop_at(
             &problem.plant,

@@ -166,15 +166,6 @@ impl DesignModel {
         }
     }
 
-    /// The model without its performance channels: the robust-stability model.
-    pub fn stability_model(&self) -> Result<Self, SynthesisError> {
-        let mut m = self.clone();
-        if m.performance.take().is_some() {
-            m.structure = structure_of(&m.channels)?;
-        }
-        Ok(m)
-    }
-
     /// R = diag(range_i I_{k_i}), the column scaling of Q (and 1 on the performance
     /// inputs).
     pub fn column_ranges(&self) -> Vec<f64> {

@@ -36,7 +36,7 @@
 use std::time::Instant;
 
 use super::design_model::DesignModel;
-use super::dual::dual_gradient;
+use super::dual::{dual_gradient, envelope_gradient};
 use super::minimax::{minimize_max, MinimaxSettings, MinimaxStatus, Piece};
 use super::nonsmooth::{BfgsSettings, BfgsStatus};
 use super::stabilize::abscissa_at;
@@ -227,8 +227,9 @@ impl HeldScaling {
         Self { D, Dinv, Gt }
     }
 
-    /// h(Q), the top eigenvector v of the Hermitian matrix and N = D Q D⁻¹.
-    pub fn bound(&self, Q: &CMat) -> Result<(f64, Vec<c64>, CMat), SynthesisError> {
+    /// The Hermitian matrix H = Nᴴ N + j(G̃ N − Nᴴ G̃) (its diagonal exactly real) and
+    /// N = D Q D⁻¹.
+    pub fn hermitian(&self, Q: &CMat) -> (CMat, CMat) {
         let N = &self.D * Q * &self.Dinv;
         let j = c64::new(0.0, 1.0);
         let GN = &self.Gt * &N;
@@ -242,6 +243,13 @@ impl HeldScaling {
                 h
             }
         });
+        (H, N)
+    }
+
+    /// h(Q), the top eigenvector v of the Hermitian matrix and N = D Q D⁻¹.
+    pub fn bound(&self, Q: &CMat) -> Result<(f64, Vec<c64>, CMat), SynthesisError> {
+        let (H, N) = self.hermitian(Q);
+        let n = N.nrows();
         let e = H.self_adjoint_eigen(faer::Side::Lower).map_err(|_| {
             SynthesisError::Linalg(crate::linalg::LinalgError::NoConvergence {
                 what: "Hermitian eigendecomposition",
@@ -328,26 +336,9 @@ fn bound_gradient(
     pt: &super::ClosedLoopPoint,
 ) -> Result<Vec<f64>, SynthesisError> {
     let (_, v, N) = hs.bound(Q)?;
-    let n = v.len();
-    let vm = Mat::from_fn(n, 1, |i, _| v[i]);
-    let j = c64::new(0.0, 1.0);
-    let a = &N * &vm - (&hs.Gt * &vm) * faer::Scale(j);
-    // ℓ = Lᴴ Dᴴ a (m), ρ = R·diag(ranges)·D⁻¹ v (p + n_t)
-    let ell = pt.L.adjoint() * (hs.D.adjoint() * &a);
-    let dv = &hs.Dinv * &vm;
-    let cdv = Mat::from_fn(n, 1, |i, _| dv[(i, 0)] * columns[i]);
-    let rho = &pt.R * &cdv;
-    let mut g = vec![0.0; structure.n_coordinates()];
-    for part in structure.response_derivatives(x, omega_rad_s)? {
-        let mut s = c64::new(0.0, 0.0);
-        for (r, &i) in part.rows.iter().enumerate() {
-            for (c, &jj) in part.cols.iter().enumerate() {
-                s += ell[(i, 0)].conj() * part.block[(r, c)] * rho[(jj, 0)];
-            }
-        }
-        g[part.coordinate] = 2.0 * s.re;
-    }
-    Ok(g)
+    let V = Mat::from_fn(v.len(), 1, |i, _| v[i]);
+    let W = Mat::from_fn(1, 1, |_, _| c64::new(1.0, 0.0));
+    envelope_gradient(structure, omega_rad_s, x, columns, hs, &N, &V, &W, pt)
 }
 
 /// The K step's objective with the scalings optimized at every point:

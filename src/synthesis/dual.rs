@@ -53,18 +53,8 @@ pub fn dual_gradient(
         return Ok(None);
     }
     let j = c64::new(0.0, 1.0);
-    let N = &hs.D * Q * &hs.Dinv;
+    let (H, N) = hs.hermitian(Q);
     let n = N.nrows();
-    let GN = &hs.Gt * &N;
-    let NN = N.adjoint() * &N;
-    let H = Mat::from_fn(n, n, |a, b| {
-        let h = NN[(a, b)] + j * GN[(a, b)] - j * GN[(b, a)].conj();
-        if a == b {
-            c64::new(h.re, 0.0)
-        } else {
-            h
-        }
-    });
     let Ok(e) = H.self_adjoint_eigen(faer::Side::Lower) else {
         return Ok(None);
     };
@@ -125,8 +115,39 @@ pub fn dual_gradient(
         W = top;
     }
 
+    Ok(Some(envelope_gradient(
+        structure,
+        omega_rad_s,
+        x,
+        columns,
+        hs,
+        &N,
+        &V,
+        &W,
+        pt,
+    )?))
+}
+
+/// ∂/∂x of ⟨V W Vᴴ, H(Q(jω, x))⟩ with the scalings held: 2 Re Σ_ab W_ab ℓ_bᴴ ∂K ρ_a
+/// (V: n×m orthonormal, W: m×m; with m = 1 and W = 1 the one-eigenvector envelope
+/// gradient).
+#[allow(clippy::too_many_arguments)]
+pub fn envelope_gradient(
+    structure: &TunableStructure,
+    omega_rad_s: f64,
+    x: &[f64],
+    columns: &[f64],
+    hs: &HeldScaling,
+    N: &CMat,
+    V: &CMat,
+    W: &CMat,
+    pt: &ClosedLoopPoint,
+) -> Result<Vec<f64>, SynthesisError> {
+    let j = c64::new(0.0, 1.0);
+    let (n, m) = (V.nrows(), V.ncols());
+    let U = &hs.Dinv * V;
     // ℓ_a = Lᴴ Dᴴ (N − j G̃) v_a, ρ_a = R·diag(columns)·D⁻¹ v_a
-    let A = &N * &V - (&hs.Gt * &V) * faer::Scale(j);
+    let A = N * V - (&hs.Gt * V) * faer::Scale(j);
     let ell = pt.L.adjoint() * (hs.D.adjoint() * &A);
     let cu = Mat::from_fn(n, m, |r, c| U[(r, c)] * columns[r]);
     let rho = &pt.R * &cu;
@@ -150,7 +171,7 @@ pub fn dual_gradient(
         }
         g[part.coordinate] = 2.0 * s.re;
     }
-    Ok(Some(g))
+    Ok(g)
 }
 
 /// An orthonormal basis (Frobenius) of the r×r Hermitian matrices.

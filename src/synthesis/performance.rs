@@ -13,16 +13,14 @@
 
 #![allow(non_snake_case)]
 
-use super::certify::{dense_grid, CertifySettings};
+use super::certify::{dense_grid, perturbation_delta, refined_sweep, CertifySettings};
 use super::closed_loop::{GeneralizedPlant, PerformanceWeights};
 use super::design_model::DesignModel;
-use super::dk::{mu_sweep, scale_columns};
 use super::exact::closed_loop_at;
 use super::structure::TunableStructure;
 use super::SynthesisError;
 use crate::linalg::{sigma_max, CMat};
 use crate::model::FrequencyResponder;
-use crate::mu::{refine_peak, MuSettings};
 use crate::problem::Problem;
 use crate::uncertainty::SignalScaling;
 use rand::{Rng, SeedableRng};
@@ -122,45 +120,17 @@ pub fn certify_performance(
                 structure: structure.name.clone(),
             })?;
     let grid = dense_grid(settings, structure);
-    let mu = MuSettings::default();
-    let mut sweep = mu_sweep(model, structure, x, &grid, &mu, None)?;
-    let columns = model.column_ranges();
-    let (nr, nc) = model.structure.q_shape();
-    refine_peak(
-        &mut sweep,
-        |w| {
-            model
-                .plant_on(structure, &[w])
-                .and_then(|gp| gp.closed_loop(structure, x))
-                .map(|n| scale_columns(&n[0], &columns))
-                .unwrap_or_else(|_| CMat::zeros(nr, nc))
-        },
-        &model.structure,
-        &mu,
-    )?;
+    let sweep = refined_sweep(model, structure, x, &grid)?;
     let peak = sweep.peak.bounds.clone();
     let params = problem.plant.parameters();
-    let mut delta = vec![0.0; params.len()];
-    let worst_norm = match &peak.perturbation {
-        Some(d) => {
-            let mut row = 0;
-            for c in &model.channels {
-                if let Some(i) = c.parameter {
-                    delta[i] = c.range * d[(row, row)].re;
-                }
-                row += c.size;
-            }
-            exact_performance(
-                problem,
-                weights,
-                structure,
-                x,
-                &delta,
-                &[sweep.peak.omega_rad_s],
-            )?
-            .map(|t| t[0])
+    let (delta, worst_norm) = match &peak.perturbation {
+        Some(p) => {
+            let delta = perturbation_delta(model, params.len(), p).1;
+            let at = [sweep.peak.omega_rad_s];
+            let norm = exact_performance(problem, weights, structure, x, &delta, &at)?;
+            (delta, norm.map(|t| t[0]))
         }
-        None => None,
+        None => (vec![0.0; params.len()], None),
     };
 
     let box_scale = if peak.upper > 1.0 {
