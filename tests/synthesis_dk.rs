@@ -8,7 +8,9 @@ use hsv_synth::mu::MuSettings;
 use hsv_synth::problem::design::{ElementKindSpec, ElementSpec, LoopKind, MatrixSpec, ParamSpec};
 use hsv_synth::problem::Problem;
 use hsv_synth::synthesis::design_model::DesignModel;
-use hsv_synth::synthesis::dk::{dk_iteration, mu_sweep, DkSettings, HeldObjective, HeldScaling};
+use hsv_synth::synthesis::dk::{
+    dense_peak_above, dk_iteration, mu_sweep, DkSettings, HeldObjective, HeldScaling,
+};
 use hsv_synth::synthesis::{stabilize, StabilizeSettings, TunableStructure};
 use std::path::Path;
 
@@ -363,4 +365,33 @@ fn reoptimized_bound_is_the_d_step_peak_and_its_gradient_the_derivative() {
             "ω = {w}: the derivative of μ̄² along its gradient is {slope}, the gradient's length {norm}"
         );
     }
+}
+
+/// The dense check searches only the frequencies where a neighbouring design frequency's
+/// scalings do not already prove the threshold, and must decide as a D–G search at every
+/// dense frequency does: no peak above a threshold just over the dense peak, and the dense
+/// peak's own frequency for a threshold just under it.
+#[test]
+fn screened_dense_check_decides_as_the_full_dense_sweep() {
+    let p = mach8();
+    let model = DesignModel::flexible(&p).unwrap();
+    let s = structure(&p, "classical");
+    let x = stabilized(&model, &s);
+    let mu = DkSettings::default().mu;
+    let design = mu_sweep(&model, &s, &x, &log_grid(0.01, 1000.0, 20), &mu, None).unwrap();
+    let dense = log_grid(0.01, 1000.0, 120);
+    let full = mu_sweep(&model, &s, &x, &dense, &mu, None).unwrap();
+    let peak = full.peak.bounds.upper;
+    assert!(
+        peak > design.peak.bounds.upper * 1.001,
+        "the dense grid finds more"
+    );
+    let above = |t: f64| dense_peak_above(&model, &s, &x, &design, &dense, t, &mu).unwrap();
+    assert_eq!(above(peak * (1.0 + 1e-6)), None);
+    assert_eq!(above(peak * (1.0 - 1e-6)), Some(full.peak.grid_index));
+    // a threshold far below: the answer is the dense peak as well
+    assert_eq!(
+        above(0.5 * design.peak.bounds.upper),
+        Some(full.peak.grid_index)
+    );
 }

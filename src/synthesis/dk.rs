@@ -364,7 +364,7 @@ impl BoundObjective<'_> {
     /// φ(x) with its gradient (+∞ outside the nominally stable set).
     pub fn evaluate(&self, x: &[f64]) -> Result<(f64, Vec<f64>, usize), SynthesisError> {
         let n = self.structure.n_coordinates();
-        Ok(match self.pieces(x, 0.0)? {
+        Ok(match self.pieces(x, 0.0, None)? {
             None => (f64::INFINITY, vec![0.0; n], 0),
             Some(p) => {
                 let top = p
@@ -377,8 +377,16 @@ impl BoundObjective<'_> {
     }
 
     /// The frequencies whose μ̄_k² is within `tolerance`·max(φ, 1) of φ(x), each with
-    /// its gradient (None outside the nominally stable set or where the loop is singular).
-    pub fn pieces(&self, x: &[f64], tolerance: f64) -> Result<Option<Vec<Piece>>, SynthesisError> {
+    /// its gradient (None outside the nominally stable set, where the loop is singular,
+    /// and as soon as one μ̄_k² is found above `ceiling`: the frequencies are searched in
+    /// decreasing order of their held bounds, so a failed line-search trial usually costs
+    /// one or two D–G searches and no gradient).
+    pub fn pieces(
+        &self,
+        x: &[f64],
+        tolerance: f64,
+        ceiling: Option<f64>,
+    ) -> Result<Option<Vec<Piece>>, SynthesisError> {
         if !in_domain(self.model, self.structure, x, self.nominal_margin_rad_s)? {
             return Ok(None);
         }
@@ -449,6 +457,9 @@ impl BoundObjective<'_> {
                 }
                 solved[k] = true;
                 best = best.max(h[k]);
+            }
+            if ceiling.is_some_and(|c| best > c) {
+                return Ok(None);
             }
         }
         if !best.is_finite() {
@@ -552,6 +563,52 @@ fn sweep_q(
         ..*mu
     };
     Ok(sweep(grid, q, s, &settings, warm)?)
+}
+
+/// The dense check of the D–K iteration: the index in `dense` of the highest D–G bound at
+/// x when some dense frequency's bound exceeds `threshold`, else None. `design` is the D
+/// step at x on the design grid. Its scalings prove a bound anywhere (h(Q; D, G̃) ≥ μ̄²
+/// for every D, G): a dense frequency where the held scalings of a neighbouring design
+/// frequency already prove at most `threshold` cannot exceed it and is not searched, so
+/// the D–G search runs only where a peak between design points can hide, and the answer
+/// is the one a search at every dense frequency would give.
+pub fn dense_peak_above(
+    model: &DesignModel,
+    structure: &TunableStructure,
+    x: &[f64],
+    design: &SweepResult,
+    dense: &[f64],
+    threshold: f64,
+    mu: &MuSettings,
+) -> Result<Option<usize>, SynthesisError> {
+    let plant = model.plant_on(structure, dense)?;
+    let q = q_on_grid(&plant, structure, x, &model.column_ranges())?;
+    let grid = &design.omega_rad_s;
+    let held: Vec<HeldScaling> = design
+        .bounds
+        .iter()
+        .map(|b| HeldScaling::of(b, &model.structure))
+        .collect();
+    let screened: Vec<bool> = (0..dense.len())
+        .into_par_iter()
+        .map(|j| {
+            let above = grid.partition_point(|&w| w < dense[j]).min(grid.len() - 1);
+            let neighbours = [above.saturating_sub(1), above];
+            let mut proved = f64::INFINITY;
+            for &k in &neighbours {
+                proved = proved.min(held[k].bound(&q[j])?.0);
+            }
+            Ok(proved.is_finite() && proved.max(0.0).sqrt() <= threshold)
+        })
+        .collect::<Result<_, SynthesisError>>()?;
+    let searched: Vec<usize> = (0..dense.len()).filter(|&j| !screened[j]).collect();
+    if searched.is_empty() {
+        return Ok(None);
+    }
+    let omega: Vec<f64> = searched.iter().map(|&j| dense[j]).collect();
+    let qs: Vec<CMat> = searched.iter().map(|&j| q[j].clone()).collect();
+    let ds = sweep_q(&omega, &qs, &model.structure, mu, None)?;
+    Ok((ds.peak.bounds.upper > threshold).then(|| searched[ds.peak.grid_index]))
 }
 
 /// Replaces the D step's bound at every frequency where the K step's held scalings
@@ -772,9 +829,9 @@ pub fn dk_iteration(
                 };
                 let map = BoxMap::new(&coords, &x);
                 let r = minimize_max(
-                    |z, tol| {
+                    |z, tol, ceiling| {
                         let (xz, slopes) = map.to_x(z);
-                        Ok(objective.pieces(&xz, tol)?.map(|ps| {
+                        Ok(objective.pieces(&xz, tol, ceiling)?.map(|ps| {
                             ps.into_iter()
                                 .map(|p| Piece {
                                     gradient: map.chain(&p.gradient, &slopes),
@@ -869,11 +926,20 @@ pub fn dk_iteration(
             settings.omega_max_rad_s,
             settings.grid_points * settings.dense_factor,
         ));
-        let ds = mu_sweep(model, structure, &x, &dense, &settings.mu, None)?;
-        if ds.peak.bounds.upper <= peak * (1.0 + settings.growth_threshold) {
+        let design_sweep = &best.as_ref().expect("at least one D step").2;
+        let threshold = peak * (1.0 + settings.growth_threshold);
+        let Some(k) = dense_peak_above(
+            model,
+            structure,
+            &x,
+            design_sweep,
+            &dense,
+            threshold,
+            &settings.mu,
+        )?
+        else {
             break;
-        }
-        let k = ds.peak.grid_index;
+        };
         grid.extend_from_slice(&dense[k.saturating_sub(1)..=(k + 1).min(dense.len() - 1)]);
         grid.sort_by(|a, b| a.total_cmp(b));
         grid.dedup_by(|a, b| (*a - *b).abs() <= 1e-12 * b.abs());
