@@ -9,6 +9,7 @@
 use super::analyze::{load, output_dir, progress_bar, run_analysis, set_threads};
 use super::args::CommonArgs;
 use crate::error::Error;
+use crate::problem::design::StructureSpec;
 use crate::report::analysis_report::{
     report_json, report_markdown, terminal_summary as analysis_summary, write_analysis_figures,
 };
@@ -72,13 +73,38 @@ pub fn run(path: &Path, common: &CommonArgs, asked: &[String]) -> Result<(), Err
     let stages = 2 * specs.len() as u64 + u64::from(problem.controller.is_some());
     let bar = progress_bar(stages, common.quiet, "designs");
     let note = |m: &str| bar.set_message(m.to_string());
+    // the designs on the two models and the baseline's certification share nothing and
+    // each has stretches that keep one core only: run them side by side (the results do
+    // not depend on it)
+    let one = |s: &StructureSpec, kind| {
+        let d = design(&problem, s, kind, &ds, &note);
+        bar.inc(1);
+        d
+    };
+    let (designs, baseline) = rayon::join(
+        || {
+            specs
+                .iter()
+                .map(|s| {
+                    let (f, r) =
+                        rayon::join(|| one(s, ModelKind::Flexible), || one(s, ModelKind::Rigid));
+                    Ok::<_, SynthesisError>((*s, f?, r?))
+                })
+                .collect::<Result<Vec<_>, _>>()
+        },
+        || {
+            problem.controller.as_ref().map(|c| {
+                note("[controller]: certifying");
+                let b = baseline(&problem, c, &ds.certify);
+                bar.inc(1);
+                b
+            })
+        },
+    );
+    let baseline = baseline.transpose()?;
     let mut results = Vec::new();
     let mut failures = Vec::new();
-    for s in &specs {
-        let flexible = design(&problem, s, ModelKind::Flexible, &ds, &note)?;
-        bar.inc(1);
-        let rigid = design(&problem, s, ModelKind::Rigid, &ds, &note)?;
-        bar.inc(1);
+    for (s, flexible, rigid) in designs? {
         for d in [&flexible, &rigid] {
             if let Some(st) = d.stabilization.as_ref().filter(|st| !st.stable) {
                 failures.push(format!(
@@ -123,15 +149,6 @@ pub fn run(path: &Path, common: &CommonArgs, asked: &[String]) -> Result<(), Err
             rigid,
         });
     }
-    let baseline = match &problem.controller {
-        Some(c) => {
-            note("[controller]: certifying");
-            let b = baseline(&problem, c, &ds.certify)?;
-            bar.inc(1);
-            Some(b)
-        }
-        None => None,
-    };
     bar.finish_and_clear();
 
     let mut out = OutputDir::create(output_dir(path, common.out.as_deref()))?;
