@@ -57,10 +57,10 @@ fn bench(c: &mut Criterion) {
     let mut g = c.benchmark_group("mu_sweep_23x23_real_11_1_1_5_5_32freq");
     g.sample_size(10);
     for (name, method, skip_complex) in [
-        ("centers", UpperMethod::Centers, false),
+        ("centers", UpperMethod::default(), false),
         // only what the 2 s sweep target asked for: D–G and lower bounds (docs/performance.md)
-        ("centers_skip_complex", UpperMethod::Centers, true),
-        ("bfgs", UpperMethod::Bfgs, false),
+        ("centers_skip_complex", UpperMethod::default(), true),
+        ("bfgs", UpperMethod::Bfgs(Default::default()), false),
     ] {
         let st = MuSettings {
             upper_method: method,

@@ -21,7 +21,7 @@ use std::time::Instant;
 
 use faer::linalg::solvers::Solve;
 use hsv_synth::linalg::{c64, CMat};
-use hsv_synth::mu::{mu_bounds, sweep, Block, BlockStructure, MuSettings};
+use hsv_synth::mu::{mu_bounds, sweep, Block, BlockStructure, CentersSettings, MuSettings};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
@@ -41,6 +41,13 @@ fn structure() -> BlockStructure {
     .unwrap()
 }
 
+/// The settings of the method of centers (the MU_* variables below tune them).
+fn centers(st: &mut MuSettings) -> &mut CentersSettings {
+    st.upper_method
+        .centers_mut()
+        .expect("MU_WEIGHT etc. tune the method of centers: not with MU_UPPER=bfgs")
+}
+
 fn settings() -> MuSettings {
     let mut st = MuSettings::default();
 
@@ -49,25 +56,25 @@ fn settings() -> MuSettings {
     }
     let env = |k: &str| std::env::var(k).ok().map(|v| v.parse::<f64>().unwrap());
     if let Some(v) = env("MU_WEIGHT") {
-        st.centers.weight = v;
+        centers(&mut st).weight = v;
     }
     if let Some(v) = env("MU_THETA") {
-        st.centers.theta = v;
+        centers(&mut st).theta = v;
     }
     if let Some(v) = env("MU_NTOL") {
-        st.centers.newton_tol = v;
+        centers(&mut st).newton_tol = v;
     }
     if let Some(v) = env("MU_GBOUND") {
-        st.centers.g_bound = v;
+        centers(&mut st).g_bound = v;
     }
     if let Some(v) = env("MU_RTOL") {
-        st.centers.rel_tol = v;
+        centers(&mut st).rel_tol = v;
     }
     if let Some(v) = env("MU_PATH") {
-        st.centers.path_factor = v;
+        centers(&mut st).path_factor = v;
     }
     if let Some(v) = env("MU_GAP") {
-        st.centers.start_gap = v;
+        centers(&mut st).start_gap = v;
     }
     if let Some(v) = env("MU_RESTARTS") {
         st.lower.restarts = v as usize;
@@ -209,8 +216,8 @@ fn lmi_case() {
         let tl = t.elapsed().as_secs_f64();
         let mut line = format!("seed {seed}: LMI {:.10} ({tl:.2} s)", l.bound);
         for (name, m) in [
-            ("centers", UpperMethod::Centers),
-            ("bfgs", UpperMethod::Bfgs),
+            ("centers", settings().upper_method),
+            ("bfgs", UpperMethod::Bfgs(Default::default())),
         ] {
             let st = MuSettings {
                 upper_method: m,

@@ -6,8 +6,8 @@ use common::*;
 use faer::linalg::solvers::Solve;
 use hsv_synth::linalg::{c64, CMat, Tolerance};
 use hsv_synth::mu::{
-    mu_bounds, Block, BlockStructure, DeltaPart, MuError, MuSettings, SolveStatus, UpperMethod,
-    WarmStart,
+    mu_bounds, BfgsUpperSettings, Block, BlockStructure, CentersSettings, DeltaPart, MuError,
+    MuSettings, SolveStatus, UpperMethod, WarmStart,
 };
 use rand::Rng;
 
@@ -16,11 +16,7 @@ const TOL: Tolerance = Tolerance::new(1e-10, 1e-7);
 #[test]
 fn thousand_random_problems_have_ordered_bounds_and_a_destabilising_delta() {
     let mut rng = rng(20240611);
-    // validity (ordering, certificates) holds for any iteration budget; smaller budgets than
-    // the defaults keep 1100 problems within seconds
-    let mut settings = MuSettings::default();
-    settings.upper.bfgs.max_iter = 150;
-    settings.mixed.bfgs.max_iter = 100;
+    let settings = MuSettings::default();
     let mut failures = Vec::new();
     let (mut with_delta, mut mixed) = (0, 0);
     for case in 0..1100 {
@@ -73,17 +69,17 @@ fn iteration_limit_is_a_status_with_a_valid_bound() {
         BlockStructure::new((0..8).map(|_| Block::ComplexScalar { repeat: 1 }).collect()).unwrap();
     let q = rand_mat(&mut rng, 8, 8);
     // each search method with its own iteration budget cut to one step
-    let mut bfgs = MuSettings {
-        upper_method: UpperMethod::Bfgs,
+    let mut bfgs = BfgsUpperSettings::default();
+    bfgs.optimal_d.bfgs.max_iter = 1;
+    let centers = CentersSettings {
+        max_newton: 1,
         ..Default::default()
     };
-    bfgs.upper.bfgs.max_iter = 1;
-    let mut centers = MuSettings {
-        upper_method: UpperMethod::Centers,
-        ..Default::default()
-    };
-    centers.centers.max_newton = 1;
-    for settings in [bfgs, centers] {
+    for method in [UpperMethod::Bfgs(bfgs), UpperMethod::Centers(centers)] {
+        let settings = MuSettings {
+            upper_method: method,
+            ..Default::default()
+        };
         let b = mu_bounds(q.as_ref(), &s, &settings, None).unwrap();
         assert_eq!(b.status.upper_complex, SolveStatus::IterationLimit);
         check_bounds(&q, &s, &b, TOL).unwrap();

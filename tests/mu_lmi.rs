@@ -15,7 +15,7 @@ use hsv_synth::mu::lmi::{
 };
 use hsv_synth::mu::{
     dscale, lower, mixed, mu_bounds, Block, BlockStructure, MuError, MuSettings, Scalings,
-    SolveStatus, UpperBound, WarmStart,
+    SolveStatus, UpperBound, UpperMethod, WarmStart,
 };
 use rand::Rng;
 
@@ -785,9 +785,13 @@ fn assert_fast_matches_lmi(
 fn path_model_keeps_the_dg_bound_of_the_lmi() {
     let mut rng = rng(4242);
     let with = MuSettings::default();
-    assert!(with.centers.path_factor > 0.0);
-    let mut without = with;
-    without.centers.path_factor = 0.0;
+    let mut centers = *with.upper_method.centers().unwrap();
+    assert!(centers.path_factor > 0.0);
+    centers.path_factor = 0.0;
+    let without = MuSettings {
+        upper_method: UpperMethod::Centers(centers),
+        ..with
+    };
     let (mut steps_with, mut steps_without) = (0, 0);
     for case in 0..4 {
         let s = BlockStructure::new(

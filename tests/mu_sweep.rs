@@ -282,7 +282,11 @@ fn assert_center_starts_save_steps_along_a_sweep(
         if let Some(warm) = &warm {
             let mut plain = warm.clone();
             let c = center(&mut plain).take().expect("a central point");
-            assert!(c.g.is_some() == with_g && c.gap > 0.0 && c.gap <= st.centers.center_gap);
+            assert!(
+                c.g.is_some() == with_g
+                    && c.gap > 0.0
+                    && c.gap <= st.upper_method.centers().unwrap().center_gap
+            );
             if let Some(ahead) = plain.ahead.as_deref_mut() {
                 center(ahead).take();
             }

@@ -863,7 +863,7 @@ fn real_ascent(
 
 /// Lower bound for Q, searching on a scaled `m` = D_L Q D_R⁻¹ (same μ, same Δ) with seeds
 /// `(a, w)` (Q-output and Q-input side vectors, e.g. σ̄'s singular vectors of m).
-pub(crate) fn lower_scaled(
+fn lower_scaled(
     q: MatRef<'_, c64>,
     m: MatRef<'_, c64>,
     s: &BlockStructure,
@@ -994,14 +994,28 @@ pub fn lower(
     warm: Option<&WarmStart>,
 ) -> Result<LowerBound, MuError> {
     s.validate_q(q)?;
-    let (_, u, v) = kernels::sigma_max_vec(q)?;
+    lower_from(q, q, s, &settings.lower, warm, f64::INFINITY)
+}
+
+/// The lower bound of Q seeded by the singular vectors of σ̄(`scaled`) (e.g. the optimally
+/// D-scaled Q, whose vectors are closer to a destabilising Δ's) and the warm Δ, no higher
+/// than `upper` (see [`lower_scaled`]).
+pub(crate) fn lower_from(
+    q: MatRef<'_, c64>,
+    scaled: MatRef<'_, c64>,
+    s: &BlockStructure,
+    settings: &LowerSettings,
+    warm: Option<&WarmStart>,
+    upper: f64,
+) -> Result<LowerBound, MuError> {
+    let (_, u, v) = kernels::sigma_max_vec(scaled)?;
     lower_scaled(
         q,
-        q,
+        scaled,
         s,
-        &settings.lower,
+        settings,
         &[(u, v)],
         warm.and_then(|w| w.perturbation.as_ref()),
-        f64::INFINITY,
+        upper,
     )
 }

@@ -14,8 +14,10 @@
 //! `fn(Q, &BlockStructure, &MuSettings, Option<&WarmStart>) -> Result<_, MuError>`:
 //! [`perron`], [`osborne`], [`dscale`] (optimal complex D), [`mixed`] (D–G),
 //! [`lower`] (power iteration / real-axis ascent), and [`lmi`] (optimal D and D–G as LMIs
-//! solved by clarabel, with its own settings). [`mu_bounds`] runs them all; [`sweep()`] runs them over a
-//! frequency grid in parallel with deterministic warm starts.
+//! solved by clarabel, with its own settings). The optimal-D and D–G bounds are searched by
+//! the method of [`MuSettings::upper_method`]: [`centers`] or [`bfgs`], dispatched in
+//! `upper`. [`mu_bounds`] runs them all, each step feeding the next; [`sweep()`] runs them
+//! over a frequency grid in parallel with deterministic warm starts.
 
 pub mod bfgs;
 pub mod centers;
@@ -30,14 +32,14 @@ pub mod range;
 pub mod scaling;
 pub mod structure;
 pub mod sweep;
+mod upper;
 
 use std::time::Instant;
 
 use faer::{c64, MatRef};
 
-pub use bfgs::BfgsSettings;
+pub use bfgs::{BfgsDSettings, BfgsDgSettings, BfgsSettings, BfgsUpperSettings};
 pub use centers::{CentersSettings, CentralPoint};
-pub use dscale::DScaleSettings;
 pub use error::MuError;
 pub use lower::{LowerBound, LowerSettings};
 pub use mixed::MixedSettings;
@@ -46,6 +48,7 @@ pub use perron::PerronSettings;
 pub use scaling::{GScalings, Scalings};
 pub use structure::{Block, BlockStructure, DeltaPart};
 pub use sweep::{refine_peak, sweep, PeakInfo, SweepResult};
+pub use upper::UpperMethod;
 
 use crate::linalg::{kernels, CMat};
 
@@ -119,6 +122,16 @@ impl From<&MuBounds> for WarmStart {
 }
 
 impl WarmStart {
+    /// Whether the D's of this warm start and its `ahead` one fit the structure.
+    pub fn check(&self, s: &BlockStructure) -> Result<(), MuError> {
+        for w in self.candidates() {
+            for d in [&w.d, &w.d_complex].into_iter().flatten() {
+                d.check(s)?;
+            }
+        }
+        Ok(())
+    }
+
     /// This warm start, then its `ahead` one if any: the candidates a search picks from.
     pub(crate) fn candidates(&self) -> impl Iterator<Item = &WarmStart> {
         std::iter::once(self).chain(self.ahead.as_deref())
@@ -249,40 +262,15 @@ pub struct MuBounds {
     pub solve_time_s: f64,
 }
 
-/// How the optimal-D and D–G upper bounds are searched.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum UpperMethod {
-    /// Nonsmooth BFGS on ln σ̄ and λ_max over D's triangular factors and G̃ (`dscale`,
-    /// `mixed`).
-    Bfgs,
-    /// The method of centers on the generalized eigenvalue problem in X = DᴴD and G
-    /// (`centers`).
-    Centers,
-}
-
-impl std::str::FromStr for UpperMethod {
-    type Err = String;
-    fn from_str(s: &str) -> Result<Self, String> {
-        match s {
-            "bfgs" => Ok(Self::Bfgs),
-            "centers" => Ok(Self::Centers),
-            _ => Err(format!("unknown upper-bound method {s:?} (bfgs, centers)")),
-        }
-    }
-}
-
 /// Settings of all bounds, with documented defaults.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct MuSettings {
     pub perron: PerronSettings,
     pub osborne: OsborneSettings,
-    /// The optimal complex D bound (defaults of [`DScaleSettings`]).
-    pub upper: DScaleSettings,
     pub mixed: MixedSettings,
-    /// The search of the optimal-D and D–G bounds (default `Centers`).
+    /// The search of the optimal-D and D–G bounds, with its settings (default the method of
+    /// centers, [`UpperMethod::Centers`]).
     pub upper_method: UpperMethod,
-    /// Settings of [`UpperMethod::Centers`].
-    pub centers: CentersSettings,
     pub lower: LowerSettings,
     /// Skip the lower bound (default false), e.g. inside a D–K step that needs only D.
     pub skip_lower: bool,
@@ -311,10 +299,8 @@ impl Default for MuSettings {
         Self {
             perron: PerronSettings::default(),
             osborne: OsborneSettings::default(),
-            upper: DScaleSettings::default(),
             mixed: MixedSettings::default(),
-            upper_method: UpperMethod::Centers,
-            centers: CentersSettings::default(),
+            upper_method: UpperMethod::default(),
             lower: LowerSettings::default(),
             skip_lower: false,
             skip_complex: false,
@@ -329,9 +315,8 @@ impl MuSettings {
     pub fn validate(&self) -> Result<(), MuError> {
         self.perron.validate()?;
         self.osborne.validate()?;
-        self.upper.validate("upper")?;
         self.mixed.validate()?;
-        self.centers.validate()?;
+        self.upper_method.validate()?;
         self.lower.validate()?;
         if !(self.peak_refine_tol.is_finite() && self.peak_refine_tol >= 0.0) {
             return Err(MuError::Settings {
@@ -399,7 +384,9 @@ fn bounds_in_range(
     warm: Option<&WarmStart>,
     t0: Instant,
 ) -> Result<MuBounds, MuError> {
-    let warm_ds = dscale::warm_ds(warm, s)?;
+    if let Some(w) = warm {
+        w.check(s)?;
+    }
     let sigma_max = kernels::sigma_max_value(q)?;
     let per = perron::perron(q, s, settings, None)?;
     let osb = osborne::osborne(q, s, settings, None)?;
@@ -407,35 +394,19 @@ fn bounds_in_range(
     let opt = if with_mixed && settings.skip_complex {
         dscale::DOptimum::best_of(q, s, &[&osb, &per])?
     } else {
-        dscale::optimize_with(q, s, settings, &[&osb.d, &per.d], &warm_ds)?
+        dscale::optimal_d_from(q, s, settings, &[&osb.d, &per.d], warm)?
     };
-    let mut cplx = opt.bound.clone();
-    if osb.bound < cplx.bound {
-        cplx = UpperBound {
-            status: dscale::osborne_status(cplx.status),
-            ..osb.clone()
-        };
-    }
-    let mixed = if with_mixed {
-        Some(mixed::upper_mixed_from(q, s, settings, &opt, warm)?)
-    } else {
-        None
-    };
+    let cplx = dscale::not_above_osborne(&opt.bound, &osb);
+    let mixed = with_mixed
+        .then(|| mixed::upper_mixed_from(q, s, settings, &opt, warm))
+        .transpose()?;
     let (lower, perturbation, lower_status) = if settings.skip_lower {
         (0.0, None, SolveStatus::NotRun)
     } else {
-        let (_, u, v) = kernels::sigma_max_vec(opt.scaled.as_ref())?;
-        let lb = lower::lower_scaled(
-            q,
-            opt.scaled.as_ref(),
-            s,
-            &settings.lower,
-            &[(u, v)],
-            warm.and_then(|w| w.perturbation.as_ref()),
-            mixed
-                .as_ref()
-                .map_or(cplx.bound, |m| m.bound.min(cplx.bound)),
-        )?;
+        let upper = mixed
+            .as_ref()
+            .map_or(cplx.bound, |m| m.bound.min(cplx.bound));
+        let lb = lower::lower_from(q, opt.scaled.as_ref(), s, &settings.lower, warm, upper)?;
         (lb.bound, lb.perturbation, lb.status)
     };
     let center = mixed.as_ref().and_then(|m| m.center.clone());

@@ -78,6 +78,7 @@ use crate::linalg::kernels::{self, dot};
 use crate::linalg::CMat;
 
 mod barrier;
+mod bounds;
 mod levels;
 mod newton;
 mod search;
@@ -87,10 +88,10 @@ use levels::*;
 use newton::*;
 
 pub(crate) use barrier::Gevp;
+pub(crate) use bounds::{dg, optimal_d};
 pub use newton::{PCG_MAX_ITER, PCG_MIN_RATIO, PCG_TOL};
 
-/// Settings of the method of centers (used when `MuSettings::upper_method` is
-/// [`super::UpperMethod::Centers`]).
+/// Settings of the method of centers ([`super::UpperMethod::Centers`]).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct CentersSettings {
     /// Outer iterations (level updates) per bound (default 200).

@@ -5,8 +5,8 @@
 //! termination is therefore by stalled decrease or a failed line search, not only by a small
 //! gradient.
 
-use super::{MuError, SolveStatus};
 use crate::linalg::kernels::dot;
+use crate::mu::{MuError, SolveStatus};
 
 /// Stopping rules of the BFGS minimiser.
 #[derive(Debug, Clone, Copy, PartialEq)]
