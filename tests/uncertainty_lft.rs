@@ -26,11 +26,11 @@ const OMEGA: [f64; 5] = [0.03, 0.7, 5.0, 17.3, 80.0];
 
 fn dist(a: &CMat, b: &CMat) -> f64 {
     let d = Mat::from_fn(a.nrows(), a.ncols(), |i, j| a[(i, j)] - b[(i, j)]);
-    sigma_max(d.as_ref()).unwrap().sigma
+    sigma_max(d.as_ref()).unwrap()
 }
 
 fn norm(a: &CMat) -> f64 {
-    sigma_max(a.as_ref()).unwrap().sigma
+    sigma_max(a.as_ref()).unwrap()
 }
 
 fn random_delta(rng: &mut ChaCha8Rng, pr: &Problem) -> Vec<f64> {

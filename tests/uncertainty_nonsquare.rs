@@ -44,7 +44,7 @@ fn mul(a: &CMat, b: &CMat) -> CMat {
 /// σ̄(D M D⁻¹) by the SVD (faer), independent of the solver's kernels.
 fn scaled_svd(m: &CMat, d: &[f64]) -> f64 {
     let a = CMat::from_fn(m.nrows(), m.ncols(), |i, j| m[(i, j)] * (d[i] / d[j]));
-    sigma_max(a.as_ref()).unwrap().sigma
+    sigma_max(a.as_ref()).unwrap()
 }
 
 fn max_scaled(ms: &[CMat], d: &[f64]) -> f64 {

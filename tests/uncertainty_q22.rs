@@ -192,8 +192,8 @@ fn mach8_structured_q22_equals_the_state_space_closure() {
     let direct = closed.freq_response(&om).unwrap();
     for (a, b) in q22.iter().zip(&direct.values) {
         let diff = Mat::from_fn(a.nrows(), a.ncols(), |i, j| a[(i, j)] - b[(i, j)]);
-        let e = sigma_max(diff.as_ref()).unwrap().sigma;
-        let s = sigma_max(b.as_ref()).unwrap().sigma;
+        let e = sigma_max(diff.as_ref()).unwrap();
+        let s = sigma_max(b.as_ref()).unwrap();
         assert!(e <= 1e-9 * s, "{e} vs {s}");
     }
     assert_eq!(q22[0].nrows(), lft.total_size());

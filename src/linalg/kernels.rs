@@ -1,6 +1,7 @@
-//! Sequential dense kernels of the μ bounds' inner loops: σ̄(M) = max_i σ_i(M) with unit
-//! singular vectors (M v = σ̄ u, through the Hermitian eigenproblem of MᴴM) or alone (by
-//! SVD), the eigen-decomposition of a Hermitian matrix and of a general complex one with
+//! Sequential dense kernels: σ̄(M) = max_i σ_i(M) alone, by SVD ([`sigma_max`], the figure
+//! that is reported), or with unit singular vectors ([`sigma_max_vectors`], M v = σ̄ u,
+//! through the top eigenpair of the smaller Gram matrix, where the vectors steer a search),
+//! the eigen-decomposition of a Hermitian matrix and of a general complex one with
 //! left and right eigenvectors (A x = λ x, yᴴ A = λ yᴴ), and eigenvalues alone.
 //!
 //! [`widest_simd!`] compiles a hot loop for the vector instructions of the CPU it runs on.
@@ -16,7 +17,7 @@ use faer::{c64, Mat, MatRef, Par, Spec};
 
 use crate::linalg::CMat;
 
-use super::{first_non_finite, LinalgError};
+use super::{first_non_finite, LinalgError, SingularTriple};
 
 fn no_convergence(what: &'static str, n: usize) -> LinalgError {
     LinalgError::NoConvergence {
@@ -69,9 +70,17 @@ pub(crate) fn herm_max(h: MatRef<'_, c64>) -> Result<(f64, Vec<c64>), LinalgErro
 
 /// σ̄(M) with unit singular vectors, `M v = σ̄ u`. Computed from the top eigenpair of MᴴM
 /// (or MMᴴ, whichever is smaller): σ̄² is then accurate to machine precision relative to
-/// σ̄², which is all the bounds need, at a fraction of the cost of a full SVD.
-pub(crate) fn sigma_max_vec(m: MatRef<'_, c64>) -> Result<(f64, Vec<c64>, Vec<c64>), LinalgError> {
+/// σ̄², which is all the bounds need, at a fraction of the cost of a full SVD. An empty M
+/// has σ̄ = 0.
+pub fn sigma_max_vectors(m: MatRef<'_, c64>) -> Result<SingularTriple, LinalgError> {
     let (r, c) = (m.nrows(), m.ncols());
+    if r == 0 || c == 0 {
+        return Ok(SingularTriple {
+            sigma: 0.0,
+            u: vec![c64::new(0.0, 0.0); r],
+            v: vec![c64::new(0.0, 0.0); c],
+        });
+    }
     finite(m, "σ̄")?;
     if c <= r {
         let g = m.adjoint() * m;
@@ -86,7 +95,7 @@ pub(crate) fn sigma_max_vec(m: MatRef<'_, c64>) -> Result<(f64, Vec<c64>, Vec<c6
             u = unit(r);
         }
         let _ = lam;
-        Ok((s, u, v))
+        Ok(SingularTriple { sigma: s, u, v })
     } else {
         let g = m * m.adjoint();
         let (_, u) = herm_max(g.as_ref())?;
@@ -99,12 +108,13 @@ pub(crate) fn sigma_max_vec(m: MatRef<'_, c64>) -> Result<(f64, Vec<c64>, Vec<c6
         } else {
             v = unit(c);
         }
-        Ok((s, u, v))
+        Ok(SingularTriple { sigma: s, u, v })
     }
 }
 
-/// σ̄(M) alone, from the full SVD (used where the value itself is the reported bound).
-pub(crate) fn sigma_max_value(m: MatRef<'_, c64>) -> Result<f64, LinalgError> {
+/// σ̄(M) alone, from the SVD (where the value itself is the reported figure). An empty M has
+/// σ̄ = 0.
+pub fn sigma_max(m: MatRef<'_, c64>) -> Result<f64, LinalgError> {
     let (r, c) = (m.nrows(), m.ncols());
     if r == 0 || c == 0 {
         return Ok(0.0);

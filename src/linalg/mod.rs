@@ -1,7 +1,8 @@
 //! Dense linear algebra helpers built on faer: the complex and real matrix types used
-//! throughout, σ̄(M) = max_i σ_i(M) with its singular vectors (M v = σ̄ u; the sequential
-//! kernels of the μ bounds in `kernels`, those of the uncertainty sweeps' small matrices
-//! in [`small`]), the spectral
+//! throughout, σ̄(M) = max_i σ_i(M) — [`sigma_max`] by SVD for the figure itself,
+//! [`sigma_max_vectors`] with its singular vectors (M v = σ̄ u) from the smaller Gram
+//! matrix's top eigenpair, and [`small::sigma_max_gram`] for the uncertainty sweeps' tiny
+//! matrices (the same Gram route, its eigenvalue by closed forms and Jacobi) — the spectral
 //! radius ρ(M) = max |λ_i(M)|, and [`Tolerance`], the absolute-plus-relative tolerance of
 //! the settings that compare against a scale (most tolerances elsewhere are one `f64`).
 
@@ -9,6 +10,7 @@ use faer::{Mat, MatRef};
 use thiserror::Error;
 
 pub(crate) mod kernels;
+pub use kernels::{sigma_max, sigma_max_vectors};
 /// The BLAS/LAPACK subset clarabel's SDP cone calls, served by faer.
 #[cfg(not(feature = "system-lapack"))]
 pub mod lapack;
@@ -103,28 +105,6 @@ fn check_finite_c(m: MatRef<'_, c64>, what: &'static str) -> Result<(), LinalgEr
         Some((row, col)) => Err(LinalgError::NonFinite { what, row, col }),
         None => Ok(()),
     }
-}
-
-/// σ̄(M) with its singular vectors. An empty matrix has σ̄ = 0 and empty vectors.
-pub fn sigma_max(m: MatRef<'_, c64>) -> Result<SingularTriple, LinalgError> {
-    let (r, c) = (m.nrows(), m.ncols());
-    if r == 0 || c == 0 {
-        return Ok(SingularTriple {
-            sigma: 0.0,
-            u: vec![c64::new(0.0, 0.0); r],
-            v: vec![c64::new(0.0, 0.0); c],
-        });
-    }
-    check_finite_c(m, "σ̄")?;
-    let svd = m.svd().map_err(|_| LinalgError::NoConvergence {
-        what: "SVD",
-        rows: r,
-        cols: c,
-    })?;
-    let sigma = svd.S().column_vector()[0].re;
-    let u = (0..r).map(|i| svd.U()[(i, 0)]).collect();
-    let v = (0..c).map(|i| svd.V()[(i, 0)]).collect();
-    Ok(SingularTriple { sigma, u, v })
 }
 
 /// All singular values of M, in nonincreasing order.
@@ -276,7 +256,8 @@ mod tests {
                 c64::new(0.0, 0.0)
             }
         });
-        let t = sigma_max(m.as_ref()).unwrap();
+        assert!((sigma_max(m.as_ref()).unwrap() - 5.0).abs() < 1e-14);
+        let t = sigma_max_vectors(m.as_ref()).unwrap();
         assert!((t.sigma - 5.0).abs() < 1e-14);
         // M v = σ u
         for i in 0..3 {
@@ -291,6 +272,10 @@ mod tests {
         m[(1, 0)] = c64::new(f64::NAN, 0.0);
         assert!(matches!(
             sigma_max(m.as_ref()),
+            Err(LinalgError::NonFinite { row: 1, col: 0, .. })
+        ));
+        assert!(matches!(
+            sigma_max_vectors(m.as_ref()),
             Err(LinalgError::NonFinite { row: 1, col: 0, .. })
         ));
     }

@@ -51,84 +51,23 @@ pub fn sigma_max_gram(m: &CMat) -> f64 {
 /// Largest eigenvalue of a k×k Hermitian matrix (row-major, overwritten).
 pub fn hermitian_lambda_max(h: &mut [c64], k: usize) -> f64 {
     match k {
-        0 => return 0.0,
-        1 => return h[0].re,
+        0 => 0.0,
+        1 => h[0].re,
         2 => {
             let (a, b, g) = (h[0].re, h[3].re, h[1].norm());
             let mid = 0.5 * (a + b);
             let half = 0.5 * (a - b);
-            return mid + half.hypot(g);
+            mid + half.hypot(g)
         }
-        _ => {}
+        _ => jacobi(h, k, None),
     }
-    let scale: f64 = (0..k).map(|i| h[i * k + i].re.abs()).sum::<f64>();
-    if scale == 0.0 {
-        return 0.0;
-    }
-    for _ in 0..MAX_SWEEPS {
-        let off: f64 = (0..k)
-            .flat_map(|i| (i + 1..k).map(move |j| (i, j)))
-            .map(|(i, j)| h[i * k + j].norm_sqr())
-            .sum();
-        if off.sqrt() <= f64::EPSILON * scale * 1e-2 {
-            break;
-        }
-        for p in 0..k {
-            for q in p + 1..k {
-                let g = h[p * k + q];
-                // as in hermitian_top_eigenpair: hypot is several times slower and these
-                // Gram matrices are far from overflow
-                let ga = g.norm_sqr().sqrt();
-                if ga == 0.0 {
-                    continue;
-                }
-                // unitary diagonal similarity making h_pq real: column q × φ̄, row q × φ
-                let phi = g / ga;
-                for i in 0..k {
-                    h[i * k + q] *= phi.conj();
-                }
-                for j in 0..k {
-                    h[q * k + j] *= phi;
-                }
-                // real Jacobi rotation (Numerical Recipes convention) on the Hermitian matrix
-                let (a, b) = (h[p * k + p].re, h[q * k + q].re);
-                let theta = (b - a) / (2.0 * ga);
-                let t = if theta == 0.0 {
-                    1.0
-                } else {
-                    theta.signum() / (theta.abs() + (theta * theta + 1.0).sqrt())
-                };
-                let c = 1.0 / (t * t + 1.0).sqrt();
-                let s = t * c;
-                for r in 0..k {
-                    if r == p || r == q {
-                        continue;
-                    }
-                    let hrp = h[r * k + p];
-                    let hrq = h[r * k + q];
-                    let nrp = hrp * c - hrq * s;
-                    let nrq = hrp * s + hrq * c;
-                    h[r * k + p] = nrp;
-                    h[p * k + r] = nrp.conj();
-                    h[r * k + q] = nrq;
-                    h[q * k + r] = nrq.conj();
-                }
-                h[p * k + p] = c64::new(a - t * ga, 0.0);
-                h[q * k + q] = c64::new(b + t * ga, 0.0);
-                h[p * k + q] = c64::new(0.0, 0.0);
-                h[q * k + p] = c64::new(0.0, 0.0);
-            }
-        }
-    }
-    (0..k)
-        .map(|i| h[i * k + i].re)
-        .fold(f64::NEG_INFINITY, f64::max)
 }
 
 /// Largest eigenvalue of a k×k Hermitian matrix (row-major, overwritten) and a unit
-/// eigenvector for it, written to `v` (length k), by cyclic Jacobi rotations accumulated
-/// into the eigenvector matrix (the rotations of [`hermitian_lambda_max`]). A repeated
-/// largest eigenvalue gives one vector of its eigenspace. Needs k² scratch in `work`.
+/// eigenvector for it, written to `v` (length k): closed forms up to 3×3, else the Jacobi
+/// rotations of [`hermitian_lambda_max`] accumulated into the eigenvector matrix. A
+/// repeated largest eigenvalue gives one vector of its eigenspace. Needs k² scratch in
+/// `work`.
 pub fn hermitian_top_eigenpair(h: &mut [c64], k: usize, v: &mut [c64], work: &mut [c64]) -> f64 {
     let zero = c64::new(0.0, 0.0);
     match k {
@@ -169,73 +108,7 @@ pub fn hermitian_top_eigenpair(h: &mut [c64], k: usize, v: &mut [c64], work: &mu
         _ => {}
     }
     let w = &mut work[..k * k];
-    for (i, x) in w.iter_mut().enumerate() {
-        *x = if i / k == i % k {
-            c64::new(1.0, 0.0)
-        } else {
-            zero
-        };
-    }
-    let scale: f64 = (0..k).map(|i| h[i * k + i].re.abs()).sum::<f64>();
-    if scale > 0.0 {
-        for _ in 0..MAX_SWEEPS {
-            let off: f64 = (0..k)
-                .flat_map(|i| (i + 1..k).map(move |j| (i, j)))
-                .map(|(i, j)| h[i * k + j].norm_sqr())
-                .sum();
-            if off.sqrt() <= f64::EPSILON * scale * 1e-2 {
-                break;
-            }
-            for p in 0..k {
-                for q in p + 1..k {
-                    let g = h[p * k + q];
-                    // norm_sqr().sqrt(): hypot is several times slower and the entries
-                    // of these Gram matrices are far from overflow
-                    let ga = g.norm_sqr().sqrt();
-                    if ga == 0.0 {
-                        continue;
-                    }
-                    let phi = g / ga;
-                    for i in 0..k {
-                        h[i * k + q] *= phi.conj();
-                        w[i * k + q] *= phi.conj();
-                    }
-                    for j in 0..k {
-                        h[q * k + j] *= phi;
-                    }
-                    let (a, b) = (h[p * k + p].re, h[q * k + q].re);
-                    let theta = (b - a) / (2.0 * ga);
-                    let t = if theta == 0.0 {
-                        1.0
-                    } else {
-                        theta.signum() / (theta.abs() + (theta * theta + 1.0).sqrt())
-                    };
-                    let c = 1.0 / (t * t + 1.0).sqrt();
-                    let s = t * c;
-                    for r in 0..k {
-                        let (wrp, wrq) = (w[r * k + p], w[r * k + q]);
-                        w[r * k + p] = wrp * c - wrq * s;
-                        w[r * k + q] = wrp * s + wrq * c;
-                        if r == p || r == q {
-                            continue;
-                        }
-                        let hrp = h[r * k + p];
-                        let hrq = h[r * k + q];
-                        let nrp = hrp * c - hrq * s;
-                        let nrq = hrp * s + hrq * c;
-                        h[r * k + p] = nrp;
-                        h[p * k + r] = nrp.conj();
-                        h[r * k + q] = nrq;
-                        h[q * k + r] = nrq.conj();
-                    }
-                    h[p * k + p] = c64::new(a - t * ga, 0.0);
-                    h[q * k + q] = c64::new(b + t * ga, 0.0);
-                    h[p * k + q] = zero;
-                    h[q * k + p] = zero;
-                }
-            }
-        }
-    }
+    jacobi(h, k, Some(&mut *w));
     let top = (0..k)
         .max_by(|&a, &b| h[a * k + a].re.total_cmp(&h[b * k + b].re))
         .unwrap_or(0);
@@ -243,6 +116,96 @@ pub fn hermitian_top_eigenpair(h: &mut [c64], k: usize, v: &mut [c64], work: &mu
         *x = w[i * k + top];
     }
     h[top * k + top].re
+}
+
+/// Cyclic Jacobi rotations on the k×k Hermitian `h` (row-major), diagonalised in place,
+/// accumulated into `vectors` (k×k, set to the identity first) if given; the largest
+/// eigenvalue.
+fn jacobi(h: &mut [c64], k: usize, mut vectors: Option<&mut [c64]>) -> f64 {
+    let zero = c64::new(0.0, 0.0);
+    if let Some(w) = vectors.as_deref_mut() {
+        for (i, x) in w.iter_mut().enumerate() {
+            *x = if i / k == i % k {
+                c64::new(1.0, 0.0)
+            } else {
+                zero
+            };
+        }
+    }
+    let scale: f64 = (0..k).map(|i| h[i * k + i].re.abs()).sum::<f64>();
+    if scale == 0.0 {
+        return 0.0;
+    }
+    for _ in 0..MAX_SWEEPS {
+        let off: f64 = (0..k)
+            .flat_map(|i| (i + 1..k).map(move |j| (i, j)))
+            .map(|(i, j)| h[i * k + j].norm_sqr())
+            .sum();
+        if off.sqrt() <= f64::EPSILON * scale * 1e-2 {
+            break;
+        }
+        for p in 0..k {
+            for q in p + 1..k {
+                let g = h[p * k + q];
+                // norm_sqr().sqrt(): hypot is several times slower and the entries of these
+                // Gram matrices are far from overflow
+                let ga = g.norm_sqr().sqrt();
+                if ga == 0.0 {
+                    continue;
+                }
+                // unitary diagonal similarity making h_pq real: column q × φ̄, row q × φ
+                let phi = g / ga;
+                for i in 0..k {
+                    h[i * k + q] *= phi.conj();
+                }
+                if let Some(w) = vectors.as_deref_mut() {
+                    for i in 0..k {
+                        w[i * k + q] *= phi.conj();
+                    }
+                }
+                for j in 0..k {
+                    h[q * k + j] *= phi;
+                }
+                // real Jacobi rotation (Numerical Recipes convention) on the Hermitian matrix
+                let (a, b) = (h[p * k + p].re, h[q * k + q].re);
+                let theta = (b - a) / (2.0 * ga);
+                let t = if theta == 0.0 {
+                    1.0
+                } else {
+                    theta.signum() / (theta.abs() + (theta * theta + 1.0).sqrt())
+                };
+                let c = 1.0 / (t * t + 1.0).sqrt();
+                let s = t * c;
+                if let Some(w) = vectors.as_deref_mut() {
+                    for r in 0..k {
+                        let (wrp, wrq) = (w[r * k + p], w[r * k + q]);
+                        w[r * k + p] = wrp * c - wrq * s;
+                        w[r * k + q] = wrp * s + wrq * c;
+                    }
+                }
+                for r in 0..k {
+                    if r == p || r == q {
+                        continue;
+                    }
+                    let hrp = h[r * k + p];
+                    let hrq = h[r * k + q];
+                    let nrp = hrp * c - hrq * s;
+                    let nrq = hrp * s + hrq * c;
+                    h[r * k + p] = nrp;
+                    h[p * k + r] = nrp.conj();
+                    h[r * k + q] = nrq;
+                    h[q * k + r] = nrq.conj();
+                }
+                h[p * k + p] = c64::new(a - t * ga, 0.0);
+                h[q * k + q] = c64::new(b + t * ga, 0.0);
+                h[p * k + q] = zero;
+                h[q * k + p] = zero;
+            }
+        }
+    }
+    (0..k)
+        .map(|i| h[i * k + i].re)
+        .fold(f64::NEG_INFINITY, f64::max)
 }
 
 /// 1 + r below this sends [`top_eigenpair_3`] to Jacobi: λ_max keeps ~100 ε relative.
@@ -432,7 +395,7 @@ mod tests {
                         }
                     }
                 }
-                let svd = sigma_max(m.as_ref()).unwrap().sigma;
+                let svd = sigma_max(m.as_ref()).unwrap();
                 let gram = sigma_max_gram(&m);
                 assert!(
                     (svd - gram).abs() <= 1e-13 * svd,
@@ -464,7 +427,7 @@ mod tests {
                 let mut v = vec![c64::new(0.0, 0.0); k];
                 let mut work = vec![c64::new(0.0, 0.0); k * k];
                 let lam = hermitian_top_eigenpair(&mut flat, k, &mut v, &mut work);
-                let want = sigma_max(a.as_ref()).unwrap().sigma.powi(2);
+                let want = sigma_max(a.as_ref()).unwrap().powi(2);
                 assert!((lam - want).abs() <= 1e-13 * want, "k {k}: {lam} vs {want}");
                 let nv: f64 = v.iter().map(|z| z.norm_sqr()).sum();
                 assert!((nv - 1.0).abs() < 1e-13);
@@ -511,7 +474,7 @@ mod tests {
         let b = random(&mut rng, 5, 2);
         let x = solve_small(&a, &b, 1e-14).unwrap();
         let r = sub(&matmul(&a, &x), &b);
-        assert!(sigma_max(r.as_ref()).unwrap().sigma < 1e-13);
+        assert!(sigma_max(r.as_ref()).unwrap() < 1e-13);
         let mut s = a.clone();
         for j in 0..5 {
             s[(4, j)] = s[(3, j)] * 2.0;

@@ -38,7 +38,7 @@ impl DOptimum {
         let mut best: Option<Self> = None;
         for b in bounds {
             let scaled = b.d.apply(q, s)?;
-            let bound = kernels::sigma_max_value(scaled.as_ref())?;
+            let bound = kernels::sigma_max(scaled.as_ref())?;
             if best.as_ref().is_some_and(|o| o.bound.bound <= bound) {
                 continue;
             }

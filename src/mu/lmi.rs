@@ -529,7 +529,7 @@ fn certify(
     let d = Scalings { blocks: rs };
     let bound = if g.iter().all(Option::is_none) {
         let m = d.apply(q, s)?;
-        kernels::sigma_max_value(m.as_ref())?
+        kernels::sigma_max(m.as_ref())?
     } else {
         let (xl, _) = x_lr(s, &x);
         let gf = g_full(s, &g);
@@ -567,7 +567,7 @@ fn d_lower_value(q: MatRef<'_, c64>, s: &BlockStructure) -> Result<f64, MuError>
             .subrows(rows.start, rows.len())
             .subcols(cols.start, cols.len());
         let v = match b {
-            Block::FullComplex { .. } => kernels::sigma_max_value(qii)?,
+            Block::FullComplex { .. } => kernels::sigma_max(qii)?,
             _ => rho(qii)?,
         };
         lo = lo.max(v);

@@ -297,7 +297,7 @@ fn verify(q: MatRef<'_, c64>, delta: &CMat, tol: &Tolerance) -> Result<Option<f6
     if dist > tol.bound(1.0) {
         return Ok(None);
     }
-    let sig = kernels::sigma_max_value(delta.as_ref())?;
+    let sig = kernels::sigma_max(delta.as_ref())?;
     if sig > 0.0 && sig.is_finite() {
         Ok(Some(1.0 / sig))
     } else {
@@ -385,7 +385,7 @@ fn dir_from_delta(delta: &CMat, s: &BlockStructure) -> Result<Dir, MuError> {
             reason: "the warm perturbation has the wrong shape".into(),
         });
     }
-    let sig = kernels::sigma_max_value(delta.as_ref())?;
+    let sig = kernels::sigma_max(delta.as_ref())?;
     let sc = if sig > 0.0 { 1.0 / sig } else { 1.0 };
     let mut parts: Vec<DeltaPart> = s
         .blocks()
@@ -405,7 +405,7 @@ fn dir_from_delta(delta: &CMat, s: &BlockStructure) -> Result<Dir, MuError> {
                 }
                 Block::FullComplex { rows, cols } => {
                     let m = CMat::from_fn(*rows, *cols, |p, q| delta[(r0 + p, c0 + q)]);
-                    let nm = kernels::sigma_max_value(m.as_ref()).unwrap_or(0.0);
+                    let nm = kernels::sigma_max(m.as_ref()).unwrap_or(0.0);
                     if nm > 0.0 {
                         DeltaPart::Full(&m * faer::Scale(c64::new(1.0 / nm, 0.0)))
                     } else {
@@ -1008,13 +1008,13 @@ pub(crate) fn lower_from(
     warm: Option<&WarmStart>,
     upper: f64,
 ) -> Result<LowerBound, MuError> {
-    let (_, u, v) = kernels::sigma_max_vec(scaled)?;
+    let seed = kernels::sigma_max_vectors(scaled)?;
     lower_scaled(
         q,
         scaled,
         s,
         settings,
-        &[(u, v)],
+        &[(seed.u, seed.v)],
         warm.and_then(|w| w.perturbation.as_ref()),
         upper,
     )

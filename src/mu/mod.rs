@@ -387,7 +387,7 @@ fn bounds_in_range(
     if let Some(w) = warm {
         w.check(s)?;
     }
-    let sigma_max = kernels::sigma_max_value(q)?;
+    let sigma_max = kernels::sigma_max(q)?;
     let per = perron::perron(q, s, settings, None)?;
     let osb = osborne::osborne(q, s, settings, None)?;
     let with_mixed = s.has_real() && settings.mixed.enabled;

@@ -120,7 +120,7 @@ pub fn osborne(
     let m = dsc.apply(q, s)?;
     Ok(UpperBound {
         center: None,
-        bound: kernels::sigma_max_value(m.as_ref())?,
+        bound: kernels::sigma_max(m.as_ref())?,
         d: dsc,
         g: None,
         iterations: sweeps,

@@ -79,7 +79,7 @@ pub fn block_norms(q: MatRef<'_, c64>, s: &BlockStructure) -> Result<Vec<f64>, M
                 let sub = q
                     .subrows(rows.start, rows.len())
                     .subcols(cols.start, cols.len());
-                kernels::sigma_max_value(sub)?
+                kernels::sigma_max(sub)?
             };
         }
     }

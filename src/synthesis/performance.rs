@@ -98,7 +98,7 @@ pub fn exact_performance(
     let t = plant.closed_loop(structure, x)?;
     Ok(Some(
         t.iter()
-            .map(|t| Ok(sigma_max(t.as_ref())?.sigma))
+            .map(|t| Ok(sigma_max(t.as_ref())?))
             .collect::<Result<_, SynthesisError>>()?,
     ))
 }

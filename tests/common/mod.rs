@@ -71,7 +71,7 @@ pub fn rand_structure(rng: &mut ChaCha8Rng, large: bool) -> BlockStructure {
 }
 
 pub fn sigma_max(m: &CMat) -> f64 {
-    linalg::sigma_max(m.as_ref()).unwrap().sigma
+    linalg::sigma_max(m.as_ref()).unwrap()
 }
 
 /// σ̄(D_L Q D_R⁻¹) from the reported scalings.

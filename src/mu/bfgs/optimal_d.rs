@@ -276,7 +276,7 @@ pub(crate) fn optimal_d(
     let rs = base;
     let d = Scalings { blocks: rs.clone() };
     let scaled = d.apply(q, s)?;
-    let bound = kernels::sigma_max_value(scaled.as_ref())?;
+    let bound = kernels::sigma_max(scaled.as_ref())?;
     Ok(DOptimum {
         bound: UpperBound {
             bound,

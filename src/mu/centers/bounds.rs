@@ -34,7 +34,7 @@ pub(crate) fn optimal_d(
             continue;
         }
         let ri: Vec<CMat> = rs.iter().map(upper_inverse).collect();
-        let b = kernels::sigma_max_value(scaling::scale(q, s, &rs, &ri).as_ref())?;
+        let b = kernels::sigma_max(scaling::scale(q, s, &rs, &ri).as_ref())?;
         if b.is_finite() && best.as_ref().is_none_or(|(bb, _)| b < *bb) {
             best = Some((b, rs));
             gap = if k < starts.n_cold {
@@ -48,7 +48,7 @@ pub(crate) fn optimal_d(
         Some(b) => b,
         None => {
             let id = Scalings::identity(s).blocks;
-            (kernels::sigma_max_value(q)?, id)
+            (kernels::sigma_max(q)?, id)
         }
     };
     if !(b0 > 0.0 && b0.is_finite()) {
@@ -95,14 +95,14 @@ pub(crate) fn optimal_d(
     let mut rs = normalized(rs);
     let mut d = Scalings { blocks: rs.clone() };
     let mut scaled = d.apply(q, s)?;
-    let mut bound = kernels::sigma_max_value(scaled.as_ref())?;
+    let mut bound = kernels::sigma_max(scaled.as_ref())?;
     let mut status = status;
     if bound.is_nan() || bound > b0 {
         // never worse than the start
         rs = r0;
         d = Scalings { blocks: rs.clone() };
         scaled = d.apply(q, s)?;
-        bound = kernels::sigma_max_value(scaled.as_ref())?;
+        bound = kernels::sigma_max(scaled.as_ref())?;
         if status != SolveStatus::IterationLimit {
             status = SolveStatus::Stalled;
         }
