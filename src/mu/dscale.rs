@@ -3,7 +3,7 @@
 //! size r, d_i I for a full block. Real scalar blocks are treated as complex here.
 //!
 //! The search starts from the best of Osborne's and Perron's D and the warm ones
-//! ([`DStarts`]) and runs by the method of [`MuSettings::upper_method`]. The reported bound
+//! (`DStarts`) and runs by the method of [`MuSettings::upper_method`]. The reported bound
 //! is always σ̄(DQD⁻¹) computed (by a full SVD) from the D that is returned, so a
 //! non-converged run still returns a valid bound, never below the true infimum, and never
 //! above Osborne's.

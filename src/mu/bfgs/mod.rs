@@ -1,5 +1,5 @@
 //! The optimal-D and D–G upper bounds by nonsmooth BFGS ([`UpperMethod::Bfgs`]): the
-//! searches of [`optimal_d`] and [`dg`], on the minimiser of [`minimize`].
+//! searches `optimal_d` and `dg`, on the minimiser `minimize`.
 //!
 //! The method of centers ([`super::centers`]) is the default: on the tests it reaches the
 //! clarabel LMI optimum (tests/mu_lmi.rs) where BFGS stops above it. BFGS stays as the
