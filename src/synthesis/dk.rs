@@ -364,7 +364,7 @@ impl BoundObjective<'_> {
     /// φ(x) with its gradient (+∞ outside the nominally stable set).
     pub fn evaluate(&self, x: &[f64]) -> Result<(f64, Vec<f64>, usize), SynthesisError> {
         let n = self.structure.n_coordinates();
-        Ok(match self.pieces(x, 0.0, None)? {
+        Ok(match self.pieces(x, 0.0)? {
             None => (f64::INFINITY, vec![0.0; n], 0),
             Some(p) => {
                 let top = p
@@ -377,16 +377,8 @@ impl BoundObjective<'_> {
     }
 
     /// The frequencies whose μ̄_k² is within `tolerance`·max(φ, 1) of φ(x), each with
-    /// its gradient (None outside the nominally stable set, where the loop is singular,
-    /// and as soon as one μ̄_k² is found above `ceiling`: the frequencies are searched in
-    /// decreasing order of their held bounds, so a failed line-search trial usually costs
-    /// one or two D–G searches and no gradient).
-    pub fn pieces(
-        &self,
-        x: &[f64],
-        tolerance: f64,
-        ceiling: Option<f64>,
-    ) -> Result<Option<Vec<Piece>>, SynthesisError> {
+    /// its gradient (None outside the nominally stable set or where the loop is singular).
+    pub fn pieces(&self, x: &[f64], tolerance: f64) -> Result<Option<Vec<Piece>>, SynthesisError> {
         if !in_domain(self.model, self.structure, x, self.nominal_margin_rad_s)? {
             return Ok(None);
         }
@@ -457,9 +449,6 @@ impl BoundObjective<'_> {
                 }
                 solved[k] = true;
                 best = best.max(h[k]);
-            }
-            if ceiling.is_some_and(|c| best > c) {
-                return Ok(None);
             }
         }
         if !best.is_finite() {
@@ -829,9 +818,9 @@ pub fn dk_iteration(
                 };
                 let map = BoxMap::new(&coords, &x);
                 let r = minimize_max(
-                    |z, tol, ceiling| {
+                    |z, tol| {
                         let (xz, slopes) = map.to_x(z);
-                        Ok(objective.pieces(&xz, tol, ceiling)?.map(|ps| {
+                        Ok(objective.pieces(&xz, tol)?.map(|ps| {
                             ps.into_iter()
                                 .map(|p| Piece {
                                     gradient: map.chain(&p.gradient, &slopes),

@@ -82,20 +82,18 @@ pub struct MinimaxResult {
     pub status: MinimaxStatus,
 }
 
-/// Minimizes max_k φ_k from z0. `pieces(z, tolerance, ceiling)` returns the pieces at z
-/// whose value is at least max − tolerance·max(|max|, 1) (the max among them), or `None`
-/// outside the domain (φ = +∞) and, when `ceiling` is given, wherever some piece exceeds
-/// it: a line-search trial only needs to know that it failed, and an expensive φ_k can
-/// stop there. z0 must be inside the domain.
+/// Minimizes max_k φ_k from z0. `pieces(z, tolerance)` returns the pieces at z whose value
+/// is at least max − tolerance·max(|max|, 1) (the max among them), or `None` outside the domain
+/// (φ = +∞); z0 must be inside it.
 pub fn minimize_max(
-    mut pieces: impl FnMut(&[f64], f64, Option<f64>) -> Result<Option<Vec<Piece>>, SynthesisError>,
+    mut pieces: impl FnMut(&[f64], f64) -> Result<Option<Vec<Piece>>, SynthesisError>,
     z0: &[f64],
     settings: &MinimaxSettings,
 ) -> Result<MinimaxResult, SynthesisError> {
     let n = z0.len();
     let mut z = z0.to_vec();
     let mut evaluations = 1;
-    let Some(mut active) = pieces(&z, settings.active_tolerance, None)? else {
+    let Some(mut active) = pieces(&z, settings.active_tolerance)? else {
         return Ok(MinimaxResult {
             z,
             value: f64::INFINITY,
@@ -139,10 +137,9 @@ pub fn minimize_max(
         for _ in 0..=settings.max_backtracks {
             let zt: Vec<f64> = z.iter().zip(&d).map(|(a, b)| a + t * b).collect();
             evaluations += 1;
-            let target = phi + settings.c1 * t * theta;
-            if let Some(p) = pieces(&zt, settings.active_tolerance, Some(target))? {
+            if let Some(p) = pieces(&zt, settings.active_tolerance)? {
                 let v = peak(&p);
-                if v <= target {
+                if v <= phi + settings.c1 * t * theta {
                     accepted = Some((zt, p, v));
                     break;
                 }
@@ -289,10 +286,7 @@ mod tests {
     fn minimizes_a_max_of_smooth_pieces_to_its_kink() {
         // φ1 = (z1 − 1)² + z2,  φ2 = (z1 − 1)² − z2,  φ3 = z1² + z2² − 4:
         // the min of max is at z = (1, 0) with value 0
-        let f = |z: &[f64],
-                 tol: f64,
-                 ceiling: Option<f64>|
-         -> Result<Option<Vec<Piece>>, SynthesisError> {
+        let f = |z: &[f64], tol: f64| -> Result<Option<Vec<Piece>>, SynthesisError> {
             let all = [
                 ((z[0] - 1.0).powi(2) + z[1], vec![2.0 * (z[0] - 1.0), 1.0]),
                 ((z[0] - 1.0).powi(2) - z[1], vec![2.0 * (z[0] - 1.0), -1.0]),
@@ -302,10 +296,6 @@ mod tests {
                 ),
             ];
             let m = all.iter().map(|a| a.0).fold(f64::NEG_INFINITY, f64::max);
-            // a trial above the line search's ceiling may be cut short
-            if ceiling.is_some_and(|c| m > c) {
-                return Ok(None);
-            }
             Ok(Some(
                 all.iter()
                     .enumerate()
