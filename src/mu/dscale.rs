@@ -104,6 +104,25 @@ impl<'a> DStarts<'a> {
             centers,
         })
     }
+
+    /// Each start's D as normalized upper-triangular factors R with their inverses, beside
+    /// its index in `ds` and the bound it proved; a start without finite factors is skipped.
+    pub fn factors(&self) -> impl Iterator<Item = (usize, Option<f64>, Vec<CMat>, Vec<CMat>)> + '_ {
+        self.ds.iter().enumerate().filter_map(|(k, &(d, proved))| {
+            let rs: Vec<CMat> = d
+                .blocks
+                .iter()
+                .map(scaling::factor_from_any)
+                .collect::<Result<_, MuError>>()
+                .ok()?;
+            let rs = normalized(rs);
+            if rs.iter().any(|r| !r.norm_max().is_finite()) {
+                return None;
+            }
+            let ri = rs.iter().map(scaling::upper_inverse).collect();
+            Some((k, proved, rs, ri))
+        })
+    }
 }
 
 /// The optimal-D search from the best of the `cold` D's (Osborne's, Perron's) and those of

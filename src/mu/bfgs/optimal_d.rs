@@ -225,15 +225,7 @@ pub(crate) fn optimal_d(
     let mut best: Option<(f64, Vec<CMat>)> = None;
     let mut g = vec![0.0; dp.len()];
     let zero = vec![0.0; dp.len()];
-    for &(d, _) in &starts.ds {
-        let rs: Result<Vec<CMat>, MuError> =
-            d.blocks.iter().map(scaling::factor_from_any).collect();
-        let Ok(rs) = rs else { continue };
-        let rs = normalized(rs);
-        if rs.iter().any(|r| !r.norm_max().is_finite()) {
-            continue;
-        }
-        let ri: Vec<CMat> = rs.iter().map(upper_inverse).collect();
+    for (_, _, rs, ri) in starts.factors() {
         let f = objective(q, s, &dp, &rs, &ri, &zero, st.tau, &mut g)?;
         if best.as_ref().is_none_or(|(bf, _)| f < *bf) {
             best = Some((f, rs));

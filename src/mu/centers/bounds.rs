@@ -9,7 +9,7 @@ use crate::linalg::kernels;
 use crate::linalg::CMat;
 use crate::mu::dscale::{normalized, DOptimum, DStarts};
 use crate::mu::mixed::{certificate, GParam};
-use crate::mu::scaling::{self, upper_inverse, GScalings, Scalings};
+use crate::mu::scaling::{self, GScalings, Scalings};
 use crate::mu::structure::BlockStructure;
 use crate::mu::{MuError, SolveStatus, UpperBound, WarmStart};
 
@@ -25,15 +25,7 @@ pub(crate) fn optimal_d(
 ) -> Result<Option<DOptimum>, MuError> {
     let mut best: Option<(f64, Vec<CMat>)> = None;
     let mut gap = st.start_gap;
-    for (k, &(d, proved)) in starts.ds.iter().enumerate() {
-        let rs: Result<Vec<CMat>, MuError> =
-            d.blocks.iter().map(scaling::factor_from_any).collect();
-        let Ok(rs) = rs else { continue };
-        let rs = normalized(rs);
-        if rs.iter().any(|r| !r.norm_max().is_finite()) {
-            continue;
-        }
-        let ri: Vec<CMat> = rs.iter().map(upper_inverse).collect();
+    for (k, proved, rs, ri) in starts.factors() {
         let b = kernels::sigma_max(scaling::scale(q, s, &rs, &ri).as_ref())?;
         if b.is_finite() && best.as_ref().is_none_or(|(bb, _)| b < *bb) {
             best = Some((b, rs));
