@@ -175,40 +175,58 @@ pub fn analyze(
                 .iter()
                 .map(|s| s.delta.clone())
                 .collect();
-            let rigid = rigid_bounds(
-                plant,
-                &problem.rigid_states,
-                &scaling,
-                &omega_rad_s,
-                &total_deltas,
-                a.control_power_uncertainty,
-            )?;
-            // both LFTs against the same G(δ) at the same samples: computed once
-            let mut models = vec![&lft_separate];
-            models.extend(lft_exact.as_ref().map(|(m, _)| m));
-            let mut errors =
-                linearization_errors(&models, plant, &total_deltas, &omega_rad_s)?.into_iter();
+            // rigid bounds, linearization errors and the non-square criteria all read
+            // the same samples and nothing of each other: side by side (the non-square
+            // chains alone leave a core idle for part of their run)
+            let ((rigid, errors), nonsquare) = rayon::join(
+                || {
+                    rayon::join(
+                        || {
+                            rigid_bounds(
+                                plant,
+                                &problem.rigid_states,
+                                &scaling,
+                                &omega_rad_s,
+                                &total_deltas,
+                                a.control_power_uncertainty,
+                            )
+                        },
+                        // both LFTs against the same G(δ) at the same samples: computed once
+                        || {
+                            let mut models = vec![&lft_separate];
+                            models.extend(lft_exact.as_ref().map(|(m, _)| m));
+                            linearization_errors(&models, plant, &total_deltas, &omega_rad_s)
+                        },
+                    )
+                },
+                || {
+                    problem
+                        .controller
+                        .as_ref()
+                        .map(|k| {
+                            let grid: Vec<f64> = omega_rad_s
+                                .iter()
+                                .step_by(NONSQUARE_STRIDE)
+                                .copied()
+                                .collect();
+                            nonsquare_criteria_sampled(
+                                plant,
+                                &scaling,
+                                k,
+                                &total_deltas,
+                                &grid,
+                                &NonsquareSettings::default(),
+                            )
+                            .map(|(nonsquare, _)| nonsquare)
+                        })
+                        .transpose()
+                },
+            );
+            let rigid = rigid?;
+            let mut errors = errors?.into_iter();
             let linearization = errors.next().ok_or(UncertaintyError::ZeroSamples)?;
             let exact_linearization = errors.next();
-            let nonsquare = match &problem.controller {
-                None => None,
-                Some(k) => {
-                    let grid: Vec<f64> = omega_rad_s
-                        .iter()
-                        .step_by(NONSQUARE_STRIDE)
-                        .copied()
-                        .collect();
-                    let (nonsquare, _) = nonsquare_criteria_sampled(
-                        plant,
-                        &scaling,
-                        k,
-                        &total_deltas,
-                        &grid,
-                        &NonsquareSettings::default(),
-                    )?;
-                    Some(nonsquare)
-                }
-            };
+            let nonsquare = nonsquare?;
             Ok((
                 additive,
                 rigid,
