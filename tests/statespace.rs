@@ -6,7 +6,9 @@
 use faer::linalg::solvers::Solve;
 use faer::Mat;
 use hsv_synth::linalg::{c64, CMat, RMat};
-use hsv_synth::model::{log_grid, ModelError, Stability, StateSpace};
+use hsv_synth::model::{
+    log_grid, FrequencyResponder, ModelError, ResolventWork, Stability, StateSpace,
+};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
@@ -62,6 +64,36 @@ fn frequency_response_matches_direct_solve_on_random_systems() {
                         err <= 1e-9 * scale,
                         "seed {seed} ω {w}: entry ({i},{j}) differs by {err}"
                     );
+                }
+            }
+        }
+    }
+}
+
+/// One scratch and one output matrix reused across systems of every size (so the
+/// buffers shrink and grow between calls): the same values as the direct solve, and
+/// bit for bit those of `eval`.
+#[test]
+fn eval_into_with_reused_buffers_matches_the_direct_solve_and_eval() {
+    let mut work = ResolventWork::default();
+    let mut g = CMat::new();
+    for seed in [7u64, 0, 11, 3, 1, 10] {
+        let n = 1 + (seed as usize % 12);
+        let sys = random_system(seed, n, 1 + seed as usize % 3, 1 + seed as usize % 4);
+        let r = FrequencyResponder::new(&sys).unwrap();
+        for w in log_grid(1e-2, 1e2, 9) {
+            r.eval_into(w, &mut work, &mut g).unwrap();
+            let fresh = r.eval(w).unwrap();
+            let d = direct(&sys, w);
+            assert_eq!((g.nrows(), g.ncols()), (d.nrows(), d.ncols()));
+            let scale = (0..d.nrows())
+                .flat_map(|i| (0..d.ncols()).map(move |j| (i, j)))
+                .map(|(i, j)| d[(i, j)].norm())
+                .fold(1.0, f64::max);
+            for i in 0..d.nrows() {
+                for j in 0..d.ncols() {
+                    assert!((g[(i, j)] - d[(i, j)]).norm() <= 1e-9 * scale);
+                    assert_eq!(g[(i, j)], fresh[(i, j)]);
                 }
             }
         }

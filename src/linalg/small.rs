@@ -19,7 +19,15 @@ pub fn sigma_max_gram(m: &CMat) -> f64 {
         return 0.0;
     }
     let k = r.min(c);
-    let mut g = vec![c64::new(0.0, 0.0); k * k];
+    // the Gram matrices of the sampled sweeps are at most 4×4: on the stack
+    let mut stack = [c64::new(0.0, 0.0); 16];
+    let mut heap = Vec::new();
+    let g: &mut [c64] = if k * k <= stack.len() {
+        &mut stack[..k * k]
+    } else {
+        heap.resize(k * k, c64::new(0.0, 0.0));
+        &mut heap
+    };
     if c <= r {
         // MᴴM, c×c
         for i in 0..c {
@@ -45,7 +53,7 @@ pub fn sigma_max_gram(m: &CMat) -> f64 {
             }
         }
     }
-    hermitian_lambda_max(&mut g, k).max(0.0).sqrt()
+    hermitian_lambda_max(g, k).max(0.0).sqrt()
 }
 
 /// Largest eigenvalue of a k×k Hermitian matrix (row-major, overwritten).
@@ -349,6 +357,16 @@ pub fn sub(a: &CMat, b: &CMat) -> CMat {
     Mat::from_fn(a.nrows(), a.ncols(), |i, j| a[(i, j)] - b[(i, j)])
 }
 
+/// [`sub`] into `out` (resized), for loops that would otherwise allocate per call.
+pub fn sub_into(a: &CMat, b: &CMat, out: &mut CMat) {
+    out.resize_with(a.nrows(), a.ncols(), |_, _| c64::new(0.0, 0.0));
+    for j in 0..a.ncols() {
+        for i in 0..a.nrows() {
+            out[(i, j)] = a[(i, j)] - b[(i, j)];
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -402,6 +420,17 @@ mod tests {
                     "{r}×{c} trial {trial}: svd {svd} gram {gram}"
                 );
             }
+        }
+    }
+
+    #[test]
+    fn sub_into_reuses_its_output_and_equals_sub() {
+        let mut rng = ChaCha8Rng::seed_from_u64(3);
+        let mut out = CMat::new();
+        for &(r, c) in &[(8, 3), (2, 2), (5, 7)] {
+            let (a, b) = (random(&mut rng, r, c), random(&mut rng, r, c));
+            sub_into(&a, &b, &mut out);
+            assert_eq!(out, sub(&a, &b));
         }
     }
 

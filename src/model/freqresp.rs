@@ -34,6 +34,14 @@ pub struct FrequencyResponder {
     pole_tolerance: f64,
 }
 
+/// The scratch of [`FrequencyResponder::eval_into`]: the shifted Hessenberg matrix and
+/// the right-hand side of its elimination, kept from one frequency to the next.
+#[derive(Debug, Clone, Default)]
+pub struct ResolventWork {
+    m: Vec<c64>,
+    x: Vec<c64>,
+}
+
 /// Relative distance |jω − λ| / max(1, |λ|) below which a frequency is taken to lie on a pole.
 pub const DEFAULT_POLE_TOLERANCE: f64 = 1e-10;
 
@@ -104,15 +112,23 @@ impl FrequencyResponder {
 
     /// (jωI − H)⁻¹ (Qᵀ B), row-major n×m, by Hessenberg LU with partial pivoting. Only
     /// adjacent rows are ever swapped, so the elimination costs O(n²) and the solve O(n² m).
-    fn resolvent_b(&self, omega_rad_s: f64) -> Result<Vec<c64>, ModelError> {
+    fn resolvent_b<'w>(
+        &self,
+        omega_rad_s: f64,
+        work: &'w mut ResolventWork,
+    ) -> Result<&'w [c64], ModelError> {
         let n = self.n;
         let m = self.m;
         let s = c64::new(0.0, omega_rad_s);
-        let mut M: Vec<c64> = self.H.iter().map(|&h| c64::new(-h, 0.0)).collect();
+        let M = &mut work.m;
+        M.clear();
+        M.extend(self.H.iter().map(|&h| c64::new(-h, 0.0)));
         for i in 0..n {
             M[i * n + i] += s;
         }
-        let mut X: Vec<c64> = self.Bt.iter().map(|&x| c64::new(x, 0.0)).collect();
+        let X = &mut work.x;
+        X.clear();
+        X.extend(self.Bt.iter().map(|&x| c64::new(x, 0.0)));
         let tiny = (self.h_scale + omega_rad_s.abs()) * f64::EPSILON * (n as f64);
         for k in 0..n.saturating_sub(1) {
             let (r0, r1) = (k * n, (k + 1) * n);
@@ -169,16 +185,34 @@ impl FrequencyResponder {
 
     /// G(jω) at one frequency.
     pub fn eval(&self, omega_rad_s: f64) -> Result<CMat, ModelError> {
+        let mut g = CMat::zeros(self.Ct.nrows(), self.m);
+        self.eval_into(omega_rad_s, &mut ResolventWork::default(), &mut g)?;
+        Ok(g)
+    }
+
+    /// [`Self::eval`] into `g` (resized to p×m), with the elimination's buffers in `work`:
+    /// the same arithmetic without the three allocations per frequency, for the loops
+    /// that evaluate thousands of sampled plants at every grid frequency.
+    pub fn eval_into(
+        &self,
+        omega_rad_s: f64,
+        work: &mut ResolventWork,
+        g: &mut CMat,
+    ) -> Result<(), ModelError> {
         self.check_off_pole(omega_rad_s)?;
-        let X = self.resolvent_b(omega_rad_s)?;
+        let X = self.resolvent_b(omega_rad_s, work)?;
         let (p, n, m) = (self.Ct.nrows(), self.n, self.m);
-        Ok(Mat::from_fn(p, m, |i, j| {
-            let mut acc = c64::new(self.D[(i, j)], 0.0);
-            for k in 0..n {
-                acc += X[k * m + j] * self.Ct[(i, k)];
+        g.resize_with(p, m, |_, _| c64::new(0.0, 0.0));
+        for j in 0..m {
+            for i in 0..p {
+                let mut acc = c64::new(self.D[(i, j)], 0.0);
+                for k in 0..n {
+                    acc += X[k * m + j] * self.Ct[(i, k)];
+                }
+                g[(i, j)] = acc;
             }
-            acc
-        }))
+        }
+        Ok(())
     }
 
     /// G(jω) on a grid, frequencies evaluated in parallel (results do not depend on threads).

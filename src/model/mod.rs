@@ -13,7 +13,9 @@ mod residualize;
 mod scaling;
 mod statespace;
 
-pub use freqresp::{log_grid, FrequencyResponder, FrequencyResponse, DEFAULT_POLE_TOLERANCE};
+pub use freqresp::{
+    log_grid, FrequencyResponder, FrequencyResponse, ResolventWork, DEFAULT_POLE_TOLERANCE,
+};
 pub use parametric::{EntryDependence, Jacobian, MatrixName, Parameter, ParametricPlant};
 pub use poles::{Pole, Stability};
 pub use statespace::StateSpace;

@@ -17,10 +17,10 @@
 //! of threads. Each sample costs one Hessenberg reduction, then O(n²) per frequency; σ̄ of
 //! the p×m difference comes from the eigenvalues of its min(p,m)×min(p,m) Gram matrix.
 
-use super::small::{sigma_max_gram, sub};
+use super::small::{sigma_max_gram, sub, sub_into};
 use super::{SignalScaling, UncertaintyError, UncertaintyWarning};
 use crate::linalg::CMat;
-use crate::model::{FrequencyResponder, ParametricPlant, StateSpace};
+use crate::model::{FrequencyResponder, ParametricPlant, ResolventWork, StateSpace};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rayon::prelude::*;
@@ -219,9 +219,14 @@ pub(crate) fn plant_at(
 /// Frequency response of a model on a grid (one Hessenberg reduction).
 pub(crate) fn response(sys: &StateSpace, omega: &[f64]) -> Result<Vec<CMat>, UncertaintyError> {
     let r = FrequencyResponder::new(sys)?;
+    let mut work = ResolventWork::default();
     omega
         .iter()
-        .map(|&w| r.eval(w).map_err(UncertaintyError::from))
+        .map(|&w| {
+            let mut g = CMat::new();
+            r.eval_into(w, &mut work, &mut g)?;
+            Ok(g)
+        })
         .collect()
 }
 
@@ -248,10 +253,12 @@ pub(crate) fn sweep_samples(
             let unstable_poles = sys.unstable_pole_count()?;
             let r = FrequencyResponder::new(&sys)?;
             let mut sigma = vec![Vec::with_capacity(omega.len()); references.len()];
+            let (mut work, mut g, mut diff) = (ResolventWork::default(), CMat::new(), CMat::new());
             for (k, &w) in omega.iter().enumerate() {
-                let g = r.eval(w)?;
+                r.eval_into(w, &mut work, &mut g)?;
                 for (s, reference) in sigma.iter_mut().zip(references) {
-                    s.push(sigma_max_gram(&sub(&g, &reference[k])));
+                    sub_into(&g, &reference[k], &mut diff);
+                    s.push(sigma_max_gram(&diff));
                 }
             }
             Ok(SampleSweep {

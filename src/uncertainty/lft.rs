@@ -34,10 +34,10 @@
 
 use super::additive::{plant_at, response};
 use super::factor::{factor_equilibrated, LowRank};
-use super::small::{matmul, sigma_max_gram, solve_small, sub};
+use super::small::{matmul, sigma_max_gram, solve_small, sub_into};
 use super::{SignalScaling, UncertaintyError, UncertaintyWarning};
 use crate::linalg::{c64, CMat, RMat};
-use crate::model::{FrequencyResponder, Jacobian, ParametricPlant, StateSpace};
+use crate::model::{FrequencyResponder, Jacobian, ParametricPlant, ResolventWork, StateSpace};
 use faer::Mat;
 use rayon::prelude::*;
 use serde::Serialize;
@@ -533,10 +533,14 @@ pub fn linearization_errors(
                         own = (e, s);
                         (&own.0, &own.1)
                     };
-                    let lin = response(&m.at(d)?, omega_rad_s)?;
+                    let lin = FrequencyResponder::new(&m.at(d)?)?;
+                    let (mut work, mut l, mut diff) =
+                        (ResolventWork::default(), CMat::new(), CMat::new());
                     let mut best = (0.0, 0);
-                    for (k, (e, l)) in exact.iter().zip(&lin).enumerate() {
-                        let rel = sigma_max_gram(&sub(l, e)) / size[k];
+                    for (k, (&w, e)) in omega_rad_s.iter().zip(exact).enumerate() {
+                        lin.eval_into(w, &mut work, &mut l)?;
+                        sub_into(&l, e, &mut diff);
+                        let rel = sigma_max_gram(&diff) / size[k];
                         if rel > best.0 {
                             best = (rel, k);
                         }

@@ -43,7 +43,7 @@ use super::q22::{closed_loop_poles, q22_unstructured, ControllerResponse};
 use super::small::{hermitian_top_eigenpair, sub};
 use super::{SignalScaling, UncertaintyError};
 use crate::linalg::{c64, spectral_radius, CMat, Tolerance};
-use crate::model::{FrequencyResponder, ParametricPlant};
+use crate::model::{FrequencyResponder, ParametricPlant, ResolventWork};
 use crate::problem::Controller;
 use rayon::prelude::*;
 use serde::Serialize;
@@ -871,10 +871,14 @@ pub fn sampled_delta_a(
         .par_iter()
         .map(|d| {
             let r = FrequencyResponder::new(&plant_at(plant, scaling, d)?)?;
+            let (mut work, mut gi) = (ResolventWork::default(), CMat::new());
             omega_rad_s
                 .iter()
                 .zip(&g_nom)
-                .map(|(&w, g)| Ok(sub(&r.eval(w)?, g)))
+                .map(|(&w, g)| {
+                    r.eval_into(w, &mut work, &mut gi)?;
+                    Ok(sub(&gi, g))
+                })
                 .collect::<Result<Vec<_>, UncertaintyError>>()
         })
         .collect::<Result<_, _>>()?;

@@ -161,16 +161,16 @@ impl<'a> Gevp<'a> {
                 }
             }
         }
+        let kron = &mut work.kron;
         for (l, y) in self.locals.iter().zip(&cur.local_inv) {
             let d = l.dim;
             // ∂²(−ln det C)/∂z_ab ∂z_cd = Y_bc Y_da (Y = C⁻¹), the same for every pair of
             // parts up to the product of their coefficients
-            let kron: Vec<c64> = (0..d * d)
-                .flat_map(|ab| {
-                    let (a, b) = (ab / d, ab % d);
-                    (0..d * d).map(move |cd| y[(b, cd / d)] * y[(cd % d, a)])
-                })
-                .collect();
+            kron.clear();
+            kron.extend((0..d * d).flat_map(|ab| {
+                let (a, b) = (ab / d, ab % d);
+                (0..d * d).map(move |cd| y[(b, cd / d)] * y[(cd % d, a)])
+            }));
             for &(o, k) in &l.parts {
                 for &(o2, k2) in &l.parts {
                     let kk = k * k2;
@@ -189,13 +189,15 @@ impl<'a> Gevp<'a> {
         // H = Re(Pᵀ hh P) with P the map from real unknowns to elementary entries (its
         // coefficients are 1 and ±i, see `Unknown`), in two streaming passes: each row of
         // hh ← (row · P) in place, then H's rows from the rows of that
-        let mut row = vec![Z; m];
+        let row = &mut work.row;
+        row.clear();
+        row.resize(m, Z);
         for e in 0..m {
             let hrow = &mut hh[e * m..(e + 1) * m];
             for (r, pm) in row.iter_mut().zip(&self.pmap) {
                 *r = pm.pick(hrow);
             }
-            hrow.copy_from_slice(&row);
+            hrow.copy_from_slice(row);
         }
         let trow = |e: usize| &hh[e * m..(e + 1) * m];
         for p in 0..m {
@@ -305,6 +307,10 @@ pub(super) struct NewtonWork {
     pub(super) spare_l: Mat<f64>,
     /// Where the next factorization starts in RIDGES (see [`RidgeAt`]).
     pub(super) ridge_at: RidgeAt,
+    /// The Hessian's scratch: one local constraint's Kronecker block (d⁴ entries, 64 kB
+    /// for an 8-fold repeated block) and one row of the change to the real unknowns.
+    pub(super) kron: Vec<c64>,
+    pub(super) row: Vec<c64>,
 }
 
 /// The storage of [`NewtonWork`]'s buffers (hh, h, the Cholesky factor), per thread:
@@ -328,6 +334,8 @@ impl NewtonWork {
             precond: None,
             spare_l,
             ridge_at: RidgeAt::default(),
+            kron: Vec::new(),
+            row: Vec::new(),
         }
     }
 
