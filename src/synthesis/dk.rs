@@ -634,6 +634,10 @@ fn keep_held(
             });
             b.center = None;
             b.mixed_bound = true;
+            // `status.upper` is that of the search that produced the scalings now proving
+            // `upper`: the held ones came from b0's
+            b.status.upper = b0.status.upper;
+            b.status.upper_mixed = b0.status.upper_mixed;
         }
     }
     let k = (0..d.bounds.len())
