@@ -6,6 +6,7 @@
 //! rigid-body model, the analysis grid, and optionally a constant controller.
 
 pub mod design;
+mod fields;
 pub mod json_path;
 mod location;
 mod schema;

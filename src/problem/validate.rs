@@ -3,10 +3,10 @@
 
 #![allow(non_snake_case)]
 
+use super::fields::{check_identifier, list, matrix, span, R};
 use super::location::{InputError, Source};
 use super::schema::{RawProblem, RawSignal, SpannedMatrix};
 use super::{AnalysisSettings, Controller, LftChoice, Problem, Signal};
-use crate::linalg::RMat;
 use crate::model::expr::{ExprError, SymbolTable};
 use crate::model::expr_lft::{expr_lft, LftVariable};
 use crate::model::{EntryDependence, MatrixName, Parameter, ParametricPlant, StateSpace};
@@ -21,12 +21,6 @@ pub const NOMINAL_NAME: &str = "X0";
 /// |expr(δ = 0) − X0| must be within this × max(1, |X0|): an expression must reproduce
 /// the nominal model.
 const NOMINAL_MATCH_TOLERANCE: f64 = 1e-9;
-
-type R<T> = Result<T, InputError>;
-
-fn span<T>(s: &Spanned<T>) -> Range<usize> {
-    s.span()
-}
 
 pub fn validate(src: &Source<'_>) -> R<Problem> {
     let raw: RawProblem = toml::from_str(src.text).map_err(|e| toml_error(src, &e))?;
@@ -355,34 +349,6 @@ pub fn validate(src: &Source<'_>) -> R<Problem> {
     })
 }
 
-pub(super) fn list(s: &[Signal]) -> String {
-    s.iter()
-        .map(|x| x.name.as_str())
-        .collect::<Vec<_>>()
-        .join(", ")
-}
-
-pub(super) fn check_identifier(
-    src: &Source<'_>,
-    s: &Spanned<String>,
-    field: &str,
-    what: &str,
-) -> R<()> {
-    let t = s.get_ref();
-    let mut chars = t.chars();
-    let ok = matches!(chars.next(), Some(c) if c.is_ascii_alphabetic() || c == '_')
-        && chars.all(|c| c.is_ascii_alphanumeric() || c == '_');
-    if ok {
-        Ok(())
-    } else {
-        Err(src.error(
-            span(s),
-            field,
-            format!("{what} \"{t}\" is not a valid name: use ASCII letters, digits and '_', not starting with a digit"),
-        ))
-    }
-}
-
 fn signals(
     src: &Source<'_>,
     kind: &str,
@@ -431,71 +397,6 @@ fn signals(
         });
     }
     Ok(out)
-}
-
-/// The largest |entry| of a model or gain matrix.
-const MAX_ENTRY: f64 = 1e100;
-
-pub(super) fn matrix(
-    src: &Source<'_>,
-    field: &str,
-    m: &SpannedMatrix,
-    rows: usize,
-    cols: usize,
-    shape: &str,
-) -> R<RMat> {
-    let rs = m.get_ref();
-    if rs.len() != rows {
-        return Err(src.error(
-            span(m),
-            field,
-            format!(
-                "expected {rows} rows ({shape} is {rows}×{cols}), found {}",
-                rs.len()
-            ),
-        ));
-    }
-    for (i, r) in rs.iter().enumerate() {
-        if r.get_ref().len() != cols {
-            return Err(src.error(
-                span(r),
-                format!("{field}[{}]", i + 1),
-                format!(
-                    "row {} has {} entries; expected {cols} ({shape} is {rows}×{cols})",
-                    i + 1,
-                    r.get_ref().len()
-                ),
-            ));
-        }
-        for (j, x) in r.get_ref().iter().enumerate() {
-            if !x.get_ref().is_finite() {
-                return Err(src.error(
-                    span(x),
-                    format!("{field}[{}][{}]", i + 1, j + 1),
-                    format!(
-                        "entry is {}; matrix entries must be finite numbers",
-                        x.get_ref()
-                    ),
-                ));
-            }
-            // the model multiplies entries (closed loop A − B K C, signal scaling): beyond
-            // this they overflow there, far from this file (found by tests/generated_input.rs)
-            if x.get_ref().abs() > MAX_ENTRY {
-                return Err(src.error(
-                    span(x),
-                    format!("{field}[{}][{}]", i + 1, j + 1),
-                    format!(
-                        "entry {:e} is too large: matrix entries must lie within ±{MAX_ENTRY:e} \
-                         (the products of the model must stay finite); change the units",
-                        x.get_ref()
-                    ),
-                ));
-            }
-        }
-    }
-    Ok(Mat::from_fn(rows, cols, |i, j| {
-        *rs[i].get_ref()[j].get_ref()
-    }))
 }
 
 fn signal_indices(

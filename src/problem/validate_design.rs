@@ -11,12 +11,12 @@ use super::design::{
     DesignSettings, DesignSpec, ElementKindSpec, ElementSpec, LoopKind, MatrixSpec, ParamSpec,
     PerformanceSpec, StructureSpec, WeightSpec,
 };
+use super::fields::{check_identifier, list, matrix};
 use super::location::{InputError, Source};
 use super::schema::{
     RawBound, RawDesign, RawElement, RawFixed, RawMatrixParam, RawPerformance, RawScalarParam,
     RawStructure, RawVectorParam, RawWeight,
 };
-use super::validate::{check_identifier, list, matrix};
 use super::Signal;
 use crate::linalg::eigenvalues_real;
 use std::ops::Range;
