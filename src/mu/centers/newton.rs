@@ -17,6 +17,19 @@ pub(super) struct Steps {
     pub(super) force_exact: bool,
 }
 
+impl Steps {
+    /// No factor yet, for m unknowns and Q with `ncols` columns: conjugate gradients where
+    /// m³ ≥ [`PCG_MIN_RATIO`]·ncols³.
+    pub(super) fn new(m: usize, ncols: usize) -> Self {
+        Self {
+            work: NewtonWork::new(),
+            use_pcg: (m as f64).powi(3) >= PCG_MIN_RATIO * (ncols as f64).powi(3),
+            factored_at: f64::NAN,
+            force_exact: false,
+        }
+    }
+}
+
 impl<'a> Gevp<'a> {
     /// The Newton step −H⁻¹g on aᵀd = 0: by conjugate gradients preconditioned with the
     /// last factored Hessian (H d costs O(n³ + m), assembling and factoring H O(m²) and

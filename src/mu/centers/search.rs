@@ -8,6 +8,12 @@ use super::*;
 const LEVEL_SCALE_FLOOR: f64 = 1e-12;
 /// Likewise for the stopping test's relative gap.
 const GAP_SCALE_FLOOR: f64 = 1e-300;
+/// The secant predictor steps at most this many times the last move between centers: a
+/// longer step extrapolates the path of centers further than its last move can tell.
+const SECANT_MAX_RATIO: f64 = 4.0;
+/// Halvings of the secant predictor's step until it is strictly feasible at the next level,
+/// after which the current point is kept.
+const SECANT_HALVINGS: usize = 4;
 
 /// How a centering ended (see [`Gevp::center`]).
 struct Centering {
@@ -22,6 +28,45 @@ struct Centering {
     last_cur: Option<Curvature>,
 }
 
+/// Where the search stands between centerings: the point the next centering starts from
+/// and its level, and the point and level before them (the start of the extrapolation and
+/// of the secant predictor).
+struct Walk {
+    v: Vec<f64>,
+    lam: f64,
+    prev: Option<(Vec<f64>, f64)>,
+}
+
+impl Walk {
+    /// On to the predicted center `vt` at the level `lam`: the current point and level
+    /// become the previous ones.
+    fn advance(&mut self, vt: Vec<f64>, lam: f64) {
+        let v = std::mem::replace(&mut self.v, vt);
+        self.prev = Some((v, self.lam));
+        self.lam = lam;
+    }
+}
+
+/// A centering that left the level set no lower: its level `lam`, the λ_max `lm` of its
+/// point, the gap λ − λ_max > 0 and the next level λ_max + θ·gap of the plain schedule.
+#[derive(Clone, Copy)]
+struct Reached {
+    lam: f64,
+    lm: f64,
+    gap: f64,
+    lam_next: f64,
+}
+
+/// The lowest λ_max seen and its point.
+type Best = (Vec<f64>, f64);
+
+/// `best` becomes v where its λ_max `l` is lower.
+fn keep_best(best: &mut Best, v: &[f64], l: f64) {
+    if l < best.1 {
+        *best = (v.to_vec(), l);
+    }
+}
+
 impl<'a> Gevp<'a> {
     /// The method of centers from v0 (must satisfy the local constraints; G is shrunk
     /// otherwise), with the first level `start_gap` (relative) above λ_max(v0).
@@ -32,8 +77,8 @@ impl<'a> Gevp<'a> {
         start_gap: f64,
         stop_below: f64,
     ) -> Result<Solution, MuError> {
-        let mut v = self.feasible_start(v0, st)?;
-        let mut lm = self.lambda_max(&v)?;
+        let v = self.feasible_start(v0, st)?;
+        let lm = self.lambda_max(&v)?;
         if !lm.is_finite() {
             return Err(MuError::NoConvergence {
                 what: "centers start",
@@ -41,54 +86,49 @@ impl<'a> Gevp<'a> {
             });
         }
         let mut best = (v.clone(), lm);
-        let nu_local: f64 = self.locals.iter().map(|l| l.dim as f64).sum();
-        let w = st.weight * nu_local.max(1.0) / self.q.ncols().max(1) as f64;
-        let mut lam = lm + start_gap * lm.abs().max(LEVEL_SCALE_FLOOR);
+        let w = self.level_weight(st);
+        let mut walk = Walk {
+            lam: lm + start_gap * lm.abs().max(LEVEL_SCALE_FLOOR),
+            v,
+            prev: None,
+        };
         let mut newton = 0;
         let mut status = SolveStatus::IterationLimit;
-        let m = self.m;
-        let mut prev: Option<(Vec<f64>, f64)> = None;
         // the last finished center with its level and λ_max, for the path model
         let mut last_center: Option<(Vec<f64>, f64, f64)> = None;
         let mut path_point = None;
         let mut converged_center = None;
-        let mut pcg = Steps {
-            work: NewtonWork::new(),
-            use_pcg: (m as f64).powi(3) >= PCG_MIN_RATIO * (self.q.ncols() as f64).powi(3),
-            factored_at: f64::NAN,
-            force_exact: false,
-        };
+        let mut pcg = Steps::new(self.m, self.q.ncols());
         for _ in 0..st.max_outer {
             let Some(Centering {
-                failed: centering_failed,
+                failed,
                 centered,
                 last_cur,
-            }) = self.center(&mut v, lam, w, st, &mut newton, &mut pcg)
+            }) = self.center(&mut walk.v, walk.lam, w, st, &mut newton, &mut pcg)
             else {
                 break;
             };
-            self.normalize(&mut v);
-            let l_new = self.lambda_max(&v)?;
-            if l_new < best.1 {
-                best = (v.clone(), l_new);
-            }
-            if l_new < stop_below {
+            self.normalize(&mut walk.v);
+            let lm = self.lambda_max(&walk.v)?;
+            keep_best(&mut best, &walk.v, lm);
+            if lm < stop_below {
                 status = SolveStatus::Converged;
                 break;
             }
-            if centering_failed {
+            if failed {
                 status = SolveStatus::Stalled;
                 break;
             }
-            let gap = lam - l_new;
-            if centered && path_point.is_none() && gap > 0.0 && gap <= st.center_gap * l_new {
-                path_point = Some((v.clone(), gap / l_new));
+            let lam = walk.lam;
+            let gap = lam - lm;
+            if centered && path_point.is_none() && gap > 0.0 && gap <= st.center_gap * lm {
+                path_point = Some((walk.v.clone(), gap / lm));
             }
-            if centered && gap <= st.rel_tol * l_new.abs().max(GAP_SCALE_FLOOR) {
+            if centered && gap <= st.rel_tol * lm.abs().max(GAP_SCALE_FLOOR) {
                 if pcg.factored_at == lam {
                     status = SolveStatus::Converged;
                     if gap > 0.0 {
-                        converged_center = Some((v.clone(), gap / l_new, l_new));
+                        converged_center = Some((walk.v.clone(), gap / lm, lm));
                     }
                     break;
                 }
@@ -97,101 +137,49 @@ impl<'a> Gevp<'a> {
             }
             if gap.is_nan() || gap <= 0.0 {
                 // the centering left the level set (round-off): restart just above
-                lam = best.1 + st.rel_tol * best.1.abs();
-                v = best.0.clone();
+                walk.lam = best.1 + st.rel_tol * best.1.abs();
+                walk.v = best.0.clone();
                 status = SolveStatus::Stalled;
-                if lam <= best.1 {
+                if walk.lam <= best.1 {
                     break;
                 }
                 continue;
             }
-            lm = l_new;
-            let mut lam_next = lm + st.theta * gap;
+            let at = Reached {
+                lam,
+                lm,
+                gap,
+                lam_next: lm + st.theta * gap,
+            };
+            // the predictors of the next center, in order: the path model (at a center),
+            // the extrapolation, the secant, and else v itself at a level it holds
             let before = last_center.take();
+            let mut next = None;
             if centered {
-                last_center = Some((v.clone(), lam, lm));
-                let tan = last_cur
-                    .as_ref()
-                    .zip(pcg.work.precond.as_ref())
-                    .filter(|_| st.path_factor > 0.0)
-                    .and_then(|(c, pre)| self.tangent(&v, c, lam, w, pre));
-                let rho = match &before {
-                    Some((_, lp, lmp)) => Some((lmp - lm) / (lp - lam)),
-                    None => tan.as_ref().map(|_| FIRST_RHO),
-                };
-                let secant = before.as_ref().map(|(vp, lp, _)| (vp.as_slice(), *lp));
-                if let Some((vt, l)) = rho.and_then(|rho| {
-                    self.path_model_step(
-                        &v,
-                        (lam, lm),
-                        rho,
-                        secant,
-                        lam_next,
-                        st,
-                        w,
-                        tan.as_deref(),
-                    )
-                }) {
-                    prev = Some((v, lam));
-                    v = vt;
-                    lam = l;
-                    continue;
-                }
+                last_center = Some((walk.v.clone(), lam, lm));
+                let cur = last_cur.as_ref().zip(pcg.work.precond.as_ref());
+                next = self.path_prediction(&walk.v, at, before.as_ref(), cur, st, w);
             }
-            // extrapolation along the last move between centers, doubling the step while
-            // λ_max keeps falling: where the optimum is approached only far away (G̃ of a
-            // real block growing without bound) the centers creep along a straight valley,
-            // about one gap per level, and this jumps ahead (then the secant predictor is
-            // skipped: v is already ahead of the next center)
-            if let Some((vp, _)) = prev.as_ref() {
-                if let Some((mut vt, lt)) = self.extrapolate(&v, vp, lm)? {
-                    self.normalize(&mut vt);
-                    if lt < best.1 {
-                        best = (vt.clone(), lt);
-                    }
-                    if let Some(l) = self.level_holding(&vt, lt + st.theta * gap, lt + gap, w) {
-                        prev = Some((v, lam));
-                        v = vt;
-                        lm = lt;
-                        lam = l;
-                        continue;
-                    }
-                }
+            if next.is_none() {
+                next = self.extrapolated(&walk, at, &mut best, st, w)?;
             }
-            // secant predictor of the next center along λ ↦ v_c(λ), halved until it is
-            // strictly feasible at the new level (else the current point)
-            if let Some((vp, lp)) = prev.take() {
-                let r = (lam_next - lam) / (lam - lp);
-                let mut r = if r.is_finite() {
-                    r.clamp(0.0, 4.0)
-                } else {
-                    0.0
-                };
-                for _ in 0..4 {
-                    let vt = ahead(&v, &vp, r);
-                    if self.barrier(&vt, lam_next, w).is_finite() {
-                        prev = Some((v.clone(), lam));
-                        v = vt;
-                        break;
-                    }
-                    r *= 0.5;
-                }
-            }
-            if prev.is_none() {
-                prev = Some((v.clone(), lam));
-                // v itself stays, and must hold at the new level (not even at the old one
-                // means that round-off allows no further progress)
-                match self.level_holding(&v, lam_next, lam, w) {
-                    Some(l) if l < lam => lam_next = l,
-                    _ => {
-                        status = SolveStatus::Stalled;
-                        break;
-                    }
-                }
-            }
-            lam = lam_next;
+            let next = next
+                .or_else(|| {
+                    let vt = self.secant_prediction(&walk, at.lam_next, w)?;
+                    Some((vt, at.lam_next))
+                })
+                .or_else(|| {
+                    // v itself stays, at a level it holds (not even at the old one: round-off
+                    // allows no further progress)
+                    let l = self.level_holding(&walk.v, at.lam_next, lam, w)?;
+                    (l < lam).then(|| (walk.v.clone(), l))
+                });
+            let Some((vt, l)) = next else {
+                status = SolveStatus::Stalled;
+                break;
+            };
+            walk.advance(vt, l);
         }
-        let _ = lm;
         Ok(Solution {
             v: best.0,
             newton,
@@ -199,6 +187,98 @@ impl<'a> Gevp<'a> {
             path_point,
             last_center: converged_center,
         })
+    }
+
+    /// The weight of the level barrier: `weight` times the local barriers' parameter (their
+    /// total dimension) per column of Q.
+    fn level_weight(&self, st: &CentersSettings) -> f64 {
+        let nu_local: f64 = self.locals.iter().map(|l| l.dim as f64).sum();
+        st.weight * nu_local.max(1.0) / self.q.ncols().max(1) as f64
+    }
+
+    /// The path model's next level and predicted center (see [`Gevp::path_model_step`])
+    /// from the center v reached `at`, with the path's tangent there (from the center's
+    /// curvature and the preconditioner `cur`, when the model is on) and the center before
+    /// it (point, level, λ_max) for the path's ρ and the secant; without that center ρ is
+    /// [`FIRST_RHO`] where there is a tangent.
+    fn path_prediction(
+        &self,
+        v: &[f64],
+        at: Reached,
+        before: Option<&(Vec<f64>, f64, f64)>,
+        cur: Option<(&Curvature, &Precond)>,
+        st: &CentersSettings,
+        w: f64,
+    ) -> Option<(Vec<f64>, f64)> {
+        let tan = cur
+            .filter(|_| st.path_factor > 0.0)
+            .and_then(|(c, pre)| self.tangent(v, c, at.lam, w, pre));
+        let rho = match before {
+            Some((_, lp, lmp)) => Some((lmp - at.lm) / (lp - at.lam)),
+            None => tan.as_ref().map(|_| FIRST_RHO),
+        };
+        let secant = before.map(|(vp, lp, _)| (vp.as_slice(), *lp));
+        rho.and_then(|rho| {
+            self.path_model_step(
+                v,
+                (at.lam, at.lm),
+                rho,
+                secant,
+                at.lam_next,
+                st,
+                w,
+                tan.as_deref(),
+            )
+        })
+    }
+
+    /// The extrapolation along the last move between centers (see [`Gevp::extrapolate`]),
+    /// kept in `best` where it is the lowest, at a level it holds from λ_max + θ·gap
+    /// towards λ_max + gap of its own λ_max.
+    ///
+    /// Where the optimum is approached only far away (G̃ of a real block growing without
+    /// bound) the centers creep along a straight valley, about one gap per level, and this
+    /// jumps ahead (the secant predictor is then skipped: v is already ahead of the next
+    /// center).
+    fn extrapolated(
+        &self,
+        walk: &Walk,
+        at: Reached,
+        best: &mut Best,
+        st: &CentersSettings,
+        w: f64,
+    ) -> Result<Option<(Vec<f64>, f64)>, MuError> {
+        let Some((vp, _)) = walk.prev.as_ref() else {
+            return Ok(None);
+        };
+        let Some((mut vt, lt)) = self.extrapolate(&walk.v, vp, at.lm)? else {
+            return Ok(None);
+        };
+        self.normalize(&mut vt);
+        keep_best(best, &vt, lt);
+        let l = self.level_holding(&vt, lt + st.theta * at.gap, lt + at.gap, w);
+        Ok(l.map(|l| (vt, l)))
+    }
+
+    /// The secant predictor of the center at `lam_next` along λ ↦ v_c(λ), through the
+    /// previous point and the current one, its step halved until it is strictly feasible
+    /// at `lam_next`; None if it never is (or there is no previous point).
+    fn secant_prediction(&self, walk: &Walk, lam_next: f64, w: f64) -> Option<Vec<f64>> {
+        let (vp, lp) = walk.prev.as_ref()?;
+        let r = (lam_next - walk.lam) / (walk.lam - lp);
+        let mut r = if r.is_finite() {
+            r.clamp(0.0, SECANT_MAX_RATIO)
+        } else {
+            0.0
+        };
+        for _ in 0..SECANT_HALVINGS {
+            let vt = ahead(&walk.v, vp, r);
+            if self.barrier(&vt, lam_next, w).is_finite() {
+                return Some(vt);
+            }
+            r *= 0.5;
+        }
+        None
     }
 
     /// v shrunk onto the local constraints: G halved until |G̃| ≤ γ holds strictly (set to 0
