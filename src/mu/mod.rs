@@ -16,8 +16,9 @@
 //! [`lower`] (power iteration / real-axis ascent), and [`lmi`] (optimal D and D–G as LMIs
 //! solved by clarabel, with its own settings). The optimal-D and D–G bounds are searched by
 //! the method of [`MuSettings::upper_method`]: [`centers`] or [`bfgs`], dispatched in
-//! `upper`. [`mu_bounds`] runs them all, each step feeding the next; [`sweep()`] runs them
-//! over a frequency grid in parallel with deterministic warm starts.
+//! `upper`; what the bounds hand those methods and take back from them is in `search_io`,
+//! which both sides import. [`mu_bounds`] runs them all, each step feeding the next;
+//! [`sweep()`] runs them over a frequency grid in parallel with deterministic warm starts.
 
 pub mod bfgs;
 pub mod centers;
@@ -30,6 +31,7 @@ pub mod osborne;
 pub mod perron;
 pub mod range;
 pub mod scaling;
+mod search_io;
 pub mod structure;
 pub mod sweep;
 mod upper;
@@ -39,13 +41,14 @@ use std::time::Instant;
 use faer::{c64, MatRef};
 
 pub use bfgs::{BfgsDSettings, BfgsDgSettings, BfgsSettings, BfgsUpperSettings};
-pub use centers::{CentersSettings, CentralPoint};
+pub use centers::CentersSettings;
 pub use error::MuError;
 pub use lower::{LowerBound, LowerSettings};
 pub use mixed::MixedSettings;
 pub use osborne::OsborneSettings;
 pub use perron::PerronSettings;
 pub use scaling::{GScalings, Scalings};
+pub use search_io::CentralPoint;
 pub use structure::{Block, BlockStructure, DeltaPart};
 pub use sweep::{refine_peak, sweep, PeakInfo, SweepResult};
 pub use upper::UpperMethod;
@@ -392,7 +395,7 @@ fn bounds_in_range(
     let osb = osborne::osborne(q, s, settings, None)?;
     let with_mixed = s.has_real() && settings.mixed.enabled;
     let opt = if with_mixed && settings.skip_complex {
-        dscale::DOptimum::best_of(q, s, &[&osb, &per])?
+        search_io::DOptimum::best_of(q, s, &[&osb, &per])?
     } else {
         dscale::optimal_d_from(q, s, settings, &[&osb.d, &per.d], warm)?
     };

@@ -16,8 +16,8 @@
 
 use faer::{c64, MatRef};
 
-use super::centers::CentralPoint;
 use super::scaling::GScalings;
+use super::search_io::CentralPoint;
 use super::{MuBounds, MuError, WarmStart};
 use crate::linalg::CMat;
 

@@ -12,7 +12,7 @@ use faer::{c64, MatRef};
 
 use super::bfgs::{self, BfgsUpperSettings};
 use super::centers::{self, CentersSettings};
-use super::dscale::{DOptimum, DStarts};
+use super::search_io::{DOptimum, DStarts};
 use super::structure::BlockStructure;
 use super::{MuError, UpperBound, WarmStart};
 

@@ -12,9 +12,8 @@ use super::optimal_d::{add_outer_diff, zero_blocks, DParam};
 use super::{minimize, BfgsDgSettings, BfgsResult};
 use crate::linalg::kernels;
 use crate::linalg::CMat;
-use crate::mu::dscale::DOptimum;
-use crate::mu::mixed::{certificate, embed, lmi_matrix, GParam};
 use crate::mu::scaling::{self, upper_inverse, GScalings};
+use crate::mu::search_io::{certificate, embed, lmi_matrix, DOptimum, GParam};
 use crate::mu::structure::BlockStructure;
 use crate::mu::{MuError, SolveStatus, UpperBound, WarmStart};
 

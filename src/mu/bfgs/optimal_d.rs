@@ -16,8 +16,8 @@ use faer::{c64, MatRef};
 use super::{minimize, BfgsDSettings};
 use crate::linalg::kernels;
 use crate::linalg::CMat;
-use crate::mu::dscale::{normalized, DOptimum, DStarts};
 use crate::mu::scaling::{self, upper_inverse, Scalings};
+use crate::mu::search_io::{normalized, DOptimum, DStarts};
 use crate::mu::structure::BlockStructure;
 use crate::mu::{MuError, SolveStatus, UpperBound};
 

@@ -7,9 +7,8 @@ use faer::{c64, MatRef};
 use super::{factor_of_gram, CentersSettings, CentralPoint, Gevp};
 use crate::linalg::kernels;
 use crate::linalg::CMat;
-use crate::mu::dscale::{normalized, DOptimum, DStarts};
-use crate::mu::mixed::{certificate, GParam};
 use crate::mu::scaling::{self, GScalings, Scalings};
+use crate::mu::search_io::{certificate, normalized, DOptimum, DStarts, GParam};
 use crate::mu::structure::BlockStructure;
 use crate::mu::{MuError, SolveStatus, UpperBound, WarmStart};
 

@@ -72,6 +72,7 @@ use faer::dyn_stack::{MemBuffer, MemStack};
 use faer::{c64, Mat, MatRef, Par};
 
 use super::scaling::Scalings;
+use super::search_io::CentralPoint;
 use super::structure::BlockStructure;
 use super::{MuError, SolveStatus};
 use crate::linalg::kernels::{self, dot};
@@ -283,35 +284,8 @@ impl Solution {
     }
 }
 
-/// A point on a solve's path of centers, kept for the next warm start: X = DᴴD (one block
-/// per structure block) and G (D–G only, in Q's units: the LMI
-/// Qᴴ X Q + j(G Q − Qᴴ G) ⪯ λ X) at the analytic center of the level λ = λ_max (1 + gap).
-///
-/// Why: a warm start from the neighbour's optimum lies on the boundary of its level set,
-/// and the method of centers first spends ~20 Newton steps moving away from it (the first
-/// centerings, on a 23×23 `[11,1,1,5,5]` sweep at 1000-point spacing). The neighbour's
-/// center at a small gap is nearly central for the new point at the same relative gap, so
-/// the search starts there with its first centering almost done.
-///
-/// A re-solve at the same point (a D–K loop sweeping again, Q a little changed) is better
-/// served by the center where the search claimed convergence, kept in `last`: the search
-/// starts there when its first level is no higher, at a relative gap of half the
-/// tolerance (or its own gap, if smaller) or [`WARM_GAP_FACTOR`] times how much its λ_max
-/// moved, whichever is larger, and not at all once that reaches `warm_start_gap`. With Q
-/// unchanged it is nearly centred, and a re-solve takes a fraction of the Newton steps
-/// (`tests/mu_sweep.rs` counts them).
-#[derive(Debug, Clone)]
-pub struct CentralPoint {
-    pub x: Vec<CMat>,
-    pub g: Option<Vec<CMat>>,
-    /// (λ_k − λ_max)/λ_max at the point, λ = β².
-    pub gap: f64,
-    /// λ_max (β², on Q) at the point where it was kept (for `last` points only).
-    pub lambda_max: Option<f64>,
-    /// The same search's last center (see above).
-    pub last: Option<Box<CentralPoint>>,
-}
-
+// The type is shared with the bounds that keep it; how far above it a search starts is
+// the method of centers' own.
 impl CentralPoint {
     /// The first level's relative gap from this point, a `last` one, when its λ_max is
     /// now `l_now` (β², on Q; see the type's doc).
