@@ -201,3 +201,31 @@ fn mach8_structured_q22_equals_the_state_space_closure() {
     let qu = q.q22_unstructured(&kresp).unwrap();
     assert_eq!((qu[0].nrows(), qu[0].ncols()), (3, 8));
 }
+
+/// A μ failure of the structured Q22 keeps its kind up to the exit code: a structure or a
+/// setting the engine cannot take exits with 2, a solve that failed on valid input with 1,
+/// and the message and the source are the engine's own.
+#[test]
+fn structured_mu_errors_reach_the_exit_code_by_kind() {
+    use hsv_synth::mu::MuError;
+    use hsv_synth::Error;
+    let empty = UncertaintyError::from(MuError::EmptyStructure);
+    assert_eq!(empty.exit_code(), 2);
+    let bad_setting = UncertaintyError::from(MuError::Settings {
+        field: "sweep_chunk",
+        reason: "must be at least 1".into(),
+    });
+    assert_eq!(Error::from(bad_setting).exit_code(), 2);
+    let no_convergence = MuError::NoConvergence {
+        what: "SVD",
+        size: 3,
+    };
+    let failed = UncertaintyError::from(no_convergence.clone());
+    assert_eq!(Error::from(failed.clone()).exit_code(), 1);
+    assert_eq!(
+        failed.to_string(),
+        "μ of the structured Q22 failed: SVD did not converge on a problem of size 3"
+    );
+    let source = std::error::Error::source(&failed).and_then(|s| s.downcast_ref::<MuError>());
+    assert_eq!(source, Some(&no_convergence));
+}

@@ -322,7 +322,7 @@ fn structured_mu(
         .iter()
         .map(|b| Block::RealScalar { repeat: b.size })
         .collect();
-    let structure = BlockStructure::new(blocks).map_err(|e| UncertaintyError::Mu(e.to_string()))?;
+    let structure = BlockStructure::new(blocks)?;
     // δ_i = range_i·δ̃_i with |δ̃_i| ≤ 1: det(I − Q22 Δ) = det(I − (Q22 R) Δ̃) with
     // R = diag(range_i I_{k_i}), so μ(Q22 R) < 1 is robust stability on the box
     let column_range: Vec<f64> = used
@@ -349,8 +349,7 @@ fn structured_mu(
         sweep_chunk: a.mu_points.div_ceil(6),
         ..MuSettings::default()
     };
-    let mut mu = sweep(&mu_grid, &q22_at(&mu_grid)?, &structure, &settings, None)
-        .map_err(|e| UncertaintyError::Mu(e.to_string()))?;
+    let mut mu = sweep(&mu_grid, &q22_at(&mu_grid)?, &structure, &settings, None)?;
     // between grid points the peak is refined on the same model; a frequency that
     // cannot be evaluated there (on a pole) leaves the grid peak in place
     refine_peak(
@@ -362,8 +361,7 @@ fn structured_mu(
         },
         &structure,
         &settings,
-    )
-    .map_err(|e| UncertaintyError::Mu(e.to_string()))?;
+    )?;
     // the lower bound's Δ̃ as parameter values δ_i = range_i·δ̃_i, and the exact
     // plant's closed loop there: is the first-order model's worst case real?
     let worst = mu.peak.bounds.perturbation.as_ref().map(|p| {

@@ -3,6 +3,7 @@
 //! [`super::assumptions`], and a warning here, never an error and never hidden.
 
 use crate::model::ModelError;
+use crate::mu::MuError;
 use thiserror::Error;
 
 #[derive(Debug, Error, Clone, PartialEq)]
@@ -19,8 +20,10 @@ pub enum UncertaintyError {
          elastic states to residualize (for Mach 8: [\"eta\", \"eta_dot\"])"
     )]
     NoRigidStates,
+    /// The structured μ of Q22 failed: on a structure or settings the engine cannot take
+    /// (exit code 2) or in a solve (exit code 1), as [`MuError::exit_code`] tells.
     #[error("μ of the structured Q22 failed: {0}")]
-    Mu(String),
+    Mu(#[from] MuError),
     #[error(
         "controller {which} is {rows}×{cols} at ω = {omega_rad_s} rad/s, but it must be \
          {expected_rows}×{expected_cols} (plant inputs × plant outputs, u = −K y)"
@@ -78,13 +81,12 @@ pub enum UncertaintyError {
 }
 
 impl UncertaintyError {
-    /// 1 for a failed analysis (a singular or ill-posed loop for a given controller), 2 for
-    /// bad input (architecture.md).
+    /// 1 for a failed analysis (a singular or ill-posed loop for a given controller, a μ
+    /// solve that failed), 2 for bad input (architecture.md).
     pub fn exit_code(&self) -> i32 {
         match self {
-            UncertaintyError::SingularReturnDifference { .. }
-            | UncertaintyError::IllPosedLoop
-            | UncertaintyError::Mu(_) => 1,
+            UncertaintyError::SingularReturnDifference { .. } | UncertaintyError::IllPosedLoop => 1,
+            UncertaintyError::Mu(e) => e.exit_code(),
             _ => 2,
         }
     }
