@@ -43,6 +43,14 @@ fn direct(sys: &StateSpace, w: f64) -> CMat {
     &C * &X + &D
 }
 
+/// max(1, max |d_ij|): the scale of the entrywise error tests.
+fn largest_entry_or_one(d: &CMat) -> f64 {
+    (0..d.nrows())
+        .flat_map(|i| (0..d.ncols()).map(move |j| (i, j)))
+        .map(|(i, j)| d[(i, j)].norm())
+        .fold(1.0, f64::max)
+}
+
 #[test]
 fn frequency_response_matches_direct_solve_on_random_systems() {
     for seed in 0..40u64 {
@@ -53,10 +61,7 @@ fn frequency_response_matches_direct_solve_on_random_systems() {
         for (k, &w) in grid.iter().enumerate() {
             let g = &fr.values[k];
             let d = direct(&sys, w);
-            let scale = (0..d.nrows())
-                .flat_map(|i| (0..d.ncols()).map(move |j| (i, j)))
-                .map(|(i, j)| d[(i, j)].norm())
-                .fold(1.0, f64::max);
+            let scale = largest_entry_or_one(&d);
             for i in 0..d.nrows() {
                 for j in 0..d.ncols() {
                     let err = (g[(i, j)] - d[(i, j)]).norm();
@@ -86,10 +91,7 @@ fn eval_into_with_reused_buffers_matches_the_direct_solve_and_eval() {
             let fresh = r.eval(w).unwrap();
             let d = direct(&sys, w);
             assert_eq!((g.nrows(), g.ncols()), (d.nrows(), d.ncols()));
-            let scale = (0..d.nrows())
-                .flat_map(|i| (0..d.ncols()).map(move |j| (i, j)))
-                .map(|(i, j)| d[(i, j)].norm())
-                .fold(1.0, f64::max);
+            let scale = largest_entry_or_one(&d);
             for i in 0..d.nrows() {
                 for j in 0..d.ncols() {
                     assert!((g[(i, j)] - d[(i, j)]).norm() <= 1e-9 * scale);
