@@ -354,7 +354,9 @@ pub fn matmul(a: &CMat, b: &CMat) -> CMat {
 
 /// A − B (same shape).
 pub fn sub(a: &CMat, b: &CMat) -> CMat {
-    Mat::from_fn(a.nrows(), a.ncols(), |i, j| a[(i, j)] - b[(i, j)])
+    let mut out = CMat::new();
+    sub_into(a, b, &mut out);
+    out
 }
 
 /// [`sub`] into `out` (resized), for loops that would otherwise allocate per call.
