@@ -221,22 +221,29 @@ impl GParam {
     }
     pub(crate) fn params_of(&self, gs: &[CMat]) -> Vec<f64> {
         let mut p = vec![0.0; self.len];
-        for (&(_, r, o), m) in self.blocks.iter().zip(gs) {
-            for k in 0..r {
-                p[o + k] = m[(k, k)].re;
-            }
-            let mut idx = o + r;
-            for k in 0..r {
-                for l in k + 1..r {
-                    // the Hermitian part of a possibly slightly non-Hermitian warm G
-                    let z = (m[(k, l)] + m[(l, k)].conj()) * 0.5;
-                    p[idx] = z.re;
-                    p[idx + 1] = z.im;
-                    idx += 2;
-                }
-            }
+        for (&(_, _, o), m) in self.blocks.iter().zip(gs) {
+            pack_hermitian(m, &mut p[o..]);
         }
         p
+    }
+}
+
+/// The r² real parameters of an r×r Hermitian block into `out[..r²]`: the diagonal, then
+/// (Re, Im) of each entry above it, row by row. Of a slightly non-Hermitian matrix (a warm
+/// start) its Hermitian part.
+pub(crate) fn pack_hermitian(m: &CMat, out: &mut [f64]) {
+    let r = m.nrows();
+    for k in 0..r {
+        out[k] = m[(k, k)].re;
+    }
+    let mut idx = r;
+    for k in 0..r {
+        for l in k + 1..r {
+            let z = (m[(k, l)] + m[(l, k)].conj()) * 0.5;
+            out[idx] = z.re;
+            out[idx + 1] = z.im;
+            idx += 2;
+        }
     }
 }
 

@@ -6,6 +6,7 @@
 //! with its gradient (see the parent module for the method).
 
 use super::*;
+use crate::mu::search_io::pack_hermitian;
 
 /// One term c·U e_xy V of ∂S/∂v (U = Qᴴ when `u`, V = Q when `v`; scaled by λ when `lam`).
 #[derive(Clone, Copy)]
@@ -549,21 +550,7 @@ impl<'a> Gevp<'a> {
     /// blocks (one per real block when `with_g`).
     pub fn pack(&self, x: &[CMat], g: Option<&[CMat]>) -> Vec<f64> {
         let mut v = vec![0.0; self.m];
-        let mut put = |o: usize, mm: &CMat| {
-            let r = mm.nrows();
-            for k in 0..r {
-                v[o + k] = mm[(k, k)].re;
-            }
-            let mut idx = o + r;
-            for k in 0..r {
-                for l in k + 1..r {
-                    let zz = (mm[(k, l)] + mm[(l, k)].conj()) * 0.5;
-                    v[idx] = zz.re;
-                    v[idx + 1] = zz.im;
-                    idx += 2;
-                }
-            }
-        };
+        let mut put = |o: usize, mm: &CMat| pack_hermitian(mm, &mut v[o..]);
         for (i, xi) in x.iter().enumerate() {
             put(self.x_off[i], xi);
         }
