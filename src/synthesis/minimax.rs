@@ -147,6 +147,12 @@ pub fn minimize_max(
             t *= 0.5;
         }
         let Some((zn, new_active, v)) = accepted else {
+            // the BFGS metric of a nonsmooth Lagrangian can grow badly scaled; once per
+            // failure, the step again in the metric of the first step
+            if w.is_some() {
+                w = None;
+                continue;
+            }
             status = MinimaxStatus::LineSearchFailed;
             break;
         };
@@ -249,14 +255,22 @@ fn dual_simplex_qp(active: &[Piece], wg: &[Vec<f64>]) -> Vec<f64> {
         let next = project_simplex(&step);
         let tn = 0.5 * (1.0 + (1.0 + 4.0 * tk * tk).sqrt());
         let change: f64 = next.iter().zip(&lambda).map(|(a, b)| (a - b).abs()).sum();
+        if change < 1e-12 {
+            // a fixed point of the step from λ itself is the optimum; one from the
+            // extrapolated point is not (momentum can carry it past a face of the simplex
+            // and the projection back onto λ): restart the momentum there
+            if tk == 1.0 {
+                break;
+            }
+            yk = lambda.clone();
+            tk = 1.0;
+            continue;
+        }
         yk = (0..m)
             .map(|k| next[k] + (tk - 1.0) / tn * (next[k] - lambda[k]))
             .collect();
         lambda = next;
         tk = tn;
-        if change < 1e-12 {
-            break;
-        }
     }
     lambda
 }
@@ -329,5 +343,37 @@ mod tests {
         assert_eq!(p, vec![0.0, 1.0, 0.0]);
         let p = project_simplex(&[0.6, 0.6]);
         assert!((p[0] - 0.5).abs() < 1e-15 && (p[1] - 0.5).abs() < 1e-15);
+    }
+
+    /// Two pieces: the dual over the simplex is one-dimensional, λ₁ = clip((‖b‖² − aᵀb +
+    /// c₁ − c₂) / ‖a − b‖², 0, 1) by hand. A steep piece nearly opposed to a shallow one
+    /// puts the optimum a hair inside the face λ₁ = 0, where momentum once carried the
+    /// iteration onto the face and the fixed-point test stopped it there.
+    #[test]
+    fn dual_qp_of_two_pieces_matches_its_closed_form() {
+        for (a, b, c1, c2) in [
+            ([-25.408, 192.84], [4.408, 0.0], 1.031187, 1.031754),
+            ([1.0, 2.0], [-3.0, 0.5], 0.2, 0.1),
+            ([10.0, 0.0], [9.0, 0.1], 0.0, 0.5),
+        ] {
+            let pieces = [
+                Piece {
+                    index: 0,
+                    value: c1,
+                    gradient: a.to_vec(),
+                },
+                Piece {
+                    index: 1,
+                    value: c2,
+                    gradient: b.to_vec(),
+                },
+            ];
+            let l = dual_simplex_qp(&pieces, &[a.to_vec(), b.to_vec()]);
+            let ab = dot(&a, &b);
+            let amb = [a[0] - b[0], a[1] - b[1]];
+            let want = ((dot(&b, &b) - ab + c1 - c2) / dot(&amb, &amb)).clamp(0.0, 1.0);
+            assert!((l[0] - want).abs() < 1e-9, "{l:?} against λ₁ = {want}");
+            assert!((l[0] + l[1] - 1.0).abs() < 1e-12);
+        }
     }
 }
