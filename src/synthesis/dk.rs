@@ -558,9 +558,11 @@ fn sweep_q(
 /// x when some dense frequency's bound exceeds `threshold`, else None. `design` is the D
 /// step at x on the design grid. Its scalings prove a bound anywhere (h(Q; D, G̃) ≥ μ̄²
 /// for every D, G): a dense frequency where the held scalings of a neighbouring design
-/// frequency already prove at most `threshold` cannot exceed it and is not searched, so
-/// the D–G search runs only where a peak between design points can hide, and the answer
-/// is the one a search at every dense frequency would give.
+/// frequency (or, once every other dense frequency of its stretch is searched, those
+/// found at a neighbouring dense frequency) already prove at most `threshold` cannot
+/// exceed it and is not searched, so the D–G search runs only where a peak between
+/// design points can hide, and the answer is the one a search at every dense frequency
+/// would give.
 pub fn dense_peak_above(
     model: &DesignModel,
     structure: &TunableStructure,
@@ -590,14 +592,59 @@ pub fn dense_peak_above(
             Ok(proved.is_finite() && proved.max(0.0).sqrt() <= threshold)
         })
         .collect::<Result<_, SynthesisError>>()?;
-    let searched: Vec<usize> = (0..dense.len()).filter(|&j| !screened[j]).collect();
-    if searched.is_empty() {
+    // first the ends and every other frequency of each run of unscreened ones; then the
+    // rest, each screened again by the scalings its two searched neighbours found (a
+    // tenth of a design interval away, they prove more) and searched only where those
+    // prove too little
+    let first: Vec<usize> = (0..dense.len())
+        .filter(|&j| !screened[j])
+        .filter(|&j| {
+            let inner = j > 0 && j + 1 < dense.len() && !screened[j - 1] && !screened[j + 1];
+            !inner || run_position(&screened, j) % 2 == 0
+        })
+        .collect();
+    if first.is_empty() {
         return Ok(None);
     }
-    let omega: Vec<f64> = searched.iter().map(|&j| dense[j]).collect();
-    let qs: Vec<CMat> = searched.iter().map(|&j| q[j].clone()).collect();
-    let ds = sweep_q(&omega, &qs, &model.structure, mu, None)?;
-    Ok((ds.peak.bounds.upper > threshold).then(|| searched[ds.peak.grid_index]))
+    let search = |js: &[usize]| -> Result<Vec<(usize, MuBounds)>, SynthesisError> {
+        let omega: Vec<f64> = js.iter().map(|&j| dense[j]).collect();
+        let qs: Vec<CMat> = js.iter().map(|&j| q[j].clone()).collect();
+        let ds = sweep_q(&omega, &qs, &model.structure, mu, None)?;
+        Ok(js.iter().copied().zip(ds.bounds).collect())
+    };
+    let mut found = search(&first)?;
+    let at: std::collections::HashMap<usize, HeldScaling> = found
+        .iter()
+        .map(|(j, b)| (*j, HeldScaling::of(b, &model.structure)))
+        .collect();
+    let second: Vec<usize> = (0..dense.len())
+        .filter(|&j| !screened[j] && !at.contains_key(&j))
+        .collect::<Vec<_>>()
+        .into_par_iter()
+        .map(|j| {
+            let mut proved = f64::INFINITY;
+            for k in [j - 1, j + 1] {
+                proved = proved.min(at[&k].bound(&q[j])?.0);
+            }
+            Ok((!(proved.is_finite() && proved.max(0.0).sqrt() <= threshold)).then_some(j))
+        })
+        .collect::<Result<Vec<Option<usize>>, SynthesisError>>()?
+        .into_iter()
+        .flatten()
+        .collect();
+    if !second.is_empty() {
+        found.extend(search(&second)?);
+    }
+    let (j, b) = found
+        .iter()
+        .max_by(|a, b| a.1.upper.total_cmp(&b.1.upper))
+        .expect("at least one search");
+    Ok((b.upper > threshold).then_some(*j))
+}
+
+/// How far j is from the start of its run of unscreened frequencies.
+fn run_position(screened: &[bool], j: usize) -> usize {
+    (0..=j).rev().take_while(|&i| !screened[i]).count() - 1
 }
 
 /// Replaces the D step's bound at every frequency where the K step's held scalings
