@@ -580,28 +580,35 @@ pub fn dense_peak_above(
         .iter()
         .map(|b| HeldScaling::of(b, &model.structure))
         .collect();
+    // whether the held scalings `by` prove the bound at dense frequency j at most the threshold
+    let proves_below = |by: [&HeldScaling; 2], j: usize| -> Result<bool, SynthesisError> {
+        let mut proved = f64::INFINITY;
+        for hs in by {
+            proved = proved.min(hs.bound(&q[j])?.0);
+        }
+        Ok(proved.is_finite() && proved.max(0.0).sqrt() <= threshold)
+    };
     let screened: Vec<bool> = (0..dense.len())
         .into_par_iter()
         .map(|j| {
             let above = grid.partition_point(|&w| w < dense[j]).min(grid.len() - 1);
-            let neighbours = [above.saturating_sub(1), above];
-            let mut proved = f64::INFINITY;
-            for &k in &neighbours {
-                proved = proved.min(held[k].bound(&q[j])?.0);
-            }
-            Ok(proved.is_finite() && proved.max(0.0).sqrt() <= threshold)
+            proves_below([&held[above.saturating_sub(1)], &held[above]], j)
         })
         .collect::<Result<_, SynthesisError>>()?;
     // first the ends and every other frequency of each run of unscreened ones; then the
     // rest, each screened again by the scalings its two searched neighbours found (a
     // tenth of a design interval away, they prove more) and searched only where those
     // prove too little
-    let first: Vec<usize> = (0..dense.len())
-        .filter(|&j| !screened[j])
-        .filter(|&j| {
-            let inner = j > 0 && j + 1 < dense.len() && !screened[j - 1] && !screened[j + 1];
-            !inner || run_position(&screened, j) % 2 == 0
-        })
+    let mut run_position = vec![0usize; dense.len()];
+    for j in 1..dense.len() {
+        if !screened[j - 1] {
+            run_position[j] = run_position[j - 1] + 1;
+        }
+    }
+    let inner = |j: usize| j > 0 && j + 1 < dense.len() && !screened[j - 1] && !screened[j + 1];
+    let unscreened = || (0..dense.len()).filter(|&j| !screened[j]);
+    let first: Vec<usize> = unscreened()
+        .filter(|&j| !inner(j) || run_position[j] % 2 == 0)
         .collect();
     if first.is_empty() {
         return Ok(None);
@@ -613,21 +620,16 @@ pub fn dense_peak_above(
         Ok(js.iter().copied().zip(ds.bounds).collect())
     };
     let mut found = search(&first)?;
-    let at: std::collections::HashMap<usize, HeldScaling> = found
-        .iter()
-        .map(|(j, b)| (*j, HeldScaling::of(b, &model.structure)))
-        .collect();
-    let second: Vec<usize> = (0..dense.len())
-        .filter(|&j| !screened[j] && !at.contains_key(&j))
+    let mut at: Vec<Option<HeldScaling>> = vec![None; dense.len()];
+    for (j, b) in &found {
+        at[*j] = Some(HeldScaling::of(b, &model.structure));
+    }
+    let searched_at = |k: usize| at[k].as_ref().expect("a second-pass neighbour is searched");
+    let second: Vec<usize> = unscreened()
+        .filter(|&j| at[j].is_none())
         .collect::<Vec<_>>()
         .into_par_iter()
-        .map(|j| {
-            let mut proved = f64::INFINITY;
-            for k in [j - 1, j + 1] {
-                proved = proved.min(at[&k].bound(&q[j])?.0);
-            }
-            Ok((!(proved.is_finite() && proved.max(0.0).sqrt() <= threshold)).then_some(j))
-        })
+        .map(|j| Ok((!proves_below([searched_at(j - 1), searched_at(j + 1)], j)?).then_some(j)))
         .collect::<Result<Vec<Option<usize>>, SynthesisError>>()?
         .into_iter()
         .flatten()
@@ -640,11 +642,6 @@ pub fn dense_peak_above(
         .max_by(|a, b| a.1.upper.total_cmp(&b.1.upper))
         .expect("at least one search");
     Ok((b.upper > threshold).then_some(*j))
-}
-
-/// How far j is from the start of its run of unscreened frequencies.
-fn run_position(screened: &[bool], j: usize) -> usize {
-    (0..=j).rev().take_while(|&i| !screened[i]).count() - 1
 }
 
 /// Replaces the D step's bound at every frequency where the K step's held scalings

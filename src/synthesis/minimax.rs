@@ -148,7 +148,7 @@ pub fn minimize_max(
         }
         let Some((zn, new_active, v)) = accepted else {
             // the BFGS metric of a nonsmooth Lagrangian can grow badly scaled; once per
-            // failure, the step again in the metric of the first step
+            // failure, the step again in the scaled identity it started from
             if w.is_some() {
                 w = None;
                 continue;
