@@ -3,9 +3,9 @@
 //! one model before certifying; its certification cut to one frequency and one sample),
 //! and the certification of the result on the exact LFT
 //! (400 frequencies, refined peak, 1000 sampled exact plants, destabilizing-scale search).
-//! Each sample is a minute or more, so criterion's 10 samples take about half an hour:
-//! `cargo bench --bench design`. The command-line figure in README.md is measured with
-//! farm-bench on the binary; this bench splits it.
+//! Each sample is one run (about 30 s and 20 s on 2 cores), so the two take about ten
+//! minutes: `cargo bench --bench design`. The command-line figure in README.md is the
+//! binary timed as a whole process (wall clock, start to exit); this bench splits it.
 
 use criterion::{criterion_group, criterion_main, Criterion};
 use hsv_synth::problem::Problem;
@@ -35,7 +35,8 @@ fn bench(c: &mut Criterion) {
     let settings = DesignSettings::default();
     let mut g = c.benchmark_group("mach8_design");
     g.sample_size(10);
-    g.measurement_time(Duration::from_secs(600));
+    // short enough that criterion's flat sampling gives each of the 10 samples one run
+    g.measurement_time(Duration::from_secs(200));
     // D–K only: certification is measured apart below
     let dk_only = DesignSettings {
         certify: hsv_synth::synthesis::certify::CertifySettings {
