@@ -961,6 +961,47 @@ fn design_without_structures() {
 }
 
 #[test]
+fn dk_starts_default_and_errors() {
+    let p = mach8();
+    let d = design(&p);
+    let starts = |name: &str| d.structure(name).unwrap().start_damping_rad_s.clone();
+    assert_eq!(starts("classical"), vec![0.1]);
+    assert_eq!(starts("full"), vec![0.1, 0.3]);
+    let from = "start_damping_rad_s = [0.1, 0.3]";
+    bad_parse(
+        "no_starts",
+        from,
+        "start_damping_rad_s = []",
+        "start_damping_rad_s = []",
+        "design.structures[2].start_damping_rad_s",
+        "list 1 to 16 start dampings in rad/s",
+    );
+    let many = format!("start_damping_rad_s = [{}]", vec!["0.1"; 17].join(", "));
+    bad_parse(
+        "too_many_starts",
+        from,
+        &many,
+        &many,
+        "design.structures[2].start_damping_rad_s",
+        "got 17",
+    );
+    for (to, phrase) in [
+        ("start_damping_rad_s = [0.1, -0.3]", "got -0.3"),
+        ("start_damping_rad_s = [0.1, 0.0]", "got 0"),
+        ("start_damping_rad_s = [0.1, inf]", "got inf"),
+    ] {
+        bad_parse(
+            "bad_start",
+            from,
+            to,
+            to,
+            "design.structures[2].start_damping_rad_s[2]",
+            phrase,
+        );
+    }
+}
+
+#[test]
 fn settings_out_of_range() {
     for (to, phrase) in [
         (

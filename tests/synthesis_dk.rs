@@ -395,3 +395,63 @@ fn screened_dense_check_decides_as_the_full_dense_sweep() {
         Some(full.peak.grid_index)
     );
 }
+
+/// Two D–K starts on the scalar loop above: the gain starts at k = 2 (α = −1), so the
+/// start damped to 0.1 rad/s is the initial gain itself and the one damped to 1.5 rad/s
+/// has k > 2.5. Both reach the closed-form optimum (k = 3, μ = 0.4); the design keeps
+/// the start with the lower design-grid peak and reports both.
+#[test]
+fn design_runs_every_start_and_keeps_the_lowest_peak() {
+    use hsv_synth::synthesis::certify::CertifySettings;
+    use hsv_synth::synthesis::compare::{design, DesignSettings};
+    use hsv_synth::synthesis::design_model::ModelKind;
+    let text = SCALAR.replace(
+        "name = \"k\"\n[[design.structures.elements]]",
+        "name = \"k\"\nstart_damping_rad_s = [0.1, 1.5]\n[[design.structures.elements]]",
+    );
+    let p = Problem::parse(Path::new("scalar.toml"), &text).unwrap();
+    let spec = p.design.as_ref().unwrap().structure("k").unwrap().clone();
+    assert_eq!(spec.start_damping_rad_s, vec![0.1, 1.5]);
+    let settings = DesignSettings {
+        dk: DkSettings {
+            grid_points: 20,
+            omega_min_rad_s: 1e-3,
+            omega_max_rad_s: 100.0,
+            ..DkSettings::default()
+        },
+        certify: CertifySettings {
+            points: 200,
+            omega_min_rad_s: 1e-3,
+            omega_max_rad_s: 100.0,
+            ..CertifySettings::default()
+        },
+        ..DesignSettings::default()
+    };
+    let d = design(&p, &spec, ModelKind::Flexible, &settings, &|_| {}).unwrap();
+    assert_eq!(d.starts.len(), 2);
+    assert!(d.starts.iter().all(|s| s.stable && s.iterations >= 1));
+    assert!(
+        (d.starts[0].abscissa + 1.0).abs() < 1e-9,
+        "{:?}",
+        d.starts[0]
+    );
+    assert!(d.starts[1].abscissa < -1.5, "{:?}", d.starts[1]);
+    let peaks: Vec<f64> = d.starts.iter().map(|s| s.design_peak.unwrap()).collect();
+    let best = if peaks[1] < peaks[0] { 1 } else { 0 };
+    assert_eq!(
+        d.starts.iter().map(|s| s.kept).collect::<Vec<_>>(),
+        [best == 0, best == 1]
+    );
+    assert_eq!(d.design_peak, Some(peaks[best]));
+    for p in &peaks {
+        assert!((p - 0.4).abs() < 1e-3, "peaks {peaks:?}");
+    }
+    let k = d.parameters[0].1;
+    assert!((k - 3.0).abs() < 1e-3, "kept gain {k}");
+    let c = d.certificate.as_ref().unwrap();
+    assert!(
+        (c.mu_peak_upper - 0.4).abs() < 1e-3,
+        "certified {}",
+        c.mu_peak_upper
+    );
+}

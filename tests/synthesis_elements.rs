@@ -161,6 +161,7 @@ fn random_structure(
         StructureSpec {
             name: "random".into(),
             description: String::new(),
+            start_damping_rad_s: vec![0.1],
             elements,
             line: 1,
         },

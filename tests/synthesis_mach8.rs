@@ -177,6 +177,7 @@ fn fuel_from_mach_alone_cannot_stabilize_and_says_so() {
     let spec = StructureSpec {
         name: "fuel_only".into(),
         description: String::new(),
+        start_damping_rad_s: vec![0.1],
         elements: vec![ElementSpec {
             name: "fuel".into(),
             loop_kind: LoopKind::Feedback,

@@ -194,11 +194,25 @@ pub struct ElementSpec {
     pub line: usize,
 }
 
+/// The D–K iteration's start when a structure names none: a stabilized loop with spectral
+/// abscissa below −0.1 rad/s. On Mach 8 `classical`, a barely stable start (α < −0.01) led
+/// the iteration to large rate gains and a μ peak of 1.03 at the elastic mode; from
+/// α < −0.1 it reached 0.56 with the peak near 5 rad/s (docs/synthesis.md).
+pub const DEFAULT_START_DAMPING_RAD_S: f64 = 0.1;
+
+/// Largest number of D–K starts a structure may list.
+pub const MAX_DK_STARTS: usize = 16;
+
 /// A named tunable structure.
 #[derive(Debug, Clone, Serialize)]
 pub struct StructureSpec {
     pub name: String,
     pub description: String,
+    /// the D–K iteration runs once from each: the nominal loop stabilized until its
+    /// spectral abscissa is below −this (rad/s; or the best the stabilization reaches
+    /// beyond its margin), and the design with the lowest design-grid peak is kept
+    /// (default [`DEFAULT_START_DAMPING_RAD_S`] alone)
+    pub start_damping_rad_s: Vec<f64>,
     pub elements: Vec<ElementSpec>,
     /// 1-based line of the structure in the file, for messages
     pub line: usize,

@@ -129,6 +129,7 @@ pub struct RawDesign {
 pub struct RawStructure {
     pub name: Option<Spanned<String>>,
     pub description: Option<Spanned<String>>,
+    pub start_damping_rad_s: Option<Spanned<Vec<Spanned<f64>>>>,
     pub elements: Option<Spanned<Vec<Spanned<RawElement>>>>,
 }
 

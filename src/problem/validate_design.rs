@@ -9,7 +9,7 @@
 
 use super::design::{
     DesignSettings, DesignSpec, ElementKindSpec, ElementSpec, LoopKind, MatrixSpec, ParamSpec,
-    PerformanceSpec, StructureSpec, WeightSpec,
+    PerformanceSpec, StructureSpec, WeightSpec, DEFAULT_START_DAMPING_RAD_S, MAX_DK_STARTS,
 };
 use super::fields::{check_identifier, list, matrix};
 use super::location::{InputError, Source};
@@ -226,6 +226,10 @@ impl Validator<'_, '_> {
             .as_ref()
             .map(|d| d.get_ref().trim().to_string())
             .unwrap_or_default();
+        let start_damping_rad_s = match &r.start_damping_rad_s {
+            None => vec![DEFAULT_START_DAMPING_RAD_S],
+            Some(list) => self.start_dampings(&f, list)?,
+        };
         let raw_elements = match &r.elements {
             Some(e) if !e.get_ref().is_empty() => e,
             other => {
@@ -257,6 +261,7 @@ impl Validator<'_, '_> {
         let s = StructureSpec {
             name: sname,
             description,
+            start_damping_rad_s,
             elements,
             line: self.line(&name.span()),
         };
@@ -272,6 +277,35 @@ impl Validator<'_, '_> {
             ));
         }
         Ok(s)
+    }
+
+    /// `start_damping_rad_s`: 1 to [`MAX_DK_STARTS`] finite values > 0 rad/s.
+    fn start_dampings(&self, f: &str, list: &Spanned<Vec<Spanned<f64>>>) -> R<Vec<f64>> {
+        let field = format!("{f}.start_damping_rad_s");
+        let n = list.get_ref().len();
+        if !(1..=MAX_DK_STARTS).contains(&n) {
+            return Err(self.err(
+                list.span(),
+                field,
+                format!("list 1 to {MAX_DK_STARTS} start dampings in rad/s (the D–K iteration runs once from each; default [{DEFAULT_START_DAMPING_RAD_S}]), got {n}"),
+            ));
+        }
+        list.get_ref()
+            .iter()
+            .enumerate()
+            .map(|(i, v)| {
+                let x = *v.get_ref();
+                if x.is_finite() && x > 0.0 {
+                    Ok(x)
+                } else {
+                    Err(self.err(
+                        v.span(),
+                        format!("{field}[{}]", i + 1),
+                        format!("a start damping must be a finite number > 0 rad/s (the D–K iteration starts from a nominal loop with spectral abscissa below −this), got {x}"),
+                    ))
+                }
+            })
+            .collect()
     }
 
     fn element(&self, f: &str, re: &Spanned<RawElement>, measured: &[usize]) -> R<ElementSpec> {

@@ -44,6 +44,15 @@ pub fn design_json(d: &Design) -> Value {
         })).collect::<Vec<_>>(),
         "dk_status": d.dk_status,
         "design_model_peak": d.design_peak.map(finite),
+        "dk_starts": d.starts.iter().map(|s| json!({
+            "start_damping_rad_s": s.start_damping_rad_s,
+            "abscissa": finite(s.abscissa),
+            "stable": s.stable,
+            "design_model_peak": s.design_peak.map(finite),
+            "iterations": s.iterations,
+            "dk_status": s.dk_status,
+            "kept": s.kept,
+        })).collect::<Vec<_>>(),
         "stabilization": d.stabilization.as_ref().map(|s| json!({
             "stable": s.stable,
             "abscissa": finite(s.abscissa),
@@ -454,6 +463,30 @@ pub fn design_markdown(structures: &[StructureDesigns], baseline: Option<&Design
                 t.push_row([l.clone(), format!("{v:.6}")]);
             }
             s += &t.to_markdown();
+            if d.starts.len() > 1 {
+                let mut t = Table::new([
+                    "start: abscissa below (rad/s)",
+                    "reached (rad/s)",
+                    "design-grid peak",
+                    "D–K iterations",
+                    "kept",
+                ]);
+                for st in &d.starts {
+                    t.push_row([
+                        format!("−{}", st.start_damping_rad_s),
+                        format!("{:.4}", st.abscissa),
+                        st.design_peak
+                            .map_or("not stabilized".into(), |p| format!("{p:.4}")),
+                        st.iterations.to_string(),
+                        if st.kept { "yes" } else { "" }.into(),
+                    ]);
+                }
+                s += "
+D–K starts (the design with the lowest design-grid peak is kept):
+
+";
+                s += &t.to_markdown();
+            }
             let mut h = Table::new(["k", "μ peak", "ω (rad/s)", "step", "time (s)"]);
             for i in &d.iterations {
                 h.push_row([

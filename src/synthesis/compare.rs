@@ -6,42 +6,27 @@
 use super::certify::{certify, Certificate, CertifySettings};
 use super::closed_loop::PerformanceWeights;
 use super::design_model::{DesignModel, ModelKind};
-use super::dk::{dk_iteration, DkIteration, DkSettings, DkStatus};
+use super::dk::{dk_iteration, DkIteration, DkResult, DkSettings, DkStatus};
 use super::exact::{closed_loop_at, ExactLoop};
 use super::performance::certify_performance;
 use super::response::{step_responses, StepResponses};
 use super::stabilize::{stabilize, Stabilization, StabilizeSettings};
 use super::structure::{PhysicalController, TunableStructure};
 use super::SynthesisError;
-use crate::problem::design::{ElementKindSpec, ElementSpec, LoopKind, ParamSpec, StructureSpec};
+use crate::problem::design::{
+    ElementKindSpec, ElementSpec, LoopKind, ParamSpec, StructureSpec, DEFAULT_START_DAMPING_RAD_S,
+};
 use crate::problem::{Controller, LftChoice, Problem};
 use crate::uncertainty::{Factorization, SignalScaling};
 use serde::Serialize;
 
-/// Settings of a design.
-#[derive(Debug, Clone)]
+/// Settings of a design (the D–K starts are the structure's: `StructureSpec::start_damping_rad_s`).
+#[derive(Debug, Clone, Default)]
 pub struct DesignSettings {
     /// the stabilization step; its `margin_rad_s` is what a structure must reach
     pub stabilize: StabilizeSettings,
-    /// the D–K iteration starts from a loop as damped as this (rad/s; default 0.1, or the
-    /// best the starts reach beyond the margin). On Mach 8 `classical`, a barely stable
-    /// start (α < −0.01) led the iteration to large rate gains and a μ peak of 1.03 at the
-    /// elastic mode; from α < −0.1 it reached 0.56 with the peak near 5 rad/s
-    /// (docs/synthesis.md).
-    pub start_damping_rad_s: f64,
     pub dk: DkSettings,
     pub certify: CertifySettings,
-}
-
-impl Default for DesignSettings {
-    fn default() -> Self {
-        Self {
-            stabilize: StabilizeSettings::default(),
-            start_damping_rad_s: 0.1,
-            dk: DkSettings::default(),
-            certify: CertifySettings::default(),
-        }
-    }
 }
 
 /// The blend gains of a structure placed in m×p matrices, physical units, with the law's
@@ -77,10 +62,14 @@ pub struct Design {
     pub controller: PhysicalController,
     /// the nominal stabilization on the design model (absent for the file's `[controller]`)
     pub stabilization: Option<Stabilization>,
+    /// the kept start's D–K log
     pub iterations: Vec<DkIteration>,
     pub dk_status: Option<DkStatus>,
     /// the design model's own peak on its design grid (the rigid design: on the rigid model)
     pub design_peak: Option<f64>,
+    /// every D–K start of the structure, in the file's order (empty for the file's
+    /// `[controller]`)
+    pub starts: Vec<DkStart>,
     /// the exact flexible plant's nominal closed loop with this controller is stable
     pub nominally_stable_on_flexible: bool,
     /// that closed loop (poles of the physical plant with the reported realization)
@@ -91,6 +80,52 @@ pub struct Design {
     /// step responses of the tracked outputs on the nominal flexible plant and on
     /// sampled exact plants inside the margin box (absent without tracked outputs)
     pub steps: Option<StepSet>,
+}
+
+/// One D–K start: the stabilized loop it began from and the design-grid peak it ended at.
+/// Of several starts, the one with the lowest peak is kept.
+#[derive(Debug, Clone, Serialize)]
+pub struct DkStart {
+    /// the stabilization's aim: spectral abscissa below −this (rad/s)
+    pub start_damping_rad_s: f64,
+    /// the spectral abscissa the stabilization reached (rad/s)
+    pub abscissa: f64,
+    /// the stabilization reached its margin (otherwise no D–K ran from it)
+    pub stable: bool,
+    pub design_peak: Option<f64>,
+    pub iterations: usize,
+    pub dk_status: Option<DkStatus>,
+    /// this start's design is the one reported
+    pub kept: bool,
+}
+
+impl Design {
+    /// A design of `structure` at the stabilization's point, before any D–K iteration.
+    fn unfinished(
+        spec: &StructureSpec,
+        kind: ModelKind,
+        objective: Objective,
+        structure: &TunableStructure,
+        st: Stabilization,
+    ) -> Result<Self, SynthesisError> {
+        Ok(Design {
+            model: kind,
+            objective,
+            structure: spec.name.clone(),
+            gains: gains(structure, &st.x),
+            parameters: structure.physical_parameters(&st.x),
+            controller: structure.physical(&st.x)?,
+            stabilization: Some(st),
+            iterations: Vec::new(),
+            dk_status: None,
+            design_peak: None,
+            starts: Vec::new(),
+            nominally_stable_on_flexible: false,
+            nominal_flexible: None,
+            certificate: None,
+            steps: None,
+        })
+    }
 }
 
 /// Step responses, nominal and sampled.
@@ -187,49 +222,74 @@ pub fn design(
         ),
         None => (model, Objective::RobustStability),
     };
-    progress(&format!(
-        "{} on the {} model: stabilizing",
-        spec.name,
-        kind.as_str()
-    ));
-    let st = stabilize(
-        &model.nominal,
-        &structure,
-        &structure.initial(),
-        &StabilizeSettings {
-            aim_rad_s: Some(settings.start_damping_rad_s),
-            ..settings.stabilize.clone()
-        },
-    )?;
-    let mut out = Design {
-        model: kind,
-        objective,
-        structure: spec.name.clone(),
-        gains: gains(&structure, &st.x),
-        parameters: structure.physical_parameters(&st.x),
-        controller: structure.physical(&st.x)?,
-        stabilization: Some(st.clone()),
-        iterations: Vec::new(),
-        dk_status: None,
-        design_peak: None,
-        nominally_stable_on_flexible: false,
-        nominal_flexible: None,
-        certificate: None,
-        steps: None,
+    let dampings: &[f64] = match spec.start_damping_rad_s.as_slice() {
+        [] => &[DEFAULT_START_DAMPING_RAD_S],
+        d => d,
     };
-    if !st.stable {
-        return Ok(out);
-    }
-    let r = dk_iteration(&model, &structure, &st.x, &settings.dk, |it| {
-        progress(&format!(
-            "{} on the {} model: D–K {} peak {:.4} at {:.3} rad/s",
+    let n_starts = dampings.len();
+    let stage = |start: usize| match n_starts {
+        1 => format!("{} on the {} model", spec.name, kind.as_str()),
+        n => format!(
+            "{} on the {} model, start {}/{n}",
             spec.name,
             kind.as_str(),
-            it.k,
-            it.mu_peak,
-            it.omega_peak
-        ))
-    })?;
+            start + 1
+        ),
+    };
+    let mut starts: Vec<DkStart> = Vec::with_capacity(n_starts);
+    let mut unstable_start: Option<Stabilization> = None;
+    let mut best: Option<(usize, Stabilization, DkResult)> = None;
+    for (i, &damping) in dampings.iter().enumerate() {
+        progress(&format!("{}: stabilizing", stage(i)));
+        let st = stabilize(
+            &model.nominal,
+            &structure,
+            &structure.initial(),
+            &StabilizeSettings {
+                aim_rad_s: Some(damping),
+                ..settings.stabilize.clone()
+            },
+        )?;
+        let mut start = DkStart {
+            start_damping_rad_s: damping,
+            abscissa: st.abscissa,
+            stable: st.stable,
+            design_peak: None,
+            iterations: 0,
+            dk_status: None,
+            kept: false,
+        };
+        if !st.stable {
+            starts.push(start);
+            unstable_start.get_or_insert(st);
+            continue;
+        }
+        let r = dk_iteration(&model, &structure, &st.x, &settings.dk, |it| {
+            progress(&format!(
+                "{}: D–K {} peak {:.4} at {:.3} rad/s",
+                stage(i),
+                it.k,
+                it.mu_peak,
+                it.omega_peak
+            ))
+        })?;
+        start.design_peak = Some(r.mu_peak);
+        start.iterations = r.iterations.len();
+        start.dk_status = Some(r.status);
+        starts.push(start);
+        if best.as_ref().is_none_or(|(_, _, b)| r.mu_peak < b.mu_peak) {
+            best = Some((i, st, r));
+        }
+    }
+    let Some((kept, st, r)) = best else {
+        let st = unstable_start.expect("at least one start");
+        let mut out = Design::unfinished(spec, kind, objective, &structure, st)?;
+        out.starts = starts;
+        return Ok(out);
+    };
+    starts[kept].kept = true;
+    let mut out = Design::unfinished(spec, kind, objective, &structure, st)?;
+    out.starts = starts;
     out.gains = gains(&structure, &r.x);
     out.parameters = structure.physical_parameters(&r.x);
     out.controller = structure.physical(&r.x)?;
@@ -330,6 +390,7 @@ pub fn baseline(
         iterations: Vec::new(),
         dk_status: None,
         design_peak: None,
+        starts: Vec::new(),
         nominally_stable_on_flexible: nominal.stable,
         nominal_flexible: Some(nominal),
         certificate,
@@ -344,6 +405,7 @@ pub fn baseline_structure(problem: &Problem, c: &Controller) -> StructureSpec {
     StructureSpec {
         name: "baseline".into(),
         description: c.description.clone(),
+        start_damping_rad_s: Vec::new(),
         elements: (0..problem.inputs.len())
             .map(|i| ElementSpec {
                 name: format!("row{}", i + 1),
