@@ -8,6 +8,7 @@ use hsv_synth::linalg::{c64, CMat, RMat};
 use hsv_synth::model::StateSpace;
 use hsv_synth::problem::design::{
     ElementKindSpec, ElementSpec, LoopKind, MatrixSpec, ParamSpec, StructureSpec,
+    DEFAULT_START_DAMPING_RAD_S,
 };
 use hsv_synth::problem::Signal;
 use hsv_synth::synthesis::elements::Element;
@@ -161,7 +162,7 @@ fn random_structure(
         StructureSpec {
             name: "random".into(),
             description: String::new(),
-            start_damping_rad_s: vec![0.1],
+            start_damping_rad_s: vec![DEFAULT_START_DAMPING_RAD_S],
             elements,
             line: 1,
         },

@@ -7,7 +7,7 @@
 use hsv_synth::linalg::{c64, eigenvalues_real, CMat};
 use hsv_synth::model::log_grid;
 use hsv_synth::problem::design::{
-    ElementKindSpec, ElementSpec, LoopKind, ParamSpec, StructureSpec,
+    ElementKindSpec, ElementSpec, LoopKind, ParamSpec, StructureSpec, DEFAULT_START_DAMPING_RAD_S,
 };
 use hsv_synth::problem::Problem;
 use hsv_synth::synthesis::elements::CoordinateMap;
@@ -177,7 +177,7 @@ fn fuel_from_mach_alone_cannot_stabilize_and_says_so() {
     let spec = StructureSpec {
         name: "fuel_only".into(),
         description: String::new(),
-        start_damping_rad_s: vec![0.1],
+        start_damping_rad_s: vec![DEFAULT_START_DAMPING_RAD_S],
         elements: vec![ElementSpec {
             name: "fuel".into(),
             loop_kind: LoopKind::Feedback,

@@ -481,10 +481,7 @@ pub fn design_markdown(structures: &[StructureDesigns], baseline: Option<&Design
                         if st.kept { "yes" } else { "" }.into(),
                     ]);
                 }
-                s += "
-D–K starts (the design with the lowest design-grid peak is kept):
-
-";
+                s += "\nD–K starts (the design with the lowest design-grid peak is kept):\n\n";
                 s += &t.to_markdown();
             }
             let mut h = Table::new(["k", "μ peak", "ω (rad/s)", "step", "time (s)"]);

@@ -100,26 +100,29 @@ pub struct DkStart {
 }
 
 impl Design {
-    /// A design of `structure` at the stabilization's point, before any D–K iteration.
-    fn unfinished(
+    /// A design of `structure` at `x` (the stabilization's point, or where the D–K
+    /// iteration ended), not yet certified.
+    fn at(
         spec: &StructureSpec,
         kind: ModelKind,
         objective: Objective,
         structure: &TunableStructure,
-        st: Stabilization,
+        x: &[f64],
+        stabilization: Stabilization,
+        starts: Vec<DkStart>,
     ) -> Result<Self, SynthesisError> {
         Ok(Design {
             model: kind,
             objective,
             structure: spec.name.clone(),
-            gains: gains(structure, &st.x),
-            parameters: structure.physical_parameters(&st.x),
-            controller: structure.physical(&st.x)?,
-            stabilization: Some(st),
+            gains: gains(structure, x),
+            parameters: structure.physical_parameters(x),
+            controller: structure.physical(x)?,
+            stabilization: Some(stabilization),
             iterations: Vec::new(),
             dk_status: None,
             design_peak: None,
-            starts: Vec::new(),
+            starts,
             nominally_stable_on_flexible: false,
             nominal_flexible: None,
             certificate: None,
@@ -283,16 +286,11 @@ pub fn design(
     }
     let Some((kept, st, r)) = best else {
         let st = unstable_start.expect("at least one start");
-        let mut out = Design::unfinished(spec, kind, objective, &structure, st)?;
-        out.starts = starts;
-        return Ok(out);
+        let x = st.x.clone();
+        return Design::at(spec, kind, objective, &structure, &x, st, starts);
     };
     starts[kept].kept = true;
-    let mut out = Design::unfinished(spec, kind, objective, &structure, st)?;
-    out.starts = starts;
-    out.gains = gains(&structure, &r.x);
-    out.parameters = structure.physical_parameters(&r.x);
-    out.controller = structure.physical(&r.x)?;
+    let mut out = Design::at(spec, kind, objective, &structure, &r.x, st, starts)?;
     out.iterations = r.iterations.clone();
     out.dk_status = Some(r.status);
     out.design_peak = Some(r.mu_peak);
