@@ -151,6 +151,22 @@ fn design_of_mach8_certifies_the_flexible_design_and_evaluates_the_rigid_one() {
         "unstable exact plants inside the certified box: {sampled}"
     );
     assert!((sampled["box_scale"].as_f64().unwrap() - margin.min(1.0)).abs() < 1e-5);
+    // on the exact LFT the margin is a claim about the exact plant: the search for the
+    // smallest destabilizing scale must not find an unstable exact plant inside it (the
+    // frequency where that plant's pole crosses the axis is in the sweep)
+    assert_eq!(flexible["lft"], "exact");
+    for d in [flexible, &design["rigid"], &design["baseline"]] {
+        let Some(margin) = d["stability_margin"].as_f64() else {
+            continue;
+        };
+        let scale = &d["exact_destabilizing_scale"];
+        let smallest = scale["smallest"].as_f64().unwrap();
+        assert!(
+            margin <= smallest * (1.0 + 1e-5),
+            "margin {margin} above the exact plant's destabilizing scale {smallest}"
+        );
+        assert!(scale["crossing_omega_rad_s"].as_f64().unwrap() >= 0.0);
+    }
     // the D–K iteration improved on its start
     let it = flexible["iterations"].as_array().unwrap();
     assert!(it.last().unwrap()["mu_peak"].as_f64().unwrap() <= it[0]["mu_peak"].as_f64().unwrap());

@@ -7,8 +7,8 @@ use common::*;
 use faer::linalg::solvers::Solve;
 use hsv_synth::linalg::{c64, CMat, Tolerance};
 use hsv_synth::mu::{
-    dscale, mixed, mu_bounds, refine_peak, sweep, Block, BlockStructure, CentralPoint, MuBounds,
-    MuSettings, SolveStatus, SweepResult, UpperBound, WarmStart,
+    dscale, mixed, mu_bounds, refine_peak, refine_peaks, sweep, Block, BlockStructure,
+    CentralPoint, MuBounds, MuSettings, SolveStatus, SweepResult, UpperBound, WarmStart,
 };
 
 /// Q(jω) = C (jωI − A)⁻¹ B of a random stable system, so μ(ω) has a peak.
@@ -581,4 +581,42 @@ fn refined_kinked_peak_is_found_in_few_evaluations() {
     // grid spacing 0.33 in ln ω down to 1e-6/3: bisection needs ~20 halvings, 2 each
     let n = calls.load(Ordering::Relaxed);
     assert!(n <= 20, "{n} evaluations");
+}
+
+/// Two peaks, μ = |q| with one full complex 1×1 block: a broad one of 1 on a grid point
+/// (ω = 10^(−4/7) ≈ 0.268, q = exp(−0.2|ln(ω/0.268)|)) and a sharp kink of 1.5 at
+/// ω = 3 between grid points (q = 1.5 exp(−6|ln(ω/3)|)), whose grid neighbours reach only
+/// 0.768. Refining the grid's highest point finds 1; refining every local maximum
+/// within half of it finds the closed-form sup 1.5 at 3 rad/s.
+#[test]
+fn refined_peaks_find_a_sharp_peak_that_is_second_on_the_grid() {
+    let w_broad = 10f64.powf(-4.0 / 7.0);
+    let q_of = |w: f64| {
+        let broad = (-0.2 * (w / w_broad).ln().abs()).exp();
+        let sharp = 1.5 * (-6.0 * (w / 3.0).ln().abs()).exp();
+        CMat::from_fn(1, 1, |_, _| c64::new(broad.max(sharp), 0.0))
+    };
+    let (s, st, r) = coarse_sweep_of_one_full_block(q_of);
+    assert!((r.peak.bounds.upper - 1.0).abs() < 1e-9);
+    let mut only_highest = r.clone();
+    let p = refine_peak(&mut only_highest, q_of, &s, &st).unwrap();
+    assert!(p.bounds.upper < 1.0 + 1e-6, "μ {}", p.bounds.upper);
+    // a share above the sharp peak's grid value (0.768) leaves it out
+    let mut above = r.clone();
+    let p = refine_peaks(&mut above, q_of, &s, &st, 0.8, 16).unwrap();
+    assert!(p.bounds.upper < 1.0 + 1e-6, "μ {}", p.bounds.upper);
+    let mut all = r.clone();
+    let p = refine_peaks(&mut all, q_of, &s, &st, 0.5, 16).unwrap();
+    assert!(p.refined);
+    assert!(
+        (p.bounds.upper - 1.5).abs() <= 1.5 * 2.0 * st.peak_refine_tol,
+        "μ {}",
+        p.bounds.upper
+    );
+    assert!(
+        (p.omega_rad_s - 3.0).abs() <= 1e-4 * 3.0,
+        "ω {}",
+        p.omega_rad_s
+    );
+    assert_eq!(all.peak.bounds.upper, p.bounds.upper);
 }

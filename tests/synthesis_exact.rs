@@ -189,6 +189,8 @@ fn one_state_plant_matches_closed_form() {
         tol
     ));
     assert_eq!(r.directions_searched, 1 + 8 + set.random_directions);
+    // the one real pole crosses at the origin
+    assert_eq!(r.crossing_omega_rad_s, Some(0.0));
 
     // a box known stable: λ ≤ 1.2 − 2·0.85 = −0.5 on B(1)
     let b1 = sample_exact(&p.plant, &scaling, &s, &x, 1.0, &set).unwrap();
@@ -385,6 +387,22 @@ fn mach8_exact_plant_around_the_stabilized_classical_structure() {
         check_boundary(what, d.as_ref().unwrap(), &stable_at, &ranges, tol);
     }
     let smallest = r.smallest.as_ref().unwrap().scale;
+    // the crossing frequency is that of the rightmost pole at the smallest scale, just
+    // right of the axis (the bracket's unstable end)
+    let sm = r.smallest.as_ref().unwrap();
+    let at_smallest = closed_loop_at(
+        &p.plant,
+        &scaling,
+        &s,
+        x,
+        &at(sm.scale.unwrap(), &sm.direction, &ranges),
+    )
+    .unwrap();
+    let crossing = r.crossing_omega_rad_s.unwrap();
+    assert!(at_smallest
+        .poles
+        .iter()
+        .any(|q| q[0] >= 0.0 && q[0] < 1e-3 && (q[1].abs() - crossing).abs() < 1e-12));
     for d in [&r.along_lower_bound, &r.vertices, &r.random] {
         let sc = d.as_ref().unwrap().scale;
         assert!(sc.unwrap_or(f64::INFINITY) >= smallest.unwrap_or(f64::INFINITY));

@@ -124,6 +124,12 @@ pub fn run(path: &Path, common: &CommonArgs, asked: &[String]) -> Result<(), Err
                     s.name, c.sampled.unstable, c.sampled.count, c.sampled.box_scale
                 ));
             }
+            if let Some(scale) = c.exact_unstable_inside() {
+                failures.push(format!(
+                    "structure `{}` (flexible design): the exact plant is unstable at {:.4} of the ranges, inside the certified box (scale {:.3}): the LFT's linearization error (with the exact LFT, a defect); the μ margin does not hold for the exact plant",
+                    s.name, scale, c.sampled.box_scale
+                ));
+            }
             if let Some(p) = c.performance.as_ref().filter(|p| !p.sampled.within_bound) {
                 failures.push(format!(
                     "structure `{}` (flexible design): robust performance does not hold as certified: of {} sampled exact plants in the box scaled by {:.3}, {} are unstable and the largest weighted ‖T_p‖ is {:.4} against μ_RP upper {:.4}",

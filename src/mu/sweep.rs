@@ -257,6 +257,50 @@ where
     Ok(result.peak.clone())
 }
 
+/// [`refine_peak`] around every local maximum of the grid's upper bound (a point at least
+/// as high as each neighbour) that reaches `share` of the grid peak, highest first and at
+/// most `max_peaks` of them; the peak becomes the highest of the refined ones. A real-μ
+/// peak is a sharp kink: one that is second on the grid can be first between its points,
+/// and refining only the grid's highest point would miss it.
+pub fn refine_peaks<F>(
+    result: &mut SweepResult,
+    q_of: F,
+    s: &BlockStructure,
+    settings: &MuSettings,
+    share: f64,
+    max_peaks: usize,
+) -> Result<PeakInfo, MuError>
+where
+    F: Fn(f64) -> CMat + Sync,
+{
+    let u: Vec<f64> = result.bounds.iter().map(|b| b.upper).collect();
+    let top = result.peak.bounds.upper;
+    let mut local: Vec<usize> = (0..u.len())
+        .filter(|&k| {
+            (k == 0 || u[k] >= u[k - 1])
+                && (k + 1 == u.len() || u[k] >= u[k + 1])
+                && u[k] >= share * top
+        })
+        .collect();
+    local.sort_by(|&a, &b| u[b].total_cmp(&u[a]));
+    local.truncate(max_peaks.max(1));
+    let mut best = result.peak.clone();
+    for k in local {
+        result.peak = PeakInfo {
+            grid_index: k,
+            omega_rad_s: result.omega_rad_s[k],
+            bounds: result.bounds[k].clone(),
+            refined: false,
+        };
+        let p = refine_peak(result, &q_of, s, settings)?;
+        if p.bounds.upper > best.bounds.upper {
+            best = p;
+        }
+    }
+    result.peak = best;
+    Ok(result.peak.clone())
+}
+
 /// The secant steps of `refine_peak` start once the upper bound varies by less than this
 /// (relative) over the best point's bracket; before, the bracket is bisected.
 pub const REFINE_SECANT_BELOW: f64 = 1e-3;

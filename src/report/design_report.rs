@@ -86,6 +86,7 @@ pub fn design_json(d: &Design) -> Value {
             "random": c.destabilizing.random.as_ref().and_then(|s| s.scale),
             "refined": c.destabilizing.refined.as_ref().and_then(|s| s.scale),
             "smallest_direction": c.destabilizing.smallest.as_ref().filter(|s| s.scale.is_some()).map(|s| s.direction.iter().zip(&c.worst_delta).map(|(d, (n, _))| (n.clone(), json!(d))).collect::<Map<_, _>>()),
+            "crossing_omega_rad_s": c.destabilizing.crossing_omega_rad_s,
             "directions_searched": c.destabilizing.directions_searched,
         })),
         "robust_performance": c.and_then(|c| c.performance.as_ref()).map(|p| json!({
@@ -501,6 +502,12 @@ pub fn design_markdown(structures: &[StructureDesigns], baseline: Option<&Design
                     s += &format!(
                         "\n**Robust performance does not hold as certified**: of {} sampled exact plants in the box scaled by {:.3}, {} are unstable and the largest ‖T_p‖ is {:.4} against μ_RP upper {:.4}.\n",
                         p.sampled.count, p.sampled.box_scale, p.sampled.unstable, p.sampled.worst_norm, p.mu_peak_upper
+                    );
+                }
+                if let Some(scale) = c.exact_unstable_inside() {
+                    s += &format!(
+                        "\n**The exact plant is unstable at {scale:.4} of the ranges, inside the certified box (scale {:.3})**: the LFT's linearization error shows here (with the exact LFT, a defect); the μ margin does not hold for the exact plant.\n",
+                        c.sampled.box_scale
                     );
                 }
                 if c.sampled.unstable > 0 {

@@ -2,7 +2,10 @@
 //! design grid alone:
 //!
 //! - μ of Q = Q22·R (seed Eq. (8) structure, R = diag(range_i I_{k_i})) on a grid at least
-//!   ten times denser than the design grid, with the peak refined between points: mixed
+//!   ten times denser than the design grid, with every local peak within half of the
+//!   highest refined between points, and at the frequency where the exact plant's
+//!   destabilizing pole crosses the imaginary axis (on the exact LFT μ there is at least
+//!   1/scale, so the margin cannot exceed the exact plant's destabilizing scale): mixed
 //!   (D–G) upper and lower bounds, and the margin 1/μ_peak_upper, the fraction of the
 //!   stated ranges over which the model is guaranteed robustly stable: on the exact LFT
 //!   (`[analysis] lft = "exact"`, the default) that is the parametric plant itself, on
@@ -28,7 +31,7 @@ use super::structure::TunableStructure;
 use super::SynthesisError;
 use crate::linalg::CMat;
 use crate::model::log_grid;
-use crate::mu::{refine_peak, MuSettings, SweepResult};
+use crate::mu::{refine_peak, refine_peaks, MuSettings, PeakInfo, SweepResult};
 use crate::problem::Problem;
 use crate::uncertainty::SignalScaling;
 use serde::Serialize;
@@ -76,6 +79,9 @@ pub struct Certificate {
     pub stability_margin: Option<f64>,
     /// lower ≤ upper at every point
     pub lower_below_upper: bool,
+    /// frequencies the bounds were computed on: the dense grid and the frequency where
+    /// the exact plant's destabilizing pole crosses the axis
+    /// ([`DestabilizingScale::crossing_omega_rad_s`])
     pub certified_on_grid: usize,
     /// the nominal closed loop (δ = 0) of the exact plant
     pub nominal: ExactLoop,
@@ -89,6 +95,20 @@ pub struct Certificate {
     /// robust performance on the same LFT, when the problem has performance channels
     /// and the structure tracks an output
     pub performance: Option<PerformanceCertificate>,
+}
+
+impl Certificate {
+    /// The smallest scale of the ranges at which the search found the exact plant unstable,
+    /// when that lies inside the box the margin certifies (the sampled box,
+    /// min(margin, 1)): the LFT's linearization error showing, as an unstable sample does.
+    /// None when the search found nothing that small.
+    pub fn exact_unstable_inside(&self) -> Option<f64> {
+        self.destabilizing
+            .smallest
+            .as_ref()
+            .and_then(|d| d.scale)
+            .filter(|&s| s < self.sampled.box_scale)
+    }
 }
 
 /// The certification grid: `points` log-spaced frequencies, and ω = 0 where K(0) is
@@ -105,7 +125,33 @@ pub fn dense_grid(settings: &CertifySettings, structure: &TunableStructure) -> V
     grid
 }
 
-/// All bounds of Q(jω, x) = N·R on `grid`, the peak refined between points.
+/// Local maxima of the dense grid's upper bound refined between points: those that reach
+/// this share of the grid peak...
+pub const REFINED_PEAK_SHARE: f64 = 0.5;
+/// ...and at most this many of them, highest first.
+pub const MAX_REFINED_PEAKS: usize = 16;
+
+/// Q(jω, x) = N·R of `model` closed by `x` (zero where it cannot be evaluated: on a pole).
+fn q_at<'a>(
+    model: &'a DesignModel,
+    structure: &'a TunableStructure,
+    x: &'a [f64],
+) -> impl Fn(f64) -> CMat + Sync + 'a {
+    let columns = model.column_ranges();
+    let (nr, nc) = model.structure.q_shape();
+    move |w| {
+        model
+            .plant_on(structure, &[w])
+            .and_then(|gp| gp.closed_loop(structure, x))
+            .map(|n| scale_columns(&n[0], &columns))
+            .unwrap_or_else(|_| CMat::zeros(nr, nc))
+    }
+}
+
+/// All bounds of Q(jω, x) = N·R on `grid`, every local peak of the upper bound within
+/// [`REFINED_PEAK_SHARE`] of the highest refined between points
+/// ([`crate::mu::refine_peaks`]): a real-μ peak is a sharp kink, and one that is second on
+/// the grid can be first between its points.
 pub fn refined_sweep(
     model: &DesignModel,
     structure: &TunableStructure,
@@ -114,21 +160,49 @@ pub fn refined_sweep(
 ) -> Result<SweepResult, SynthesisError> {
     let mu = MuSettings::default();
     let mut sweep = mu_sweep(model, structure, x, grid, &mu, None)?;
-    let columns = model.column_ranges();
-    let (nr, nc) = model.structure.q_shape();
-    refine_peak(
+    refine_peaks(
         &mut sweep,
-        |w| {
-            model
-                .plant_on(structure, &[w])
-                .and_then(|gp| gp.closed_loop(structure, x))
-                .map(|n| scale_columns(&n[0], &columns))
-                .unwrap_or_else(|_| CMat::zeros(nr, nc))
-        },
+        q_at(model, structure, x),
         &model.structure,
         &mu,
+        REFINED_PEAK_SHARE,
+        MAX_REFINED_PEAKS,
     )?;
     Ok(sweep)
+}
+
+/// Adds ω to the sweep (all bounds) and refines the peak around it; the sweep's peak
+/// becomes this one where it is higher.
+fn add_frequency(
+    sweep: &mut SweepResult,
+    model: &DesignModel,
+    structure: &TunableStructure,
+    x: &[f64],
+    omega_rad_s: f64,
+) -> Result<(), SynthesisError> {
+    let at = sweep.omega_rad_s.partition_point(|&w| w < omega_rad_s);
+    if sweep.omega_rad_s.get(at) == Some(&omega_rad_s) {
+        return Ok(());
+    }
+    let mu = MuSettings::default();
+    let point = mu_sweep(model, structure, x, &[omega_rad_s], &mu, None)?;
+    sweep.omega_rad_s.insert(at, omega_rad_s);
+    sweep.bounds.insert(at, point.bounds[0].clone());
+    let mut before = sweep.peak.clone();
+    if before.grid_index >= at {
+        before.grid_index += 1;
+    }
+    sweep.peak = PeakInfo {
+        grid_index: at,
+        omega_rad_s,
+        bounds: point.bounds[0].clone(),
+        refined: false,
+    };
+    refine_peak(sweep, q_at(model, structure, x), &model.structure, &mu)?;
+    if sweep.peak.bounds.upper <= before.bounds.upper {
+        sweep.peak = before;
+    }
+    Ok(())
 }
 
 /// A lower bound's Δ̃ (σ̄ = 1/lower) in parameter order: its direction Δ̃_i and the
@@ -160,7 +234,39 @@ pub fn certify(
     settings: &CertifySettings,
 ) -> Result<Certificate, SynthesisError> {
     let grid = dense_grid(settings, structure);
-    let sweep = refined_sweep(model, structure, x, &grid)?;
+    let mut sweep = refined_sweep(model, structure, x, &grid)?;
+    let scaling = SignalScaling::scaled(problem);
+    let params = problem.plant.parameters();
+    let nominal = closed_loop_at(
+        &problem.plant,
+        &scaling,
+        structure,
+        x,
+        &vec![0.0; params.len()],
+    )?;
+    let destabilizing = destabilizing_scale(
+        &problem.plant,
+        &scaling,
+        structure,
+        x,
+        sweep
+            .peak
+            .bounds
+            .perturbation
+            .as_ref()
+            .map(|p| perturbation_delta(model, params.len(), p).0)
+            .as_deref(),
+        &settings.exact,
+    )?;
+    // where the exact plant's pole crosses the axis, μ on the exact LFT is at least
+    // 1/scale: that frequency joins the sweep, so that the margin never claims a box
+    // in which the search has already found an unstable exact plant (a kink between
+    // grid points, or a peak the grid did not resolve)
+    if let Some(w) = destabilizing.crossing_omega_rad_s {
+        if w > 0.0 || grid.first() == Some(&0.0) {
+            add_frequency(&mut sweep, model, structure, x, w)?;
+        }
+    }
     let peak = &sweep.peak.bounds;
     let margin = (peak.upper > 0.0).then(|| 1.0 / peak.upper);
     let mu_upper: Vec<f64> = sweep.bounds.iter().map(|b| b.upper).collect();
@@ -171,23 +277,11 @@ pub fn certify(
         .chain(std::iter::once(peak))
         .all(|b| b.lower <= b.upper * (1.0 + 1e-6) + 1e-12);
 
-    let scaling = SignalScaling::scaled(problem);
-    let params = problem.plant.parameters();
-    let nominal = closed_loop_at(
-        &problem.plant,
-        &scaling,
-        structure,
-        x,
-        &vec![0.0; params.len()],
-    )?;
     // the lower bound's Δ̃ (σ̄ = 1/lower) as δ_i = range_i Δ̃_i: on the model's LFT it
     // puts a closed-loop pole at jω_peak
-    let (direction, delta) = match &peak.perturbation {
-        Some(p) => {
-            let (d, delta) = perturbation_delta(model, params.len(), p);
-            (Some(d), delta)
-        }
-        None => (None, vec![0.0; params.len()]),
+    let delta = match &peak.perturbation {
+        Some(p) => perturbation_delta(model, params.len(), p).1,
+        None => vec![0.0; params.len()],
     };
     let worst_exact = match peak.perturbation {
         Some(_) => Some(closed_loop_at(
@@ -208,14 +302,6 @@ pub fn certify(
         box_scale,
         &settings.exact,
     )?;
-    let destabilizing = destabilizing_scale(
-        &problem.plant,
-        &scaling,
-        structure,
-        x,
-        direction.as_deref(),
-        &settings.exact,
-    )?;
     Ok(Certificate {
         lft: model.lft_kind,
         mu_peak_upper: peak.upper,
@@ -223,7 +309,7 @@ pub fn certify(
         omega_peak: sweep.peak.omega_rad_s,
         stability_margin: margin,
         lower_below_upper,
-        certified_on_grid: grid.len(),
+        certified_on_grid: sweep.omega_rad_s.len(),
         omega_rad_s: sweep.omega_rad_s.clone(),
         mu_upper,
         mu_lower,

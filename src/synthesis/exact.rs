@@ -189,6 +189,12 @@ pub struct DestabilizingScale {
     pub refined: Option<DirectionScale>,
     /// the smallest of the four (None if nothing was searched)
     pub smallest: Option<DirectionScale>,
+    /// |Im λ| (rad/s, scaled time) of the rightmost closed-loop pole at `smallest`'s scale,
+    /// the unstable end of its bracket: where the pole that lost stability crosses the
+    /// imaginary axis (None if nothing destabilizes, the nominal loop is unstable or the
+    /// loop there is ill posed). On the exact LFT, μ at this frequency is at least
+    /// 1/scale.
+    pub crossing_omega_rad_s: Option<f64>,
     pub directions_searched: usize,
     /// exact closed loops evaluated in all
     pub evaluations: usize,
@@ -559,6 +565,17 @@ pub fn destabilizing_scale(
         _ => None,
     };
     let smallest = smallest_of(found_best.iter().chain(&refined));
+    let crossing = match &smallest {
+        Some(DirectionScale {
+            direction,
+            scale: Some(s),
+            ..
+        }) if *s > 0.0 => {
+            let delta: Vec<f64> = direction.iter().zip(&r).map(|(&d, &r)| s * d * r).collect();
+            Some(ev.exact_loop(&delta)?)
+        }
+        _ => None,
+    };
     let destabilizing = |s: &[DirectionScale]| s.iter().filter(|d| d.scale.is_some()).count();
     Ok(DestabilizingScale {
         along_lower_bound,
@@ -569,11 +586,16 @@ pub fn destabilizing_scale(
         random: random_best,
         random_destabilizing: destabilizing(rnd),
         smallest,
+        crossing_omega_rad_s: crossing
+            .as_ref()
+            .and_then(|l| l.poles.first())
+            .map(|p| p[1].abs()),
         directions_searched: found.len(),
         // + 1: the nominal loop
         evaluations: 1
             + found.iter().map(|d| d.evaluations).sum::<usize>()
-            + refined.as_ref().map_or(0, |d| d.evaluations),
+            + refined.as_ref().map_or(0, |d| d.evaluations)
+            + usize::from(crossing.is_some()),
         refined,
     })
 }
