@@ -1,7 +1,9 @@
 //! One design, start to end, and the seed's comparison of design models: the same method
-//! (stabilization, then the D–K iteration) on the flexible model (Eq. (8) LFT, every
-//! parameter) and on the rigid model (G_rigid, control powers only: the Δ_cs case), both
-//! certified on the FLEXIBLE uncertain plant, beside the file's `[controller]`.
+//! (stabilization, then the D–K iteration) on the flexible model (Eq. (8) structure,
+//! every parameter, on the LFT `[analysis] lft` names: by default the exact one, so that
+//! the bound the K step lowers is the one the certificate states) and on the rigid model
+//! (G_rigid, control powers only: the Δ_cs case), both certified on the FLEXIBLE
+//! uncertain plant, beside the file's `[controller]`.
 
 use super::certify::{certify, Certificate, CertifySettings};
 use super::closed_loop::PerformanceWeights;
@@ -213,7 +215,7 @@ pub fn design(
 ) -> Result<Design, SynthesisError> {
     let structure = TunableStructure::from_spec(spec, &problem.inputs, &problem.outputs)?;
     let model = match kind {
-        ModelKind::Flexible => DesignModel::flexible(problem)?,
+        ModelKind::Flexible => DesignModel::flexible_with(problem, lft_of(problem))?,
         ModelKind::Rigid => {
             DesignModel::rigid(problem, problem.analysis.control_power_uncertainty)?
         }
@@ -333,20 +335,22 @@ pub fn evaluate_on_flexible(
     if !nominal.stable {
         return Ok((nominal, None));
     }
-    // on the LFT the file asks for (`[analysis] lft`, default exact): the exact LFT's
-    // bounds hold for the parametric plant itself, the first-order one's for its
-    // linearization
-    let how = match problem.analysis.lft {
-        LftChoice::Exact => Factorization::Exact,
-        LftChoice::FirstOrder => Factorization::Joint,
-    };
-    let flexible = DesignModel::flexible_with(problem, how)?;
+    let flexible = DesignModel::flexible_with(problem, lft_of(problem))?;
     let mut cert = certify(problem, &flexible, structure, x, settings)?;
     if let Some(w) = performance_weights(problem, structure)? {
         let with = flexible.with_performance(w, structure)?;
         cert.performance = Some(certify_performance(problem, &with, structure, x, settings)?);
     }
     Ok((nominal, Some(cert)))
+}
+
+/// The LFT the file asks for (`[analysis] lft`, default exact): the exact LFT's bounds
+/// hold for the parametric plant itself, the first-order one's for its linearization.
+fn lft_of(problem: &Problem) -> Factorization {
+    match problem.analysis.lft {
+        LftChoice::Exact => Factorization::Exact,
+        LftChoice::FirstOrder => Factorization::Joint,
+    }
 }
 
 /// The weights of the file's `[design.performance]` for `structure`: None without the
