@@ -560,9 +560,10 @@ fn sweep_q(
 /// for every D, G): a dense frequency where the held scalings of a neighbouring design
 /// frequency (or, once every other dense frequency of its stretch is searched, those
 /// found at a neighbouring dense frequency) already prove at most `threshold` cannot
-/// exceed it and is not searched, so the D–G search runs only where a peak between
-/// design points can hide, and the answer is the one a search at every dense frequency
-/// would give.
+/// exceed it and is not searched, nor is one where the optimal complex-D bound (G = 0,
+/// searched at the frequency itself at a sixth of the cost) is at most `threshold`; so
+/// the D–G search runs only where a peak between design points can hide, and the answer
+/// is the one a search at every dense frequency would give.
 pub fn dense_peak_above(
     model: &DesignModel,
     structure: &TunableStructure,
@@ -588,13 +589,34 @@ pub fn dense_peak_above(
         }
         Ok(proved.is_finite() && proved.max(0.0).sqrt() <= threshold)
     };
-    let screened: Vec<bool> = (0..dense.len())
+    let mut screened: Vec<bool> = (0..dense.len())
         .into_par_iter()
         .map(|j| {
             let above = grid.partition_point(|&w| w < dense[j]).min(grid.len() - 1);
             proves_below([&held[above.saturating_sub(1)], &held[above]], j)
         })
         .collect::<Result<_, SynthesisError>>()?;
+    // then the optimal complex-D bound at the frequency itself (the D–G bound with G = 0,
+    // a sixth of the cost of the D–G search): where it is at most the threshold, so is
+    // the D–G bound
+    let complex_only = MuSettings {
+        mixed: crate::mu::MixedSettings {
+            enabled: false,
+            ..mu.mixed
+        },
+        skip_lower: true,
+        skip_complex: false,
+        ..*mu
+    };
+    let left: Vec<usize> = (0..dense.len()).filter(|&j| !screened[j]).collect();
+    if !left.is_empty() {
+        let omega: Vec<f64> = left.iter().map(|&j| dense[j]).collect();
+        let qs: Vec<CMat> = left.iter().map(|&j| q[j].clone()).collect();
+        let cx = sweep_q(&omega, &qs, &model.structure, &complex_only, None)?;
+        for (&j, b) in left.iter().zip(&cx.bounds) {
+            screened[j] = b.upper <= threshold;
+        }
+    }
     // first the ends and every other frequency of each run of unscreened ones; then the
     // rest, each screened again by the scalings its two searched neighbours found (a
     // tenth of a design interval away, they prove more) and searched only where those
