@@ -966,8 +966,8 @@ fn dk_starts_default_and_errors() {
     let d = design(&p);
     let starts = |name: &str| d.structure(name).unwrap().start_damping_rad_s.clone();
     assert_eq!(starts("classical"), vec![0.1]);
-    assert_eq!(starts("full"), vec![0.1, 0.3]);
-    let from = "start_damping_rad_s = [0.1, 0.3]";
+    assert_eq!(starts("full"), vec![0.1, 0.15, 0.3]);
+    let from = "start_damping_rad_s = [0.1, 0.15, 0.3]";
     bad_parse(
         "no_starts",
         from,
