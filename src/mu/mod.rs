@@ -50,7 +50,9 @@ pub use perron::PerronSettings;
 pub use scaling::{GScalings, Scalings};
 pub use search_io::CentralPoint;
 pub use structure::{Block, BlockStructure, DeltaPart};
-pub use sweep::{refine_peak, refine_peaks, sweep, PeakInfo, SweepResult};
+pub use sweep::{
+    refine_peak, refine_peaks, sweep, PeakInfo, SweepResult, LOCAL_PEAK_SHARE, MAX_LOCAL_PEAKS,
+};
 pub use upper::UpperMethod;
 
 use crate::linalg::{kernels, CMat};

@@ -257,6 +257,12 @@ where
     Ok(result.peak.clone())
 }
 
+/// The local maxima of a sweep's upper bound that [`refine_peaks`] refines by default:
+/// those within this share of the grid peak...
+pub const LOCAL_PEAK_SHARE: f64 = 0.5;
+/// ...and at most this many of them, highest first.
+pub const MAX_LOCAL_PEAKS: usize = 16;
+
 /// [`refine_peak`] around every local maximum of the grid's upper bound (a point at least
 /// as high as each neighbour) that reaches `share` of the grid peak, highest first and at
 /// most `max_peaks` of them; the peak becomes the highest of the refined ones. A real-μ

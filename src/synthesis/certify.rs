@@ -31,7 +31,9 @@ use super::structure::TunableStructure;
 use super::SynthesisError;
 use crate::linalg::CMat;
 use crate::model::log_grid;
-use crate::mu::{refine_peak, refine_peaks, MuSettings, PeakInfo, SweepResult};
+use crate::mu::{
+    refine_peak, refine_peaks, MuSettings, PeakInfo, SweepResult, LOCAL_PEAK_SHARE, MAX_LOCAL_PEAKS,
+};
 use crate::problem::Problem;
 use crate::uncertainty::SignalScaling;
 use serde::Serialize;
@@ -125,12 +127,6 @@ pub fn dense_grid(settings: &CertifySettings, structure: &TunableStructure) -> V
     grid
 }
 
-/// Local maxima of the dense grid's upper bound refined between points: those that reach
-/// this share of the grid peak...
-pub const REFINED_PEAK_SHARE: f64 = 0.5;
-/// ...and at most this many of them, highest first.
-pub const MAX_REFINED_PEAKS: usize = 16;
-
 /// Q(jω, x) = N·R of `model` closed by `x` (zero where it cannot be evaluated: on a pole).
 fn q_at<'a>(
     model: &'a DesignModel,
@@ -149,7 +145,7 @@ fn q_at<'a>(
 }
 
 /// All bounds of Q(jω, x) = N·R on `grid`, every local peak of the upper bound within
-/// [`REFINED_PEAK_SHARE`] of the highest refined between points
+/// [`LOCAL_PEAK_SHARE`] of the highest refined between points
 /// ([`crate::mu::refine_peaks`]): a real-μ peak is a sharp kink, and one that is second on
 /// the grid can be first between its points.
 pub fn refined_sweep(
@@ -165,8 +161,8 @@ pub fn refined_sweep(
         q_at(model, structure, x),
         &model.structure,
         &mu,
-        REFINED_PEAK_SHARE,
-        MAX_REFINED_PEAKS,
+        LOCAL_PEAK_SHARE,
+        MAX_LOCAL_PEAKS,
     )?;
     Ok(sweep)
 }

@@ -23,7 +23,10 @@ use super::{
     ControllerResponse,
 };
 use crate::model::{log_grid, Pole};
-use crate::mu::{refine_peak, sweep, Block, BlockStructure, MuSettings, SweepResult};
+use crate::mu::{
+    refine_peaks, sweep, Block, BlockStructure, MuSettings, SweepResult, LOCAL_PEAK_SHARE,
+    MAX_LOCAL_PEAKS,
+};
 use crate::problem::{LftChoice, Problem};
 use serde::Serialize;
 
@@ -368,9 +371,10 @@ fn structured_mu(
         ..MuSettings::default()
     };
     let mut mu = sweep(&mu_grid, &q22_at(&mu_grid)?, &structure, &settings, None)?;
-    // between grid points the peak is refined on the same model; a frequency that
-    // cannot be evaluated there (on a pole) leaves the grid peak in place
-    refine_peak(
+    // between grid points every local peak within half of the highest is refined on the
+    // same model (a real-μ kink second on the grid can be first between its points); a
+    // frequency that cannot be evaluated there (on a pole) leaves the grid peak in place
+    refine_peaks(
         &mut mu,
         |w| {
             q22_at(&[w]).map(|mut v| v.remove(0)).unwrap_or_else(|_| {
@@ -379,6 +383,8 @@ fn structured_mu(
         },
         &structure,
         &settings,
+        LOCAL_PEAK_SHARE,
+        MAX_LOCAL_PEAKS,
     )?;
     // the lower bound's Δ̃ as parameter values δ_i = range_i·δ̃_i, and the exact
     // plant's closed loop there: is the first-order model's worst case real?
