@@ -608,14 +608,20 @@ pub fn dense_peak_above(
         skip_complex: false,
         ..*mu
     };
+    // the bounds at the dense frequencies `js`, paired with them
+    let search =
+        |js: &[usize], mu: &MuSettings| -> Result<Vec<(usize, MuBounds)>, SynthesisError> {
+            if js.is_empty() {
+                return Ok(Vec::new());
+            }
+            let omega: Vec<f64> = js.iter().map(|&j| dense[j]).collect();
+            let qs: Vec<CMat> = js.iter().map(|&j| q[j].clone()).collect();
+            let ds = sweep_q(&omega, &qs, &model.structure, mu, None)?;
+            Ok(js.iter().copied().zip(ds.bounds).collect())
+        };
     let left: Vec<usize> = (0..dense.len()).filter(|&j| !screened[j]).collect();
-    if !left.is_empty() {
-        let omega: Vec<f64> = left.iter().map(|&j| dense[j]).collect();
-        let qs: Vec<CMat> = left.iter().map(|&j| q[j].clone()).collect();
-        let cx = sweep_q(&omega, &qs, &model.structure, &complex_only, None)?;
-        for (&j, b) in left.iter().zip(&cx.bounds) {
-            screened[j] = b.upper <= threshold;
-        }
+    for (j, b) in search(&left, &complex_only)? {
+        screened[j] = b.upper <= threshold;
     }
     // first the ends and every other frequency of each run of unscreened ones; then the
     // rest, each screened again by the scalings its two searched neighbours found (a
@@ -635,13 +641,7 @@ pub fn dense_peak_above(
     if first.is_empty() {
         return Ok(None);
     }
-    let search = |js: &[usize]| -> Result<Vec<(usize, MuBounds)>, SynthesisError> {
-        let omega: Vec<f64> = js.iter().map(|&j| dense[j]).collect();
-        let qs: Vec<CMat> = js.iter().map(|&j| q[j].clone()).collect();
-        let ds = sweep_q(&omega, &qs, &model.structure, mu, None)?;
-        Ok(js.iter().copied().zip(ds.bounds).collect())
-    };
-    let mut found = search(&first)?;
+    let mut found = search(&first, mu)?;
     let mut at: Vec<Option<HeldScaling>> = vec![None; dense.len()];
     for (j, b) in &found {
         at[*j] = Some(HeldScaling::of(b, &model.structure));
@@ -656,9 +656,7 @@ pub fn dense_peak_above(
         .into_iter()
         .flatten()
         .collect();
-    if !second.is_empty() {
-        found.extend(search(&second)?);
-    }
+    found.extend(search(&second, mu)?);
     let (j, b) = found
         .iter()
         .max_by(|a, b| a.1.upper.total_cmp(&b.1.upper))

@@ -363,6 +363,15 @@ pub fn sample_exact(
     })
 }
 
+/// δ_i = s · d_i · range_i: the point at scale s along the direction d.
+fn delta_at(direction: &[f64], ranges: &[f64], s: f64) -> Vec<f64> {
+    direction
+        .iter()
+        .zip(ranges)
+        .map(|(&d, &r)| s * d * r)
+        .collect()
+}
+
 /// s_max along d: `scale_max`, and no further than 1 + s·d_i·range_i = MIN_MULTIPLIER.
 fn direction_cap(direction: &[f64], ranges: &[f64], scale_max: f64) -> f64 {
     direction
@@ -400,13 +409,7 @@ fn search(
             evaluations: 0,
         });
     }
-    let delta = |s: f64| -> Vec<f64> {
-        direction
-            .iter()
-            .zip(ranges)
-            .map(|(&d, &r)| s * d * r)
-            .collect()
-    };
+    let delta = |s: f64| delta_at(&direction, ranges, s);
     let n = settings.scan_points.max(1);
     let mut evaluations = 0;
     let mut lo = 0.0;
@@ -570,10 +573,7 @@ pub fn destabilizing_scale(
             direction,
             scale: Some(s),
             ..
-        }) if *s > 0.0 => {
-            let delta: Vec<f64> = direction.iter().zip(&r).map(|(&d, &r)| s * d * r).collect();
-            Some(ev.exact_loop(&delta)?)
-        }
+        }) if *s > 0.0 => Some(ev.exact_loop(&delta_at(direction, &r, *s))?),
         _ => None,
     };
     let destabilizing = |s: &[DirectionScale]| s.iter().filter(|d| d.scale.is_some()).count();
@@ -638,8 +638,7 @@ fn refine(
             if t > direction_cap(d, ranges, settings.scale_max) {
                 return Ok(false);
             }
-            let delta: Vec<f64> = d.iter().zip(ranges).map(|(&d, &r)| t * d * r).collect();
-            Ok(!ev.stable(&delta)?)
+            Ok(!ev.stable(&delta_at(d, ranges, t))?)
         })?;
         evaluations += candidates.len();
         let moves: Vec<&Vec<f64>> = candidates
