@@ -9,8 +9,8 @@
 
 use criterion::{criterion_group, criterion_main, Criterion};
 use hsv_synth::problem::Problem;
-use hsv_synth::synthesis::compare::{design, evaluate_on_flexible, DesignSettings};
-use hsv_synth::synthesis::design_model::ModelKind;
+use hsv_synth::synthesis::pipeline::{design, evaluate_on_flexible, DesignSettings};
+use hsv_synth::synthesis::plant::design_model::ModelKind;
 use hsv_synth::synthesis::TunableStructure;
 use std::path::Path;
 use std::time::Duration;
@@ -41,7 +41,7 @@ fn bench(c: &mut Criterion) {
     let dk_only = DesignSettings {
         certify: hsv_synth::synthesis::certify::CertifySettings {
             points: 1,
-            exact: hsv_synth::synthesis::exact::ExactSettings {
+            exact: hsv_synth::synthesis::certify::exact_plant::ExactSettings {
                 samples: 1,
                 random_directions: 0,
                 refine_rounds: 0,

@@ -8,7 +8,7 @@
 use criterion::{criterion_group, criterion_main, Criterion};
 use hsv_synth::model::log_grid;
 use hsv_synth::problem::Problem;
-use hsv_synth::synthesis::elements::CoordinateMap;
+use hsv_synth::synthesis::controller::elements::CoordinateMap;
 use hsv_synth::synthesis::{stabilize, GeneralizedPlant, StabilizeSettings, TunableStructure};
 use hsv_synth::uncertainty::{Factorization, LftModel, SignalScaling};
 use std::path::Path;

@@ -7,10 +7,10 @@ use hsv_synth::model::log_grid;
 use hsv_synth::mu::MuSettings;
 use hsv_synth::problem::design::{ElementKindSpec, ElementSpec, LoopKind, MatrixSpec, ParamSpec};
 use hsv_synth::problem::Problem;
-use hsv_synth::synthesis::design_model::DesignModel;
 use hsv_synth::synthesis::dk::{
     dense_peak_above, dk_iteration, mu_sweep, DkSettings, HeldObjective, HeldScaling,
 };
+use hsv_synth::synthesis::plant::design_model::DesignModel;
 use hsv_synth::synthesis::{stabilize, StabilizeSettings, TunableStructure};
 use std::path::Path;
 
@@ -403,8 +403,8 @@ fn screened_dense_check_decides_as_the_full_dense_sweep() {
 #[test]
 fn design_runs_every_start_and_keeps_the_lowest_peak() {
     use hsv_synth::synthesis::certify::CertifySettings;
-    use hsv_synth::synthesis::compare::{design, DesignSettings};
-    use hsv_synth::synthesis::design_model::ModelKind;
+    use hsv_synth::synthesis::pipeline::{design, DesignSettings};
+    use hsv_synth::synthesis::plant::design_model::ModelKind;
     let text = SCALAR.replace(
         "name = \"k\"\n[[design.structures.elements]]",
         "name = \"k\"\nstart_damping_rad_s = [0.1, 1.5]\n[[design.structures.elements]]",

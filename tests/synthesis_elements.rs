@@ -11,9 +11,9 @@ use hsv_synth::problem::design::{
     DEFAULT_START_DAMPING_RAD_S,
 };
 use hsv_synth::problem::Signal;
-use hsv_synth::synthesis::elements::Element;
-use hsv_synth::synthesis::poles::{abscissa, closed_loop_matrix};
-use hsv_synth::synthesis::structure::TunableStructure;
+use hsv_synth::synthesis::controller::elements::Element;
+use hsv_synth::synthesis::controller::structure::TunableStructure;
+use hsv_synth::synthesis::plant::poles::{abscissa, closed_loop_matrix};
 use hsv_synth::synthesis::GeneralizedPlant;
 use hsv_synth::uncertainty::q22::{closed_loop_poles_dynamic, q22_unstructured};
 use hsv_synth::uncertainty::{ControllerResponse, LftResponse, Q22Structured};

@@ -9,10 +9,10 @@
 //! number of threads.
 
 use hsv_synth::problem::Problem;
-use hsv_synth::synthesis::exact::{
+use hsv_synth::synthesis::certify::exact_plant::{
     closed_loop_at, destabilizing_scale, sample_exact, DirectionScale, ExactSettings,
 };
-use hsv_synth::synthesis::poles::{abscissa, closed_loop_matrix};
+use hsv_synth::synthesis::plant::poles::{abscissa, closed_loop_matrix};
 use hsv_synth::synthesis::{stabilize, StabilizeSettings, TunableStructure};
 use hsv_synth::uncertainty::SignalScaling;
 use std::path::Path;

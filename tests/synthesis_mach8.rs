@@ -10,8 +10,8 @@ use hsv_synth::problem::design::{
     ElementKindSpec, ElementSpec, LoopKind, ParamSpec, StructureSpec, DEFAULT_START_DAMPING_RAD_S,
 };
 use hsv_synth::problem::Problem;
-use hsv_synth::synthesis::elements::CoordinateMap;
-use hsv_synth::synthesis::poles::closed_loop_matrix;
+use hsv_synth::synthesis::controller::elements::CoordinateMap;
+use hsv_synth::synthesis::plant::poles::closed_loop_matrix;
 use hsv_synth::synthesis::{stabilize, GeneralizedPlant, StabilizeSettings, TunableStructure};
 use hsv_synth::uncertainty::{Factorization, LftModel, SignalScaling};
 use std::path::Path;
@@ -114,7 +114,7 @@ fn physical_realization_closes_the_same_loop_as_the_scaled_one() {
         let x = s.initial();
         let scaled = closed_loop_matrix(&plant, &s.feedback_realization(&x).unwrap()).unwrap();
         let k = s.feedback_state_space(&x).unwrap();
-        let kr = hsv_synth::synthesis::structure::ControllerRealization {
+        let kr = hsv_synth::synthesis::controller::structure::ControllerRealization {
             A: k.a().clone(),
             B: k.b().clone(),
             C: k.c().clone(),

@@ -2,7 +2,7 @@
 //! Rosenbrock-type and eigenvalue problems, plus the stopping rules, +∞ regions, the
 //! minimum-norm QP and settings validation.
 
-use hsv_synth::synthesis::nonsmooth::*;
+use hsv_synth::synthesis::optim::bfgs::*;
 use nalgebra::{DMatrix, SymmetricEigen};
 
 fn eval(value: f64, gradient: Vec<f64>) -> Evaluation {

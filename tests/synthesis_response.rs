@@ -3,7 +3,7 @@
 //! tracking error goes to zero.
 
 use hsv_synth::problem::Problem;
-use hsv_synth::synthesis::response::step_responses;
+use hsv_synth::synthesis::plant::step::step_responses;
 use hsv_synth::synthesis::TunableStructure;
 use std::path::Path;
 

@@ -73,7 +73,7 @@ fn design_summary(
     problem: &Problem,
     d: &crate::problem::design::DesignSpec,
 ) -> Result<(), Error> {
-    use crate::synthesis::{stabilize::abscissa_at, TunableStructure};
+    use crate::synthesis::{dk::stabilize::abscissa_at, TunableStructure};
     let plant = problem.nominal_scaled()?;
     let _ = writeln!(
         out,

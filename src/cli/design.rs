@@ -18,8 +18,8 @@ use crate::report::design_report::{
     step_figure, terminal_summary, StructureDesigns,
 };
 use crate::report::OutputDir;
-use crate::synthesis::compare::{baseline, design, DesignSettings};
-use crate::synthesis::design_model::ModelKind;
+use crate::synthesis::pipeline::{baseline, design, DesignSettings};
+use crate::synthesis::plant::design_model::ModelKind;
 use crate::synthesis::SynthesisError;
 use std::path::Path;
 use std::time::Instant;

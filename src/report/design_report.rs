@@ -5,7 +5,7 @@
 
 use super::markdown::{Border, Table};
 use super::svg::{LinePlot, Series};
-use crate::synthesis::compare::Design;
+use crate::synthesis::pipeline::Design;
 use crate::synthesis::Certificate;
 use serde_json::{json, Map, Value};
 
@@ -209,8 +209,8 @@ pub fn performance_table(
             name.to_string(),
             d.model.as_str().to_string(),
             match d.objective {
-                crate::synthesis::compare::Objective::RobustStability => "stability".into(),
-                crate::synthesis::compare::Objective::RobustPerformance => "performance".into(),
+                crate::synthesis::pipeline::Objective::RobustStability => "stability".into(),
+                crate::synthesis::pipeline::Objective::RobustPerformance => "performance".into(),
             },
             opt(p.map(|p| p.mu_peak_upper), 4),
             opt(p.map(|p| p.mu_peak_lower), 4),

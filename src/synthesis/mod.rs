@@ -1,46 +1,40 @@
 //! Fixed-structure synthesis for the seed's control law u = −K1(s) y + K2(s) e,
-//! e = r − y: the tunable controller and what the D–K iteration stands on.
+//! e = r − y, tuned by a D–K iteration against the Eq. (8) uncertainty structure and
+//! certified on the flexible uncertain plant. The pipeline, in reading order:
 //!
-//! - [`elements`]: the element kinds (gain, PI, lead/lag, roll-off, second-order filter,
-//!   state-space block), each a blend Σ_j k_j v_j through a filter F(s, θ), with its
-//!   response K_e(jω, θ), exact ∂K_e/∂θ, and a realization whose poles stay in the open
-//!   left half-plane for every θ by construction.
-//! - [`structure`]: a `[design]` structure as one tunable controller: the parameter vector
-//!   θ (tuning coordinates), its bounds, the assembled K(jω, θ) and the state-space
-//!   realization of the feedback law y → u and of the tracking path r → u.
-//! - [`closed_loop`]: the closed loops N(jω, θ) = F_l(P(jω), K(jω, θ)) — structured
-//!   Q22 = P22 − P21 [I + K P11]⁻¹ K P12 (seed Eq. (8) LFT), unstructured −[I + K Ḡ]⁻¹ K,
-//!   optional weighted performance channels — with ∂N/∂θ = L (∂K/∂θ) R in closed form,
-//!   and the nominal closed-loop matrix A_cl(θ) with its spectral abscissa and gradient.
-//! - [`nonsmooth`]: BFGS with a weak Wolfe line search for nonsmooth functions (the method
-//!   of HIFOO).
-//! - [`mod@stabilize`]: minimizes the nominal spectral abscissa until it is below −margin.
+//! 1. [`controller`]: the element kinds (gain, PI, lead/lag, roll-off, second-order
+//!    filter, state-space block), a `[design]` structure as one tunable controller with
+//!    parameter vector θ, K(jω, θ), ∂K/∂θ and its realizations, and the box map of the
+//!    tuning coordinates.
+//! 2. [`plant`]: the design model (flexible: the seed's Eq. (6)–(8) LFT; rigid: G_rigid
+//!    with Δ_cs), the generalized plant and its closed loop N(jω, θ) = F_l(P(jω), K(jω, θ))
+//!    with ∂N/∂θ = L (∂K/∂θ) R, the nominal closed-loop matrix A_cl(θ), its poles and
+//!    step responses.
+//! 3. [`optim`]: BFGS for nonsmooth functions (HIFOO's method) and the minimax SQP.
+//! 4. [`dk`]: the nominal stabilization that starts a design, then the D–K iteration: D
+//!    step (optimal scalings per frequency), K step (gains), the dense check.
+//! 5. [`requirement`]: what a design must meet, one file each.
+//! 6. [`mod@certify`]: the certificate on the flexible uncertain plant: the dense-grid μ
+//!    bounds, the lower bound's δ, and the checks on the exact plant.
+//! 7. [`pipeline`]: one design start to end, the baseline `[controller]`, and the
+//!    settings read from the problem file.
 //!
 //! Nothing below this module imports it.
 
 pub mod certify;
-pub mod closed_loop;
-pub mod compare;
-pub mod design_model;
+pub mod controller;
 pub mod dk;
-pub mod dual;
-pub mod elements;
-pub mod exact;
-pub mod minimax;
-pub mod nonsmooth;
-pub mod performance;
-pub mod poles;
-pub mod response;
-pub mod stabilize;
-pub mod structure;
-pub mod tuning;
+pub mod optim;
+pub mod pipeline;
+pub mod plant;
+pub mod requirement;
 
 pub use certify::{certify, Certificate, CertifySettings};
-pub use closed_loop::{ClosedLoopPoint, GeneralizedPlant, PerformanceWeights};
-pub use elements::{Coordinate, CoordinateMap, Element, Kind, Realization};
-pub use poles::{abscissa, closed_loop_matrix, Abscissa, ActiveEigenvalue};
-pub use stabilize::{stabilize, Stabilization, StabilizeSettings};
-pub use structure::{ControllerRealization, TunableStructure};
+pub use controller::elements::{Coordinate, CoordinateMap, Element, Kind, Realization};
+pub use controller::structure::{ControllerRealization, TunableStructure};
+pub use dk::stabilize::{stabilize, Stabilization, StabilizeSettings};
+pub use plant::generalized::{ClosedLoopPoint, GeneralizedPlant, PerformanceWeights};
+pub use plant::poles::{abscissa, closed_loop_matrix, Abscissa, ActiveEigenvalue};
 
 use thiserror::Error;
 
@@ -83,7 +77,7 @@ pub enum SynthesisError {
     #[error(transparent)]
     Linalg(#[from] crate::linalg::LinalgError),
     #[error(transparent)]
-    Optimizer(#[from] nonsmooth::NonsmoothError),
+    Optimizer(#[from] optim::bfgs::NonsmoothError),
 }
 
 impl SynthesisError {

@@ -16,7 +16,7 @@
 //! - E. Polak, "Optimization: Algorithms and Consistent Approximations", Springer 1997,
 //!   §2.5.
 
-use super::SynthesisError;
+use crate::synthesis::SynthesisError;
 use serde::Serialize;
 
 /// One piece of the max at a point: its index (e.g. the design frequency), value and

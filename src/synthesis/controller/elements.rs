@@ -27,9 +27,9 @@
 
 #![allow(non_snake_case)]
 
-use super::SynthesisError;
 use crate::linalg::{c64, CMat, RMat};
 use crate::problem::design::{ElementKindSpec, ElementSpec, LoopKind, MatrixSpec, ParamSpec};
+use crate::synthesis::SynthesisError;
 use faer::linalg::solvers::DenseSolveCore;
 use faer::prelude::Solve;
 use faer::Mat;

@@ -4,17 +4,17 @@
 //!   α(x) = max_k Re λ_k(A_cl(x)) < −margin,
 //!
 //! by minimizing the spectral abscissa α with the nonsmooth BFGS method
-//! ([`super::nonsmooth`], as HIFOO does), from the initial values and then from seeded
+//! ([`crate::synthesis::optim::bfgs`], as HIFOO does), from the initial values and then from seeded
 //! random starts, stopping at the first point below −margin. α is nonsmooth where
 //! eigenvalues coalesce and undefined (+∞ here) where the loop is ill posed.
 
-use super::elements::Coordinate;
-use super::nonsmooth::{BfgsSettings, BfgsStatus};
-use super::poles::{abscissa, closed_loop_matrix, ActiveEigenvalue};
-use super::structure::TunableStructure;
-use super::tuning::{minimize_in_box, BoxMap};
-use super::SynthesisError;
 use crate::model::StateSpace;
+use crate::synthesis::controller::box_map::{minimize_in_box, BoxMap};
+use crate::synthesis::controller::elements::Coordinate;
+use crate::synthesis::controller::structure::TunableStructure;
+use crate::synthesis::optim::bfgs::{BfgsSettings, BfgsStatus};
+use crate::synthesis::plant::poles::{abscissa, closed_loop_matrix, ActiveEigenvalue};
+use crate::synthesis::SynthesisError;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::Serialize;

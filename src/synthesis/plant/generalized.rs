@@ -18,10 +18,10 @@
 
 #![allow(non_snake_case)]
 
-use super::structure::{ResponsePart, TunableStructure};
-use super::SynthesisError;
 use crate::linalg::{c64, CMat};
 use crate::problem::design::{PerformanceSpec, WeightSpec};
+use crate::synthesis::controller::structure::{ResponsePart, TunableStructure};
+use crate::synthesis::SynthesisError;
 use crate::uncertainty::LftResponse;
 use faer::prelude::Solve;
 use faer::Mat;

@@ -9,9 +9,9 @@
 //! objective gains a kink at a bound, which the nonsmooth optimizer is made for; unlike a
 //! smooth squashing map it has no flat spot where a start on a bound would stall.
 
-use super::elements::Coordinate;
-use super::nonsmooth::{minimize, BfgsSettings, Evaluation, Minimum};
-use super::SynthesisError;
+use crate::synthesis::controller::elements::Coordinate;
+use crate::synthesis::optim::bfgs::{minimize, BfgsSettings, Evaluation, Minimum};
+use crate::synthesis::SynthesisError;
 
 /// The reflection map of a structure's coordinates.
 #[derive(Debug, Clone)]

@@ -19,13 +19,13 @@
 
 #![allow(non_snake_case)]
 
-use super::closed_loop::{GeneralizedPlant, PerformanceWeights};
-use super::structure::TunableStructure;
-use super::SynthesisError;
 use crate::linalg::{c64, CMat};
 use crate::model::{FrequencyResponder, StateSpace};
 use crate::mu::{Block, BlockStructure};
 use crate::problem::Problem;
+use crate::synthesis::controller::structure::TunableStructure;
+use crate::synthesis::plant::generalized::{GeneralizedPlant, PerformanceWeights};
+use crate::synthesis::SynthesisError;
 use crate::uncertainty::{Factorization, LftModel, SignalScaling};
 use faer::Mat;
 use rayon::prelude::*;

@@ -16,10 +16,10 @@
 
 #![allow(non_snake_case)]
 
-use super::structure::ControllerRealization;
-use super::SynthesisError;
 use crate::linalg::{c64, RMat};
 use crate::model::StateSpace;
+use crate::synthesis::controller::structure::ControllerRealization;
+use crate::synthesis::SynthesisError;
 use faer::linalg::solvers::DenseSolveCore;
 use faer::prelude::Solve;
 use faer::Mat;

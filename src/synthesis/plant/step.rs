@@ -10,10 +10,10 @@
 
 #![allow(non_snake_case)]
 
-use super::structure::TunableStructure;
-use super::SynthesisError;
 use crate::linalg::RMat;
 use crate::model::StateSpace;
+use crate::synthesis::controller::structure::TunableStructure;
+use crate::synthesis::SynthesisError;
 use faer::linalg::solvers::DenseSolveCore;
 use faer::Mat;
 use serde::Serialize;

@@ -13,15 +13,15 @@
 
 #![allow(non_snake_case)]
 
-use super::certify::{dense_grid, perturbation_delta, refined_sweep, CertifySettings};
-use super::closed_loop::{GeneralizedPlant, PerformanceWeights};
-use super::design_model::DesignModel;
-use super::exact::closed_loop_at;
-use super::structure::TunableStructure;
-use super::SynthesisError;
 use crate::linalg::{sigma_max, CMat};
 use crate::model::FrequencyResponder;
 use crate::problem::Problem;
+use crate::synthesis::certify::exact_plant::closed_loop_at;
+use crate::synthesis::certify::{dense_grid, perturbation_delta, refined_sweep, CertifySettings};
+use crate::synthesis::controller::structure::TunableStructure;
+use crate::synthesis::plant::design_model::DesignModel;
+use crate::synthesis::plant::generalized::{GeneralizedPlant, PerformanceWeights};
+use crate::synthesis::SynthesisError;
 use crate::uncertainty::SignalScaling;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;

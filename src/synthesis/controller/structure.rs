@@ -11,16 +11,16 @@
 //! static gain); the tracking path is r → u through K2.
 //!
 //! The tuning coordinates x are those of the elements, concatenated in file order
-//! ([`super::elements::Coordinate`]: scaled gains, logarithms of rates).
+//! ([`crate::synthesis::controller::elements::Coordinate`]: scaled gains, logarithms of rates).
 
 #![allow(non_snake_case)]
 
-use super::elements::{Coordinate, Element, Realization};
-use super::SynthesisError;
 use crate::linalg::{c64, CMat, RMat};
 use crate::model::StateSpace;
 use crate::problem::design::{LoopKind, StructureSpec};
 use crate::problem::Signal;
+use crate::synthesis::controller::elements::{Coordinate, Element, Realization};
+use crate::synthesis::SynthesisError;
 use faer::Mat;
 use serde::Serialize;
 
@@ -194,7 +194,7 @@ impl TunableStructure {
     pub fn has_integrator(&self) -> bool {
         self.elements
             .iter()
-            .any(|e| matches!(e.kind, super::elements::Kind::Pi))
+            .any(|e| matches!(e.kind, crate::synthesis::controller::elements::Kind::Pi))
     }
 
     /// Controller states n_k.

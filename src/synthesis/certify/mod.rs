@@ -14,27 +14,29 @@
 //!   EXACT plant's closed loop there;
 //! - closed-loop poles of seeded sampled EXACT plants inside the margin box, and the
 //!   smallest scale of the ranges at which the exact plant loses stability (along the
-//!   lower bound's δ, the vertices and random directions; [`super::exact`]).
+//!   lower bound's δ, the vertices and random directions; [`crate::synthesis::certify::exact_plant`]).
 //!
 //! An exact plant inside the certified box that is unstable is the linearization error
 //! of the first-order LFT showing (on the exact LFT it would be a defect); it is reported,
 //! not hidden.
 
-use super::design_model::DesignModel;
-use super::dk::{mu_sweep, scale_columns};
-use super::exact::{
-    closed_loop_at, destabilizing_scale, sample_exact, DestabilizingScale, ExactLoop,
-    ExactSettings, SampledPlants,
-};
-use super::performance::PerformanceCertificate;
-use super::structure::TunableStructure;
-use super::SynthesisError;
+pub mod exact_plant;
+
 use crate::linalg::CMat;
 use crate::model::log_grid;
 use crate::mu::{
     refine_peak, refine_peaks, MuSettings, PeakInfo, SweepResult, LOCAL_PEAK_SHARE, MAX_LOCAL_PEAKS,
 };
 use crate::problem::Problem;
+use crate::synthesis::certify::exact_plant::{
+    closed_loop_at, destabilizing_scale, sample_exact, DestabilizingScale, ExactLoop,
+    ExactSettings, SampledPlants,
+};
+use crate::synthesis::controller::structure::TunableStructure;
+use crate::synthesis::dk::{mu_sweep, scale_columns};
+use crate::synthesis::plant::design_model::DesignModel;
+use crate::synthesis::requirement::robust_performance::PerformanceCertificate;
+use crate::synthesis::SynthesisError;
 use crate::uncertainty::SignalScaling;
 use serde::Serialize;
 

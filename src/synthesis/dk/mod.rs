@@ -8,7 +8,7 @@
 //!   h(Q) = λ_max(Nᴴ N + j(G̃ N − Nᴴ G̃)),   N = D Q D⁻¹,  G̃ = D⁻ᴴ G D⁻¹.
 //!
 //! Q(jω, x) = N_cl(jω, x)·R is the closed loop of the design model with the tunable
-//! controller, its columns scaled by the parameter ranges (see [`super::design_model`]).
+//! controller, its columns scaled by the parameter ranges (see [`crate::synthesis::plant::design_model`]).
 //!
 //! - D step: the D–G scalings of the repeated-real mixed bound (full Hermitian D and G
 //!   blocks) at every design frequency, by `mu::sweep`, warm-started from the previous
@@ -17,12 +17,12 @@
 //!   bound of Q(jω_k, x) with its scalings optimized AT x ([`BoundObjective`]): any
 //!   scalings prove h_k ≥ μ̄_k², so the last ones found at each frequency bound it
 //!   cheaply, and the D–G search runs only where that bound is above the peak found so
-//!   far. The step is the minimax SQP of [`super::minimax`] over the frequencies within
+//!   far. The step is the minimax SQP of [`crate::synthesis::optim::minimax`] over the frequencies within
 //!   5 % of the peak. Gradients are exact at the active frequencies: with v the top
 //!   eigenvector of the optimal scalings, a = N v − j G̃ v and ∂Q = L ∂K R·R
 //!   (closed_loop), ∂h = 2 Re(aᴴ D ∂Q D⁻¹ v) (envelope theorem). Where that step is
 //!   stationary, a step with the D step's scalings HELD, φ_held = max_k h_k by the
-//!   nonsmooth BFGS of [`super::nonsmooth`], is tried before the iteration stops. Points
+//!   nonsmooth BFGS of [`crate::synthesis::optim::bfgs`], is tried before the iteration stops. Points
 //!   where the nominal closed loop is not stable with the margin are outside the domain
 //!   (φ = +∞), so every K step keeps the nominal loop stable.
 //!
@@ -33,19 +33,22 @@
 
 #![allow(non_snake_case)]
 
+pub mod gradient;
+pub mod stabilize;
+
 use std::time::Instant;
 
-use super::design_model::DesignModel;
-use super::dual::{dual_gradient, envelope_gradient};
-use super::minimax::{minimize_max, MinimaxSettings, MinimaxStatus, Piece};
-use super::nonsmooth::{BfgsSettings, BfgsStatus};
-use super::stabilize::abscissa_at;
-use super::structure::TunableStructure;
-use super::tuning::{minimize_in_box, BoxMap};
-use super::{GeneralizedPlant, SynthesisError};
 use crate::linalg::{c64, CMat};
 use crate::model::log_grid;
 use crate::mu::{sweep, BlockStructure, MuBounds, MuSettings, SweepResult};
+use crate::synthesis::controller::box_map::{minimize_in_box, BoxMap};
+use crate::synthesis::controller::structure::TunableStructure;
+use crate::synthesis::dk::gradient::{dual_gradient, envelope_gradient};
+use crate::synthesis::dk::stabilize::abscissa_at;
+use crate::synthesis::optim::bfgs::{BfgsSettings, BfgsStatus};
+use crate::synthesis::optim::minimax::{minimize_max, MinimaxSettings, MinimaxStatus, Piece};
+use crate::synthesis::plant::design_model::DesignModel;
+use crate::synthesis::{GeneralizedPlant, SynthesisError};
 use faer::linalg::solvers::DenseSolveCore;
 use faer::Mat;
 use rayon::prelude::*;
@@ -275,7 +278,11 @@ pub struct HeldObjective<'a> {
 }
 
 impl HeldObjective<'_> {
-    fn q(&self, k: usize, x: &[f64]) -> Result<(CMat, super::ClosedLoopPoint), SynthesisError> {
+    fn q(
+        &self,
+        k: usize,
+        x: &[f64],
+    ) -> Result<(CMat, crate::synthesis::ClosedLoopPoint), SynthesisError> {
         scaled_point(self.plant, self.structure, &self.columns, k, x)
     }
 
@@ -333,7 +340,7 @@ fn bound_gradient(
     columns: &[f64],
     hs: &HeldScaling,
     Q: &CMat,
-    pt: &super::ClosedLoopPoint,
+    pt: &crate::synthesis::ClosedLoopPoint,
 ) -> Result<Vec<f64>, SynthesisError> {
     let (_, v, N) = hs.bound(Q)?;
     let V = Mat::from_fn(v.len(), 1, |i, _| v[i]);
@@ -383,19 +390,20 @@ impl BoundObjective<'_> {
             return Ok(None);
         }
         let mut cache = self.cache.lock().expect("the cache lock");
-        let points: Vec<Option<(CMat, super::ClosedLoopPoint, f64)>> = (0..self.plant.len())
-            .into_par_iter()
-            .map(
-                |k| match scaled_point(self.plant, self.structure, &self.columns, k, x) {
-                    Ok((Q, pt)) => {
-                        let h = cache[k].1.bound(&Q)?.0;
-                        Ok(Some((Q, pt, h)))
-                    }
-                    Err(SynthesisError::SingularReturnDifference { .. }) => Ok(None),
-                    Err(e) => Err(e),
-                },
-            )
-            .collect::<Result<_, SynthesisError>>()?;
+        let points: Vec<Option<(CMat, crate::synthesis::ClosedLoopPoint, f64)>> =
+            (0..self.plant.len())
+                .into_par_iter()
+                .map(
+                    |k| match scaled_point(self.plant, self.structure, &self.columns, k, x) {
+                        Ok((Q, pt)) => {
+                            let h = cache[k].1.bound(&Q)?.0;
+                            Ok(Some((Q, pt, h)))
+                        }
+                        Err(SynthesisError::SingularReturnDifference { .. }) => Ok(None),
+                        Err(e) => Err(e),
+                    },
+                )
+                .collect::<Result<_, SynthesisError>>()?;
         if points.iter().any(|p| p.is_none()) {
             return Ok(None);
         }
@@ -503,7 +511,7 @@ fn scaled_point(
     columns: &[f64],
     k: usize,
     x: &[f64],
-) -> Result<(CMat, super::ClosedLoopPoint), SynthesisError> {
+) -> Result<(CMat, crate::synthesis::ClosedLoopPoint), SynthesisError> {
     let K = structure.response(x, plant.omega_rad_s[k])?;
     let pt = plant.point(k, &K)?;
     Ok((scale_columns(&pt.N, columns), pt))

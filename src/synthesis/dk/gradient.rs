@@ -21,12 +21,12 @@
 
 #![allow(non_snake_case)]
 
-use super::closed_loop::ClosedLoopPoint;
-use super::dk::HeldScaling;
-use super::structure::TunableStructure;
-use super::SynthesisError;
 use crate::linalg::{c64, CMat};
 use crate::mu::BlockStructure;
+use crate::synthesis::controller::structure::TunableStructure;
+use crate::synthesis::dk::HeldScaling;
+use crate::synthesis::plant::generalized::ClosedLoopPoint;
+use crate::synthesis::SynthesisError;
 use faer::Mat;
 
 /// Eigenvalues within this fraction of the top one (in absolute value) form the cluster.

@@ -54,11 +54,11 @@
 
 #![allow(non_snake_case)]
 
-use super::poles::closed_loop_matrix;
-use super::structure::{ControllerRealization, TunableStructure};
-use super::SynthesisError;
 use crate::linalg::{c64, eigenvalues_real};
 use crate::model::{ModelError, ParametricPlant};
+use crate::synthesis::controller::structure::{ControllerRealization, TunableStructure};
+use crate::synthesis::plant::poles::closed_loop_matrix;
+use crate::synthesis::SynthesisError;
 use crate::uncertainty::SignalScaling;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;

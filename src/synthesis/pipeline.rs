@@ -5,20 +5,20 @@
 //! (G_rigid, control powers only: the Δ_cs case), both certified on the FLEXIBLE
 //! uncertain plant, beside the file's `[controller]`.
 
-use super::certify::{certify, Certificate, CertifySettings};
-use super::closed_loop::PerformanceWeights;
-use super::design_model::{DesignModel, ModelKind};
-use super::dk::{dk_iteration, DkIteration, DkResult, DkSettings, DkStatus};
-use super::exact::{closed_loop_at, ExactLoop};
-use super::performance::certify_performance;
-use super::response::{step_responses, StepResponses};
-use super::stabilize::{stabilize, Stabilization, StabilizeSettings};
-use super::structure::{PhysicalController, TunableStructure};
-use super::SynthesisError;
 use crate::problem::design::{
     ElementKindSpec, ElementSpec, LoopKind, ParamSpec, StructureSpec, DEFAULT_START_DAMPING_RAD_S,
 };
 use crate::problem::{Controller, LftChoice, Problem};
+use crate::synthesis::certify::exact_plant::{closed_loop_at, ExactLoop};
+use crate::synthesis::certify::{certify, Certificate, CertifySettings};
+use crate::synthesis::controller::structure::{PhysicalController, TunableStructure};
+use crate::synthesis::dk::stabilize::{stabilize, Stabilization, StabilizeSettings};
+use crate::synthesis::dk::{dk_iteration, DkIteration, DkResult, DkSettings, DkStatus};
+use crate::synthesis::plant::design_model::{DesignModel, ModelKind};
+use crate::synthesis::plant::generalized::PerformanceWeights;
+use crate::synthesis::plant::step::{step_responses, StepResponses};
+use crate::synthesis::requirement::robust_performance::certify_performance;
+use crate::synthesis::SynthesisError;
 use crate::uncertainty::{Factorization, SignalScaling};
 use serde::Serialize;
 
@@ -193,7 +193,7 @@ fn gains(s: &TunableStructure, x: &[f64]) -> Gains {
             LoopKind::Tracking => &mut k2,
         };
         match &e.kind {
-            super::elements::Kind::StateSpace(_) => {}
+            crate::synthesis::controller::elements::Kind::StateSpace(_) => {}
             _ => {
                 for (j, &y) in e.inputs.iter().enumerate() {
                     target[e.outputs[0]][y] += phys(j);
