@@ -8,9 +8,10 @@ use hsv_synth::mu::MuSettings;
 use hsv_synth::problem::design::{ElementKindSpec, ElementSpec, LoopKind, MatrixSpec, ParamSpec};
 use hsv_synth::problem::Problem;
 use hsv_synth::synthesis::dk::{
-    dense_peak_above, dk_iteration, mu_sweep, DkSettings, HeldObjective, HeldScaling,
+    dense_peak_above, dk_iteration, DkSettings, HeldObjective, HeldScaling,
 };
 use hsv_synth::synthesis::plant::design_model::DesignModel;
+use hsv_synth::synthesis::plant::q::mu_sweep;
 use hsv_synth::synthesis::{stabilize, StabilizeSettings, TunableStructure};
 use std::path::Path;
 

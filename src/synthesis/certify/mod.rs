@@ -33,8 +33,8 @@ use crate::synthesis::certify::exact_plant::{
     ExactSettings, SampledPlants,
 };
 use crate::synthesis::controller::structure::TunableStructure;
-use crate::synthesis::dk::{mu_sweep, scale_columns};
 use crate::synthesis::plant::design_model::DesignModel;
+use crate::synthesis::plant::q::{mu_sweep, q_at};
 use crate::synthesis::requirement::robust_performance::PerformanceCertificate;
 use crate::synthesis::SynthesisError;
 use crate::uncertainty::SignalScaling;
@@ -127,23 +127,6 @@ pub fn dense_grid(settings: &CertifySettings, structure: &TunableStructure) -> V
         grid.insert(0, 0.0);
     }
     grid
-}
-
-/// Q(jω, x) = N·R of `model` closed by `x` (zero where it cannot be evaluated: on a pole).
-fn q_at<'a>(
-    model: &'a DesignModel,
-    structure: &'a TunableStructure,
-    x: &'a [f64],
-) -> impl Fn(f64) -> CMat + Sync + 'a {
-    let columns = model.column_ranges();
-    let (nr, nc) = model.structure.q_shape();
-    move |w| {
-        model
-            .plant_on(structure, &[w])
-            .and_then(|gp| gp.closed_loop(structure, x))
-            .map(|n| scale_columns(&n[0], &columns))
-            .unwrap_or_else(|_| CMat::zeros(nr, nc))
-    }
 }
 
 /// All bounds of Q(jω, x) = N·R on `grid`, every local peak of the upper bound within

@@ -40,7 +40,7 @@ use std::time::Instant;
 
 use crate::linalg::{c64, CMat};
 use crate::model::log_grid;
-use crate::mu::{sweep, BlockStructure, MuBounds, MuSettings, SweepResult};
+use crate::mu::{BlockStructure, MuBounds, MuSettings, SweepResult};
 use crate::synthesis::controller::box_map::{minimize_in_box, BoxMap};
 use crate::synthesis::controller::structure::TunableStructure;
 use crate::synthesis::dk::gradient::{dual_gradient, envelope_gradient};
@@ -48,6 +48,7 @@ use crate::synthesis::dk::stabilize::abscissa_at;
 use crate::synthesis::optim::bfgs::{BfgsSettings, BfgsStatus};
 use crate::synthesis::optim::minimax::{minimize_max, MinimaxSettings, MinimaxStatus, Piece};
 use crate::synthesis::plant::design_model::DesignModel;
+use crate::synthesis::plant::q::{q_on_grid, scale_columns, sweep_q};
 use crate::synthesis::{GeneralizedPlant, SynthesisError};
 use faer::linalg::solvers::DenseSolveCore;
 use faer::Mat;
@@ -515,51 +516,6 @@ fn scaled_point(
     let K = structure.response(x, plant.omega_rad_s[k])?;
     let pt = plant.point(k, &K)?;
     Ok((scale_columns(&pt.N, columns), pt))
-}
-
-/// Q = N·diag(columns): the closed loop with its columns scaled by the parameter ranges.
-pub fn scale_columns(n: &CMat, columns: &[f64]) -> CMat {
-    Mat::from_fn(n.nrows(), n.ncols(), |a, b| n[(a, b)] * columns[b])
-}
-
-fn q_on_grid(
-    plant: &GeneralizedPlant,
-    structure: &TunableStructure,
-    x: &[f64],
-    columns: &[f64],
-) -> Result<Vec<CMat>, SynthesisError> {
-    let n = plant.closed_loop(structure, x)?;
-    Ok(n.iter().map(|q| scale_columns(q, columns)).collect())
-}
-
-/// μ upper bounds of the model's Q(jω, x) on a grid (D–G bound; lower bound per `mu`).
-pub fn mu_sweep(
-    model: &DesignModel,
-    structure: &TunableStructure,
-    x: &[f64],
-    grid: &[f64],
-    mu: &MuSettings,
-    warm: Option<&SweepResult>,
-) -> Result<SweepResult, SynthesisError> {
-    let plant = model.plant_on(structure, grid)?;
-    let q = q_on_grid(&plant, structure, x, &model.column_ranges())?;
-    sweep_q(grid, &q, &model.structure, mu, warm)
-}
-
-/// μ bounds of given Q on a grid, in four warm-start chains: enough for two cores, and
-/// fixed, so that the result does not depend on the number of threads.
-fn sweep_q(
-    grid: &[f64],
-    q: &[CMat],
-    s: &BlockStructure,
-    mu: &MuSettings,
-    warm: Option<&SweepResult>,
-) -> Result<SweepResult, SynthesisError> {
-    let settings = MuSettings {
-        sweep_chunk: grid.len().div_ceil(4),
-        ..*mu
-    };
-    Ok(sweep(grid, q, s, &settings, warm)?)
 }
 
 /// The dense check of the D–K iteration: the index in `dense` of the highest D–G bound at

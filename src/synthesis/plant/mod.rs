@@ -6,4 +6,5 @@
 pub mod design_model;
 pub mod generalized;
 pub mod poles;
+pub mod q;
 pub mod step;
