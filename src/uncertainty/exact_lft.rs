@@ -44,7 +44,7 @@
 
 #![allow(non_snake_case)]
 
-use super::lft::{Factorization, LftModel, ParameterBlock, ReconstructionError};
+use super::lft::{first_order_lft, Factorization, LftModel, ParameterBlock, ReconstructionError};
 use super::{SignalScaling, UncertaintyError, UncertaintyWarning};
 use crate::linalg::{rank_equilibrated, solve_real, RMat};
 use crate::model::expr_lft::{
@@ -781,8 +781,8 @@ pub fn build_exact_lft(
         }
     }
     // first-order sizes for the report
-    let joint = LftModel::build(plant, scaling, Factorization::Joint)?;
-    let separate = LftModel::build(plant, scaling, Factorization::Separate)?;
+    let joint = first_order_lft(plant, scaling, Factorization::Joint)?;
+    let separate = first_order_lft(plant, scaling, Factorization::Separate)?;
     let count = |p: &[usize], i: usize| p.iter().filter(|&&q| q == i).count();
     let repetitions = (0..np)
         .map(|i| Repetitions {
@@ -806,20 +806,6 @@ pub fn build_exact_lft(
     };
     let model = to_lft_model(plant, scaling, &best, joint, best_error)?;
     Ok((model, report))
-}
-
-/// The structured LFT that `[analysis] lft` asks for, in `scaling`'s signals: the exact one
-/// (default) or the first-order one with the joint factorization (seed Eqs. (6)–(8)). Both
-/// have the same form, so a caller switches by this setting alone.
-pub fn lft_for_problem(
-    problem: &crate::problem::Problem,
-    scaling: &SignalScaling,
-) -> Result<LftModel, UncertaintyError> {
-    let how = match problem.analysis.lft {
-        crate::problem::LftChoice::Exact => Factorization::Exact,
-        crate::problem::LftChoice::FirstOrder => Factorization::Joint,
-    };
-    LftModel::build(&problem.plant, scaling, how)
 }
 
 /// The reduced realization (plant units, normalized δ̃) as an [`LftModel`] in `scaling`'s

@@ -29,6 +29,9 @@
 //! which is exactly the first-order model (Ā + Σ δ_i A_i, …): a first-order model of the
 //! exact plant, whose error against G(δ) is reported as the linearization error.
 //! In scaled signals only u and y are scaled (B_i S_in, S_out⁻¹ C_i, S_out⁻¹ D_i S_in).
+//!
+//! [`LftModel`] is also the form of the exact LFT ([`super::exact_lft`], with a feedthrough
+//! D22 on the uncertainty channels); [`LftModel::build`] chooses between the two.
 
 #![allow(non_snake_case)]
 
@@ -249,55 +252,53 @@ fn block_of(
     }
 }
 
-impl LftModel {
-    /// The LFT of `plant` at δ = 0 in `scaling`'s signals.
-    pub fn build(
-        plant: &ParametricPlant,
-        scaling: &SignalScaling,
-        factorization: Factorization,
-    ) -> Result<Self, UncertaintyError> {
-        if factorization == Factorization::Exact {
-            let settings = super::exact_lft::ExactLftSettings::default();
-            return super::exact_lft::build_exact_lft(plant, scaling, &settings).map(|r| r.0);
+/// The first-order LFT of `plant` at δ = 0 in `scaling`'s signals, each Jacobian factored
+/// as `factorization` says (`Separate` or `Joint`). Callers go through [`LftModel::build`],
+/// which hands `Exact` to [`super::exact_lft`] instead.
+pub(super) fn first_order_lft(
+    plant: &ParametricPlant,
+    scaling: &SignalScaling,
+    factorization: Factorization,
+) -> Result<LftModel, UncertaintyError> {
+    let nominal = scaling.apply(plant.nominal())?;
+    let jacobians: Vec<Jacobian> = plant
+        .jacobians()?
+        .iter()
+        .map(|j| scale_jacobian(j, scaling))
+        .collect();
+    let mut warnings = Vec::new();
+    let mut blocks = Vec::with_capacity(jacobians.len());
+    for j in &jacobians {
+        let name = &plant.parameters()[j.parameter].name;
+        if j.is_zero() {
+            warnings.push(UncertaintyWarning::ParameterWithoutEffect {
+                parameter: name.clone(),
+            });
         }
-        let nominal = scaling.apply(plant.nominal())?;
-        let jacobians: Vec<Jacobian> = plant
-            .jacobians()?
-            .iter()
-            .map(|j| scale_jacobian(j, scaling))
-            .collect();
-        let mut warnings = Vec::new();
-        let mut blocks = Vec::with_capacity(jacobians.len());
-        for j in &jacobians {
-            let name = &plant.parameters()[j.parameter].name;
-            if j.is_zero() {
-                warnings.push(UncertaintyWarning::ParameterWithoutEffect {
-                    parameter: name.clone(),
-                });
-            }
-            blocks.push(block_of(j, name, factorization)?);
-        }
-        let (n, m, p) = (nominal.n_states(), nominal.n_inputs(), nominal.n_outputs());
-        let U1 = hcat(&blocks.iter().map(|b| &b.U1).collect::<Vec<_>>(), n);
-        let U2 = hcat(&blocks.iter().map(|b| &b.U2).collect::<Vec<_>>(), p);
-        let V1 = hcat(&blocks.iter().map(|b| &b.V1).collect::<Vec<_>>(), n);
-        let V2 = hcat(&blocks.iter().map(|b| &b.V2).collect::<Vec<_>>(), m);
-        let D22 = Mat::zeros(U1.ncols(), U1.ncols());
-        Ok(Self {
-            factorization,
-            scaling: scaling.clone(),
-            nominal,
-            jacobians,
-            blocks,
-            U1,
-            U2,
-            V1,
-            V2,
-            D22,
-            warnings,
-        })
+        blocks.push(block_of(j, name, factorization)?);
     }
+    let (n, m, p) = (nominal.n_states(), nominal.n_inputs(), nominal.n_outputs());
+    let U1 = hcat(&blocks.iter().map(|b| &b.U1).collect::<Vec<_>>(), n);
+    let U2 = hcat(&blocks.iter().map(|b| &b.U2).collect::<Vec<_>>(), p);
+    let V1 = hcat(&blocks.iter().map(|b| &b.V1).collect::<Vec<_>>(), n);
+    let V2 = hcat(&blocks.iter().map(|b| &b.V2).collect::<Vec<_>>(), m);
+    let D22 = Mat::zeros(U1.ncols(), U1.ncols());
+    Ok(LftModel {
+        factorization,
+        scaling: scaling.clone(),
+        nominal,
+        jacobians,
+        blocks,
+        U1,
+        U2,
+        V1,
+        V2,
+        D22,
+        warnings,
+    })
+}
 
+impl LftModel {
     /// The block structure of Eq. (8), nonempty blocks only, in parameter order.
     pub fn structure(&self) -> Vec<UncertaintyBlock> {
         self.blocks

@@ -10,6 +10,8 @@
 //! - [`factor`] and [`lft`]: the first-order structured model (Eq. (6)), the rank-minimal
 //!   factorization of each Jacobian (Fig. 4, Eq. (7)), the block structure (Eq. (8)) and
 //!   the interconnection P with P11 = Ḡ, P12, P21, P22.
+//! - [`exact_lft`]: the exact LFT of the rational dependence, in the same form; which of
+//!   the two a caller gets is chosen by [`LftModel::build`] and [`lft_for_problem`].
 //! - [`q22`]: Q22 for a controller u = −K1 y + K2 (r − y), unstructured and structured.
 //! - [`nonsquare`]: the seed's input and output criteria for a non-square Δa (Eqs. (3a),
 //!   (3b)): inf over diagonal D of the sup over Δa* of σ̄(D Q22 Δa D⁻¹) and of
@@ -28,6 +30,7 @@ mod error;
 pub mod exact_lft;
 pub mod factor;
 pub mod lft;
+mod lft_choice;
 pub mod nonsquare;
 pub mod q22;
 pub mod rigid;
@@ -43,14 +46,15 @@ pub use analysis::{analyze, Analysis, AnalysisSettings, ClosedLoopAnalysis, Cros
 pub use assumptions::{check_assumptions, AssumptionCheck, AssumptionInputs, CheckStatus};
 pub use error::{UncertaintyError, UncertaintyWarning};
 pub use exact_lft::{
-    build_exact_lft, exact_lft_available, lft_for_problem, EntryLftError, ExactLftReport,
-    ExactLftSettings, Repetitions,
+    build_exact_lft, exact_lft_available, EntryLftError, ExactLftReport, ExactLftSettings,
+    Repetitions,
 };
 pub use factor::{factor_equilibrated, LowRank};
 pub use lft::{
     linearization_errors, Factorization, LftModel, LftResponse, LinearizationError, ParameterBlock,
     ReconstructionError, UncertaintyBlock,
 };
+pub use lft_choice::lft_for_problem;
 pub use nonsquare::{
     input_criterion, nonsquare_criteria, nonsquare_criteria_sampled, output_criterion,
     sampled_delta_a, scaled_sigma_inf, CriterionSummary, NonsquareAssumptions, NonsquareCriteria,
