@@ -4,7 +4,7 @@
 //! blend Σ_j k_j v_j of its input signals (measured outputs for K1, tracking errors of
 //! tracked outputs for K2), passes it through a filter of its kind, and drives one plant
 //! input (a state-space element may drive several). Every value here is in the PHYSICAL
-//! units of the problem file; `synthesis::structure` turns it into tuning coordinates.
+//! units of the problem file; `synthesis::controller::structure` turns it into tuning coordinates.
 //!
 //! The types only hold what the file says after validation (names resolved to indices,
 //! bounds checked); nothing here computes a response.
