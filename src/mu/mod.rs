@@ -283,7 +283,7 @@ pub struct MuSettings {
     /// real blocks, `mixed.enabled`; default false), e.g. in a sweep or a D–K step that
     /// needs only the D–G bound and the lower bound. `upper_complex` is then σ̄(D Q D⁻¹)
     /// for the better of Osborne's and Perron's D, with status `NotRun`, and the D–G search
-    /// starts from that D: a third to 40 % fewer Newton steps for the same D–G bound
+    /// starts from that D, which takes fewer Newton steps to the same D–G bound
     /// (docs/performance.md).
     pub skip_complex: bool,
     /// Frequencies per warm-start chain in a sweep (default 16). Results depend on it, not
@@ -416,9 +416,8 @@ fn bounds_in_range(
     };
     let center = mixed.as_ref().and_then(|m| m.center.clone());
     let (upper, d, g, mixed_bound, mixed_status, upper_status) = match mixed {
-        // a D–G "bound" below a verified lower bound is round-off, not a certificate: ‖G̃‖
-        // and ‖N‖ large against β (σ̄(Q) = 1e8 ≫ μ ≈ 0.7 on a repeated real block,
-        // warm-started, found by the generated mu inputs); the optimal-D bound stands
+        // a D–G "bound" below a verified lower bound is round-off, not a certificate (‖G̃‖
+        // and ‖N‖ large against β, where σ̄(Q) ≫ μ); the optimal-D bound stands
         Some(m) if m.bound <= cplx.bound && lower <= m.bound * (1.0 + LOWER_ROUND_OFF) => {
             (m.bound, m.d, m.g, true, m.status, m.status)
         }
