@@ -7,11 +7,13 @@
 pub mod expr;
 pub mod expr_lft;
 mod freqresp;
+pub mod limits;
 mod parametric;
 mod poles;
 mod residualize;
 mod scaling;
 mod statespace;
+mod zeros;
 
 pub use freqresp::{
     log_grid, FrequencyResponder, FrequencyResponse, ResolventWork, DEFAULT_POLE_TOLERANCE,
@@ -19,6 +21,7 @@ pub use freqresp::{
 pub use parametric::{EntryDependence, Jacobian, MatrixName, Parameter, ParametricPlant};
 pub use poles::{Pole, Stability};
 pub use statespace::StateSpace;
+pub use zeros::{PoleDirection, Zero, AXIS_TOLERANCE, INFINITE_EIGENVALUE_RATIO};
 
 use thiserror::Error;
 
@@ -76,6 +79,16 @@ pub enum ModelError {
         kind: &'static str,
         name: String,
         value: f64,
+    },
+    #[error(
+        "transmission zeros need a square channel; this one has {inputs} inputs and {outputs} outputs (choose as many inputs as outputs)"
+    )]
+    NotSquare { inputs: usize, outputs: usize },
+    #[error("{what} is singular at s = {re} + {im}j (a pole of the system there)")]
+    SingularAt {
+        what: &'static str,
+        re: f64,
+        im: f64,
     },
     #[error(transparent)]
     Linalg(#[from] crate::linalg::LinalgError),
