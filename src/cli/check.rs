@@ -146,9 +146,130 @@ fn design_summary(
                 "    nominal closed loop at the initial values: ill posed (I − D_k D singular)"
             );
         }
+        tracking_limits(out, problem, &plant, spec)?;
     }
     Ok(())
 }
+
+/// The RHP zeros and poles of a structure's tracked channel (the outputs its K2 elements
+/// read, to the inputs they drive, scaled signals) and what they imply for every
+/// stabilizing controller ([`crate::model::limits`]).
+fn tracking_limits(
+    out: &mut String,
+    problem: &Problem,
+    plant: &crate::model::StateSpace,
+    spec: &crate::problem::design::StructureSpec,
+) -> Result<(), Error> {
+    use crate::model::limits::{outside_coupling, rhp_limits};
+    use crate::problem::design::LoopKind;
+    let (mut outputs, mut inputs) = (Vec::new(), Vec::new());
+    for e in spec
+        .elements
+        .iter()
+        .filter(|e| e.loop_kind == LoopKind::Tracking)
+    {
+        outputs.extend(e.inputs.iter().copied());
+        inputs.extend(e.outputs.iter().copied());
+    }
+    for v in [&mut outputs, &mut inputs] {
+        v.sort_unstable();
+        v.dedup();
+    }
+    if outputs.is_empty() {
+        return Ok(());
+    }
+    let names = |ix: &[usize], s: &[crate::problem::Signal]| {
+        ix.iter()
+            .map(|&i| s[i].name.as_str())
+            .collect::<Vec<_>>()
+            .join(", ")
+    };
+    let channel_name = format!(
+        "[{}] → [{}]",
+        names(&inputs, &problem.inputs),
+        names(&outputs, &problem.outputs)
+    );
+    if inputs.len() != outputs.len() {
+        let _ = writeln!(
+            out,
+            "    tracked channel {channel_name}: not square, no transmission zeros computed"
+        );
+        return Ok(());
+    }
+    let channel = plant.channel(&inputs, &outputs)?;
+    let limits = rhp_limits(&channel)?;
+    let rhp_poles: Vec<String> = channel
+        .poles()?
+        .iter()
+        .filter(|p| p.stability == crate::model::Stability::Unstable)
+        .map(|p| num(p.re))
+        .collect();
+    let _ = writeln!(
+        out,
+        "    tracked channel {channel_name} (scaled): RHP poles [{}], RHP zeros [{}]",
+        rhp_poles.join(", "),
+        limits
+            .iter()
+            .map(|l| num(l.zero.value().norm()))
+            .collect::<Vec<_>>()
+            .join(", ")
+    );
+    let whole = plant.channel(&(0..problem.inputs.len()).collect::<Vec<_>>(), &outputs)?;
+    for l in &limits {
+        let z = &l.zero;
+        let direction = z
+            .output_direction
+            .iter()
+            .map(|y| num(y.re))
+            .collect::<Vec<_>>()
+            .join(", ");
+        let _ = writeln!(
+            out,
+            "      zero {}: output direction ({direction}); bandwidth ≲ {} rad/s; ‖S‖∞ ≥ {}",
+            num(z.re),
+            num(l.bandwidth_limit_rad_s),
+            num(l.peak_sensitivity_bound())
+        );
+        let undershoot = l.undershoot_for_settling(LIMIT_SETTLING_TIME_S, LIMIT_SETTLING_BAND);
+        if z.im != 0.0 || undershoot < MATERIAL_UNDERSHOOT {
+            continue;
+        }
+        for (k, &o) in outputs.iter().enumerate() {
+            let _ = writeln!(
+                out,
+                "        a step of {}: rising at once, it moves the other tracked outputs ≥ {} scale units; with them held, settling in {LIMIT_SETTLING_TIME_S} s within ±{} % it undershoots ≥ {} %",
+                problem.outputs[o].name,
+                num(l.excursion_for_ideal_step(k)),
+                100.0 * LIMIT_SETTLING_BAND,
+                num(100.0 * undershoot)
+            );
+        }
+        let along = outside_coupling(&whole, z)?;
+        for (j, a) in along.iter().enumerate() {
+            if !inputs.contains(&j) && *a > OUTSIDE_COUPLING_NOTE {
+                let _ = writeln!(
+                    out,
+                    "        input {} outside the channel reaches along this zero's direction ({} of its effect): the bounds bind a controller only as far as it leaves that input still",
+                    problem.inputs[j].name,
+                    num(*a)
+                );
+            }
+        }
+    }
+    Ok(())
+}
+
+/// The settling time and band the undershoot limit is quoted for (a fast short-period
+/// response: MIL-F-8785C-like settling of a few seconds).
+const LIMIT_SETTLING_TIME_S: f64 = 5.0;
+const LIMIT_SETTLING_BAND: f64 = 0.05;
+/// Undershoot limits below this fraction are not printed (a fast zero's limit for a
+/// settling time of seconds is round-off small).
+const MATERIAL_UNDERSHOOT: f64 = 0.01;
+
+/// An input outside the tracked channel whose effect at z lies along y_z by more than this
+/// fraction is named: driving it from the references can move the zero's constraint.
+const OUTSIDE_COUPLING_NOTE: f64 = 0.01;
 
 /// The exact LFT's repetitions per parameter: as built, after the exact (Kalman)
 /// reduction, after any further reduction, beside the first-order block sizes; or why the
