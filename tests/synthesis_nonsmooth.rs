@@ -2,6 +2,7 @@
 //! Rosenbrock-type and eigenvalue problems, plus the stopping rules, +∞ regions, the
 //! minimum-norm QP and settings validation.
 
+use hsv_synth::synthesis::optim::bfgs::NonsmoothBfgsSettings as BfgsSettings;
 use hsv_synth::synthesis::optim::bfgs::*;
 use nalgebra::{DMatrix, SymmetricEigen};
 

@@ -68,6 +68,12 @@ pub enum SynthesisError {
     NoPerformanceChannel { structure: String },
     #[error("grid mismatch: {given} frequencies given, {expected} expected")]
     GridMismatch { given: usize, expected: usize },
+    #[error("setting `{name}` = {value} is out of range: expected {valid}")]
+    BadSetting {
+        name: &'static str,
+        value: f64,
+        valid: &'static str,
+    },
     #[error(transparent)]
     Model(#[from] crate::model::ModelError),
     #[error(transparent)]
@@ -91,6 +97,7 @@ impl SynthesisError {
             | SynthesisError::NoPerformanceChannel { .. }
             | SynthesisError::CoordinateLength { .. }
             | SynthesisError::GridMismatch { .. }
+            | SynthesisError::BadSetting { .. }
             | SynthesisError::Model(_) => 2,
             SynthesisError::Uncertainty(e) => e.exit_code(),
             SynthesisError::Mu(e) => e.exit_code(),

@@ -10,7 +10,7 @@
 //! smooth squashing map it has no flat spot where a start on a bound would stall.
 
 use crate::synthesis::controller::elements::Coordinate;
-use crate::synthesis::optim::bfgs::{minimize, BfgsSettings, Evaluation, Minimum};
+use crate::synthesis::optim::bfgs::{minimize, Evaluation, Minimum, NonsmoothBfgsSettings};
 use crate::synthesis::SynthesisError;
 
 /// The reflection map of a structure's coordinates.
@@ -118,7 +118,7 @@ impl BoxMap {
 pub fn minimize_in_box(
     map: &BoxMap,
     x0: &[f64],
-    bfgs: &BfgsSettings,
+    bfgs: &NonsmoothBfgsSettings,
     f: impl Fn(&[f64]) -> Result<(f64, Vec<f64>), SynthesisError>,
 ) -> Result<(Vec<f64>, Minimum), SynthesisError> {
     let mut failure = None;

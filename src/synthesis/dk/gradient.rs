@@ -25,6 +25,8 @@ use crate::linalg::{c64, CMat};
 use crate::mu::BlockStructure;
 use crate::synthesis::controller::structure::TunableStructure;
 use crate::synthesis::dk::HeldScaling;
+use crate::synthesis::optim::fista::{minimize_projected, Fista};
+use crate::synthesis::optim::simplex::project_simplex;
 use crate::synthesis::plant::generalized::ClosedLoopPoint;
 use crate::synthesis::SynthesisError;
 use faer::Mat;
@@ -35,6 +37,13 @@ const CLUSTER: f64 = 1e-2;
 const MAX_CLUSTER: usize = 6;
 /// Iterations of the projected gradient for W.
 const ITERATIONS: usize = 400;
+/// The least-squares W replaces the one-eigenvector W = e₁e₁ᵀ only where it at least
+/// multiplies that one's residual by this: a W that barely improves on it is no closer to
+/// the optimum's dual matrix, and e₁e₁ᵀ is the gradient of a simple top eigenvalue.
+const RESIDUAL_GAIN: f64 = 0.5;
+/// A stationarity condition with a Frobenius norm at most this is left out (it is 0: a
+/// block whose rows do not meet the top eigenvectors).
+const NEGLIGIBLE_NORM: f64 = 1e-300;
 
 /// The dual gradient; None where the structure is not square (a non-square full block
 /// scales Q's two sides differently) or the eigendecomposition fails.
@@ -101,7 +110,7 @@ pub fn dual_gradient(
                         t += (W[(a, b)] * C[(b, a)]).re;
                     }
                 }
-                (t / C.norm_l2().max(1e-300)).powi(2)
+                (t / C.norm_l2().max(NEGLIGIBLE_NORM)).powi(2)
             })
             .sum::<f64>()
             .sqrt()
@@ -111,7 +120,7 @@ pub fn dual_gradient(
     top[(0, 0)] = c64::new(1.0, 0.0);
     // where no W comes near stationarity (a bound |G̃| ≤ γ active in the search, whose
     // multipliers these conditions leave out), the top eigenvector alone
-    if residual(&W) > 0.5 * residual(&top) {
+    if residual(&W) > RESIDUAL_GAIN * residual(&top) {
         W = top;
     }
 
@@ -207,7 +216,7 @@ fn spectraplex_least_squares(conditions: &[CMat], m: usize) -> CMat {
         .iter()
         .filter_map(|C| {
             let norm = C.norm_l2();
-            (norm > 1e-300).then(|| {
+            (norm > NEGLIGIBLE_NORM).then(|| {
                 basis
                     .iter()
                     .map(|B| {
@@ -250,18 +259,16 @@ fn spectraplex_least_squares(conditions: &[CMat], m: usize) -> CMat {
         return to_matrix(&w);
     }
     // step 1/L with L ≥ λ_max(AᵀA): the Frobenius norm² of A
-    let lip: f64 = rows
+    let lipschitz: f64 = rows
         .iter()
         .flatten()
         .map(|v| v * v)
         .sum::<f64>()
-        .max(1e-300);
-    let mut y = w.clone();
-    let mut t: f64 = 1.0;
-    for _ in 0..ITERATIONS {
+        .max(NEGLIGIBLE_NORM);
+    let gradient = |y: &[f64]| -> Vec<f64> {
         let r: Vec<f64> = rows
             .iter()
-            .map(|row| row.iter().zip(&y).map(|(a, b)| a * b).sum())
+            .map(|row| row.iter().zip(y).map(|(a, b)| a * b).sum())
             .collect();
         let mut grad = vec![0.0; k];
         for (row, ri) in rows.iter().zip(&r) {
@@ -269,17 +276,18 @@ fn spectraplex_least_squares(conditions: &[CMat], m: usize) -> CMat {
                 *g += a * ri;
             }
         }
-        let z: Vec<f64> = y.iter().zip(&grad).map(|(a, g)| a - g / lip).collect();
-        let next = to_vector(&project_spectraplex(&to_matrix(&z)));
-        let t_next = 0.5 * (1.0 + (1.0 + 4.0 * t * t).sqrt());
-        y = next
-            .iter()
-            .zip(&w)
-            .map(|(a, b)| a + (t - 1.0) / t_next * (a - b))
-            .collect();
-        w = next;
-        t = t_next;
-    }
+        grad
+    };
+    let w = minimize_projected(
+        w,
+        &Fista {
+            lipschitz,
+            iterations: ITERATIONS,
+            fixed_point_tolerance: None,
+        },
+        gradient,
+        |z| to_vector(&project_spectraplex(&to_matrix(z))),
+    );
     to_matrix(&w)
 }
 
@@ -296,7 +304,7 @@ fn project_spectraplex(W: &CMat) -> CMat {
         return I;
     };
     let lam: Vec<f64> = (0..m).map(|i| e.S()[i].re).collect();
-    let p = simplex(&lam);
+    let p = project_simplex(&lam);
     let mut out = Mat::zeros(m, m);
     for (i, &pi) in p.iter().enumerate() {
         if pi == 0.0 {
@@ -309,20 +317,4 @@ fn project_spectraplex(W: &CMat) -> CMat {
         }
     }
     out
-}
-
-/// The Euclidean projection of v onto the probability simplex.
-fn simplex(v: &[f64]) -> Vec<f64> {
-    let mut u = v.to_vec();
-    u.sort_by(|a, b| b.total_cmp(a));
-    let mut cum = 0.0;
-    let mut theta = 0.0;
-    for (i, &ui) in u.iter().enumerate() {
-        cum += ui;
-        let t = (cum - 1.0) / (i + 1) as f64;
-        if ui - t > 0.0 {
-            theta = t;
-        }
-    }
-    v.iter().map(|&x| (x - theta).max(0.0)).collect()
 }

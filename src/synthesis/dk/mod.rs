@@ -45,7 +45,7 @@ use crate::synthesis::controller::box_map::{minimize_in_box, BoxMap};
 use crate::synthesis::controller::structure::TunableStructure;
 use crate::synthesis::dk::gradient::{dual_gradient, envelope_gradient};
 use crate::synthesis::dk::stabilize::abscissa_at;
-use crate::synthesis::optim::bfgs::{BfgsSettings, BfgsStatus};
+use crate::synthesis::optim::bfgs::{BfgsStatus, NonsmoothBfgsSettings};
 use crate::synthesis::optim::minimax::{minimize_max, MinimaxSettings, MinimaxStatus, Piece};
 use crate::synthesis::plant::design_model::DesignModel;
 use crate::synthesis::plant::q::{q_on_grid, scale_columns, sweep_q};
@@ -86,7 +86,7 @@ pub struct DkSettings {
     /// frequency again.
     pub active_fraction: f64,
     /// the K step's optimizer (default: 60 iterations)
-    pub k_step: BfgsSettings,
+    pub k_step: NonsmoothBfgsSettings,
     /// the D step's bound settings (default: D–G bound only, no lower bound)
     pub mu: MuSettings,
     /// times the grid may grow where the dense check finds a higher peak (default 3)
@@ -115,9 +115,9 @@ impl Default for DkSettings {
             nominal_margin_rad_s: 1e-3,
             active_fraction: 0.5,
             quiet_level: 0.7,
-            k_step: BfgsSettings {
+            k_step: NonsmoothBfgsSettings {
                 max_iterations: 60,
-                ..BfgsSettings::default()
+                ..NonsmoothBfgsSettings::default()
             },
             mu: MuSettings {
                 skip_lower: true,

@@ -12,7 +12,7 @@ use crate::model::StateSpace;
 use crate::synthesis::controller::box_map::{minimize_in_box, BoxMap};
 use crate::synthesis::controller::elements::Coordinate;
 use crate::synthesis::controller::structure::TunableStructure;
-use crate::synthesis::optim::bfgs::{BfgsSettings, BfgsStatus};
+use crate::synthesis::optim::bfgs::{BfgsStatus, NonsmoothBfgsSettings};
 use crate::synthesis::plant::poles::{abscissa, closed_loop_matrix, ActiveEigenvalue};
 use crate::synthesis::SynthesisError;
 use rand::{Rng, SeedableRng};
@@ -37,7 +37,7 @@ pub struct StabilizeSettings {
     /// when the best is below −margin
     pub aim_rad_s: Option<f64>,
     /// the optimizer's settings (`target` is set from the aim)
-    pub bfgs: BfgsSettings,
+    pub bfgs: NonsmoothBfgsSettings,
 }
 
 impl Default for StabilizeSettings {
@@ -48,9 +48,9 @@ impl Default for StabilizeSettings {
             seed: 0,
             spread: 1.0,
             aim_rad_s: None,
-            bfgs: BfgsSettings {
+            bfgs: NonsmoothBfgsSettings {
                 max_iterations: 200,
-                ..BfgsSettings::default()
+                ..NonsmoothBfgsSettings::default()
             },
         }
     }
@@ -152,7 +152,7 @@ pub fn stabilize(
         .aim_rad_s
         .unwrap_or(settings.margin_rad_s)
         .max(settings.margin_rad_s);
-    let bfgs = BfgsSettings {
+    let bfgs = NonsmoothBfgsSettings {
         // strictly below −aim
         target: Some(aim - 1e-9 * aim.abs().max(1e-3)),
         ..settings.bfgs.clone()

@@ -76,10 +76,10 @@ pub struct Evaluation {
     pub gradient: Vec<f64>,
 }
 
-/// Settings of [`minimize`]. Every field has a default ([`BfgsSettings::default`]), checked
-/// by [`BfgsSettings::validate`].
+/// Settings of [`minimize`]. Every field has a default ([`NonsmoothBfgsSettings::default`]), checked
+/// by [`NonsmoothBfgsSettings::validate`].
 #[derive(Debug, Clone)]
-pub struct BfgsSettings {
+pub struct NonsmoothBfgsSettings {
     /// Maximum number of accepted steps (default 500).
     pub max_iterations: usize,
     /// Maximum number of objective evaluations, the one at x0 and those of the line
@@ -118,7 +118,7 @@ pub struct BfgsSettings {
     pub initial_inverse_hessian_scale: Option<f64>,
 }
 
-impl Default for BfgsSettings {
+impl Default for NonsmoothBfgsSettings {
     fn default() -> Self {
         Self {
             max_iterations: 500,
@@ -138,7 +138,7 @@ impl Default for BfgsSettings {
     }
 }
 
-impl BfgsSettings {
+impl NonsmoothBfgsSettings {
     /// Checks every field; the error names the first invalid one.
     pub fn validate(&self) -> Result<(), NonsmoothError> {
         fn invalid(field: &'static str, value: f64, valid: &'static str) -> NonsmoothError {
@@ -281,12 +281,12 @@ pub enum NonsmoothError {
     GradientLength { given: usize, expected: usize },
 }
 
-/// Minimizes f from x0; see the module documentation for the method and [`BfgsSettings`]
+/// Minimizes f from x0; see the module documentation for the method and [`NonsmoothBfgsSettings`]
 /// for the stopping rules.
 pub fn minimize(
     f: impl FnMut(&[f64]) -> Evaluation,
     x0: &[f64],
-    settings: &BfgsSettings,
+    settings: &NonsmoothBfgsSettings,
 ) -> Result<Minimum, NonsmoothError> {
     minimize_with(f, x0, settings, |_| {})
 }
@@ -296,7 +296,7 @@ pub fn minimize(
 pub fn minimize_with(
     f: impl FnMut(&[f64]) -> Evaluation,
     x0: &[f64],
-    settings: &BfgsSettings,
+    settings: &NonsmoothBfgsSettings,
     mut on_iteration: impl FnMut(&IterationLog),
 ) -> Result<Minimum, NonsmoothError> {
     settings.validate()?;
@@ -408,7 +408,7 @@ impl<F: FnMut(&[f64]) -> Evaluation> Objective<F> {
 
 /// The state of one run between accepted steps.
 struct Run<'a> {
-    settings: &'a BfgsSettings,
+    settings: &'a NonsmoothBfgsSettings,
     x: Vec<f64>,
     value: f64,
     gradient: Vec<f64>,
@@ -448,26 +448,23 @@ struct InverseHessian {
     /// that has not been updated would repeat it exactly.
     updates: usize,
     resets: usize,
-    /// Scratch for H y.
-    hy: Vec<f64>,
 }
 
 impl InverseHessian {
-    fn new(n: usize, settings: &BfgsSettings) -> Self {
+    fn new(n: usize, settings: &NonsmoothBfgsSettings) -> Self {
         let mut h = Self {
             n,
             h: vec![0.0; n * n],
             rescale_pending: false,
             updates: 0,
             resets: 0,
-            hy: vec![0.0; n],
         };
         h.reset(settings);
         h.resets = 0;
         h
     }
 
-    fn reset(&mut self, settings: &BfgsSettings) {
+    fn reset(&mut self, settings: &NonsmoothBfgsSettings) {
         let scale = settings.initial_inverse_hessian_scale.unwrap_or(1.0);
         self.set_scaled_identity(scale);
         self.rescale_pending = settings.initial_inverse_hessian_scale.is_none();
@@ -489,9 +486,8 @@ impl InverseHessian {
         }
     }
 
-    /// H ← (I − ρ s yᵀ) H (I − ρ y sᵀ) + ρ s sᵀ with ρ = 1/(sᵀy), in place as
-    /// H − ρ (s (Hy)ᵀ + (Hy) sᵀ) + (ρ² yᵀHy + ρ) s sᵀ; skipped unless sᵀy > 0, which
-    /// keeps H positive definite.
+    /// The BFGS update ([`update_inverse_hessian`]), skipped unless sᵀy > 0, which keeps
+    /// H positive definite.
     fn update(&mut self, s: &[f64], y: &[f64]) {
         let sy = dot(s, y);
         if !(sy > 0.0 && sy.is_finite()) {
@@ -502,24 +498,34 @@ impl InverseHessian {
             self.set_scaled_identity(sy / yy);
             self.rescale_pending = false;
         }
-        let n = self.n;
-        for i in 0..n {
-            self.hy[i] = dot(&self.h[i * n..(i + 1) * n], y);
+        if update_inverse_hessian(&mut self.h, s, y, sy) {
+            self.updates += 1;
         }
-        let rho = 1.0 / sy;
-        let yhy = dot(y, &self.hy);
-        let c = rho * rho * yhy + rho;
-        if !c.is_finite() {
-            return;
-        }
-        for i in 0..n {
-            for j in 0..n {
-                self.h[i * n + j] +=
-                    c * s[i] * s[j] - rho * (s[i] * self.hy[j] + self.hy[i] * s[j]);
-            }
-        }
-        self.updates += 1;
     }
+}
+
+/// The BFGS update of an inverse Hessian approximation H (n × n, row-major) with the step
+/// s and the gradient change y, sy = sᵀy > 0:
+///
+///   H ← (I − ρ s yᵀ) H (I − ρ y sᵀ) + ρ s sᵀ,   ρ = 1/(sᵀy),
+///
+/// in place as H − ρ (s (Hy)ᵀ + (Hy) sᵀ) + (ρ² yᵀHy + ρ) s sᵀ. Returns false, with H
+/// untouched, where ρ² yᵀHy + ρ overflows (sᵀy too small for the update to mean anything).
+pub fn update_inverse_hessian(h: &mut [f64], s: &[f64], y: &[f64], sy: f64) -> bool {
+    let n = s.len();
+    let hy: Vec<f64> = (0..n).map(|i| dot(&h[i * n..(i + 1) * n], y)).collect();
+    let rho = 1.0 / sy;
+    let yhy = dot(y, &hy);
+    let c = rho * rho * yhy + rho;
+    if !c.is_finite() {
+        return false;
+    }
+    for i in 0..n {
+        for j in 0..n {
+            h[i * n + j] += c * s[i] * s[j] - rho * (s[i] * hy[j] + hy[i] * s[j]);
+        }
+    }
+    true
 }
 
 impl Run<'_> {
@@ -843,7 +849,9 @@ fn wolfe_min_norm(vectors: &[Vec<f64>]) -> Vec<f64> {
     // Rounding can make a cycle end no better than it began; the best weights seen are
     // the answer then.
     let mut best = (f64::INFINITY, weights.clone());
-    for _ in 0..(10 * m + 50) {
+    // Each major cycle lowers ‖x‖² strictly, and in exact arithmetic the corrals never
+    // repeat; the cap only ends a run that rounding keeps cycling.
+    for _ in 0..(MAJOR_CYCLES_PER_VECTOR * m + MAJOR_CYCLES_EXTRA) {
         // w_j = xᵀv_j for every j, and ‖x‖² = Σ_i λ_i w_i.
         for (j, wj) in w.iter_mut().enumerate() {
             *wj = corral.iter().map(|&i| weights[i] * gram[i * m + j]).sum();
@@ -912,6 +920,14 @@ fn wolfe_min_norm(vectors: &[Vec<f64>]) -> Vec<f64> {
     best.1
 }
 
+/// Wolfe's algorithm takes at most this many major cycles per vector of the hull, plus
+/// [`MAJOR_CYCLES_EXTRA`].
+const MAJOR_CYCLES_PER_VECTOR: usize = 10;
+const MAJOR_CYCLES_EXTRA: usize = 50;
+/// A pivot of the affine minimizer's system at most this (on the Gram matrix scaled to
+/// order 1) means an affinely dependent corral, up to rounding.
+const MIN_PIVOT: f64 = 1e-14;
+
 /// The weights μ (Σ μ = 1) of the point of least norm in the affine hull of the corral:
 /// the solution of [Q_S 1; 1ᵀ 0] [μ; ν] = [0; 1], or `None` if that is singular.
 fn affine_minimizer(gram: &[f64], m: usize, corral: &[usize]) -> Option<Vec<f64>> {
@@ -932,7 +948,7 @@ fn affine_minimizer(gram: &[f64], m: usize, corral: &[usize]) -> Option<Vec<f64>
         let pivot_row = (col..size)
             .max_by(|&p, &q| a[p * cols + col].abs().total_cmp(&a[q * cols + col].abs()))
             .expect("non-empty range");
-        if a[pivot_row * cols + col].abs() <= 1e-14 {
+        if a[pivot_row * cols + col].abs() <= MIN_PIVOT {
             return None;
         }
         if pivot_row != col {

@@ -16,8 +16,30 @@
 //! - E. Polak, "Optimization: Algorithms and Consistent Approximations", Springer 1997,
 //!   §2.5.
 
+use crate::synthesis::optim::bfgs::update_inverse_hessian;
+use crate::synthesis::optim::fista::{minimize_projected, Fista};
+use crate::synthesis::optim::simplex::project_simplex;
 use crate::synthesis::SynthesisError;
 use serde::Serialize;
+
+/// The metric W is updated only with a curvature pair whose cosine sᵀy/(‖s‖‖y‖) exceeds
+/// this: across a kink of the max the Lagrangian's gradient can turn nearly orthogonal to
+/// the step, and such a pair says nothing about curvature.
+const MIN_CURVATURE_COSINE: f64 = 1e-12;
+/// ... and only when the pieces present at both ends of the step carry more than this
+/// share of the multipliers' weight: otherwise y is the gradient change of a different
+/// Lagrangian.
+const MIN_MATCHED_WEIGHT: f64 = 0.5;
+/// `relative_decrease_tolerance` looks this many accepted steps back.
+const STALL_WINDOW: usize = 5;
+/// Steps at most of the dual QP's projected gradient: the active sets have a few pieces,
+/// and it reaches its fixed point in far fewer; the cap only ends a cycling run.
+const DUAL_QP_ITERATIONS: usize = 2000;
+/// The dual QP has converged when a step moves λ by less than this (1-norm): λ is a set of
+/// convex weights, and this is well below what changes the step d.
+const DUAL_QP_FIXED_POINT: f64 = 1e-12;
+/// The smallest Lipschitz constant the dual QP divides by (all active gradients zero).
+const MIN_LIPSCHITZ: f64 = 1e-300;
 
 /// One piece of the max at a point: its index (e.g. the design frequency), value and
 /// gradient.
@@ -44,6 +66,40 @@ pub struct MinimaxSettings {
     /// stop when φ dropped by less than this, relative, over the last 5 steps
     /// (default 1e-4)
     pub relative_decrease_tolerance: f64,
+}
+
+impl MinimaxSettings {
+    /// Checks every field; the error names the first invalid one.
+    pub fn validate(&self) -> Result<(), SynthesisError> {
+        let non_negative = [
+            ("minimax.active_tolerance", self.active_tolerance),
+            (
+                "minimax.stationarity_tolerance",
+                self.stationarity_tolerance,
+            ),
+            (
+                "minimax.relative_decrease_tolerance",
+                self.relative_decrease_tolerance,
+            ),
+        ];
+        for (name, value) in non_negative {
+            if !(value.is_finite() && value >= 0.0) {
+                return Err(SynthesisError::BadSetting {
+                    name,
+                    value,
+                    valid: "a finite number ≥ 0",
+                });
+            }
+        }
+        if !(self.c1 > 0.0 && self.c1 < 1.0) {
+            return Err(SynthesisError::BadSetting {
+                name: "minimax.c1",
+                value: self.c1,
+                valid: "0 < c1 < 1",
+            });
+        }
+        Ok(())
+    }
 }
 
 impl Default for MinimaxSettings {
@@ -90,6 +146,7 @@ pub fn minimize_max(
     z0: &[f64],
     settings: &MinimaxSettings,
 ) -> Result<MinimaxResult, SynthesisError> {
+    settings.validate()?;
     let n = z0.len();
     let mut z = z0.to_vec();
     let mut evaluations = 1;
@@ -170,7 +227,7 @@ pub fn minimize_max(
             }
         }
         let sy = dot(&s, &y);
-        if matched > 0.5 && sy > 1e-12 * norm(&s) * norm(&y) {
+        if matched > MIN_MATCHED_WEIGHT && sy > MIN_CURVATURE_COSINE * norm(&s) * norm(&y) {
             if w.is_none() {
                 w_scale = sy / dot(&y, &y);
                 let mut m = vec![0.0; n * n];
@@ -179,16 +236,15 @@ pub fn minimize_max(
                 }
                 w = Some(m);
             }
-            let m = w.as_mut().expect("set above");
-            bfgs_inverse_update(m, n, &s, &y, sy);
+            update_inverse_hessian(w.as_mut().expect("set above"), &s, &y, sy);
         }
         z = zn;
         active = new_active;
         phi = v;
         iterations += 1;
         history.push(phi);
-        if history.len() > 5 {
-            let old = history[history.len() - 6];
+        if history.len() > STALL_WINDOW {
+            let old = history[history.len() - 1 - STALL_WINDOW];
             if old - phi <= settings.relative_decrease_tolerance * old.abs() {
                 status = MinimaxStatus::Stalled;
                 break;
@@ -216,21 +272,6 @@ fn norm(a: &[f64]) -> f64 {
     dot(a, a).sqrt()
 }
 
-/// W ← (I − ρ s yᵀ) W (I − ρ y sᵀ) + ρ s sᵀ, ρ = 1/(sᵀy).
-fn bfgs_inverse_update(w: &mut [f64], n: usize, s: &[f64], y: &[f64], sy: f64) {
-    let rho = 1.0 / sy;
-    let wy: Vec<f64> = (0..n)
-        .map(|i| (0..n).map(|j| w[i * n + j] * y[j]).sum())
-        .collect();
-    let ywy = dot(y, &wy);
-    for i in 0..n {
-        for j in 0..n {
-            w[i * n + j] +=
-                -rho * (s[i] * wy[j] + wy[i] * s[j]) + (rho * rho * ywy + rho) * s[i] * s[j];
-        }
-    }
-}
-
 /// The dual of the step's QP: min over the simplex of ½ λᵀ H λ − cᵀ λ with
 /// H_kl = g_kᵀ W g_l and c_k = φ_k, by accelerated projected gradient (FISTA; the
 /// active sets are small).
@@ -243,52 +284,21 @@ fn dual_simplex_qp(active: &[Piece], wg: &[Vec<f64>]) -> Vec<f64> {
         .map(|kl| dot(&active[kl / m].gradient, &wg[kl % m]))
         .collect();
     let c: Vec<f64> = active.iter().map(|p| p.value).collect();
-    let lipschitz = (0..m).map(|k| h[k * m + k]).sum::<f64>().max(1e-300);
-    let mut lambda = vec![1.0 / m as f64; m];
-    let mut yk = lambda.clone();
-    let mut tk = 1.0_f64;
-    for _ in 0..2000 {
-        let grad: Vec<f64> = (0..m)
-            .map(|k| (0..m).map(|l| h[k * m + l] * yk[l]).sum::<f64>() - c[k])
-            .collect();
-        let step: Vec<f64> = (0..m).map(|k| yk[k] - grad[k] / lipschitz).collect();
-        let next = project_simplex(&step);
-        let tn = 0.5 * (1.0 + (1.0 + 4.0 * tk * tk).sqrt());
-        let change: f64 = next.iter().zip(&lambda).map(|(a, b)| (a - b).abs()).sum();
-        if change < 1e-12 {
-            // a fixed point of the step from λ itself is the optimum; one from the
-            // extrapolated point is not (momentum can carry it past a face of the simplex
-            // and the projection back onto λ): restart the momentum there
-            if tk == 1.0 {
-                break;
-            }
-            yk = lambda.clone();
-            tk = 1.0;
-            continue;
-        }
-        yk = (0..m)
-            .map(|k| next[k] + (tk - 1.0) / tn * (next[k] - lambda[k]))
-            .collect();
-        lambda = next;
-        tk = tn;
-    }
-    lambda
-}
-
-/// Euclidean projection onto the unit simplex (sort-based).
-fn project_simplex(v: &[f64]) -> Vec<f64> {
-    let mut u = v.to_vec();
-    u.sort_by(|a, b| b.total_cmp(a));
-    let mut sum = 0.0;
-    let mut tau = 0.0;
-    for (i, ui) in u.iter().enumerate() {
-        sum += ui;
-        let t = (sum - 1.0) / (i + 1) as f64;
-        if ui - t > 0.0 {
-            tau = t;
-        }
-    }
-    v.iter().map(|x| (x - tau).max(0.0)).collect()
+    let lipschitz = (0..m).map(|k| h[k * m + k]).sum::<f64>().max(MIN_LIPSCHITZ);
+    minimize_projected(
+        vec![1.0 / m as f64; m],
+        &Fista {
+            lipschitz,
+            iterations: DUAL_QP_ITERATIONS,
+            fixed_point_tolerance: Some(DUAL_QP_FIXED_POINT),
+        },
+        |y| {
+            (0..m)
+                .map(|k| (0..m).map(|l| h[k * m + l] * y[l]).sum::<f64>() - c[k])
+                .collect()
+        },
+        project_simplex,
+    )
 }
 
 #[cfg(test)]
@@ -334,15 +344,6 @@ mod tests {
         .unwrap();
         assert!(r.value.abs() < 1e-6, "{r:?}");
         assert!((r.z[0] - 1.0).abs() < 1e-3 && r.z[1].abs() < 1e-6, "{r:?}");
-    }
-
-    #[test]
-    fn simplex_projection_is_onto_the_simplex() {
-        let p = project_simplex(&[0.5, 2.0, -1.0]);
-        assert!((p.iter().sum::<f64>() - 1.0).abs() < 1e-15);
-        assert_eq!(p, vec![0.0, 1.0, 0.0]);
-        let p = project_simplex(&[0.6, 0.6]);
-        assert!((p[0] - 0.5).abs() < 1e-15 && (p[1] - 0.5).abs() < 1e-15);
     }
 
     /// Two pieces: the dual over the simplex is one-dimensional, λ₁ = clip((‖b‖² − aᵀb +
