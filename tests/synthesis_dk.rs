@@ -4,12 +4,13 @@
 #![allow(non_snake_case)]
 
 use hsv_synth::model::log_grid;
+use hsv_synth::mu::scaling::HeldScaling;
 use hsv_synth::mu::MuSettings;
 use hsv_synth::problem::design::{ElementKindSpec, ElementSpec, LoopKind, MatrixSpec, ParamSpec};
 use hsv_synth::problem::Problem;
-use hsv_synth::synthesis::dk::{
-    dense_peak_above, dk_iteration, DkSettings, HeldObjective, HeldScaling,
-};
+use hsv_synth::synthesis::dk::dense::dense_peak_above;
+use hsv_synth::synthesis::dk::objective::HeldObjective;
+use hsv_synth::synthesis::dk::{dk_iteration, DkSettings};
 use hsv_synth::synthesis::plant::design_model::DesignModel;
 use hsv_synth::synthesis::plant::q::mu_sweep;
 use hsv_synth::synthesis::{stabilize, StabilizeSettings, TunableStructure};
@@ -287,7 +288,7 @@ fn dk_reaches_the_closed_form_best_margin_of_a_scalar_loop() {
 /// and the one-eigenvector gradient stays, off by 3.2e-1.
 #[test]
 fn reoptimized_bound_is_the_d_step_peak_and_its_gradient_the_derivative() {
-    use hsv_synth::synthesis::dk::BoundObjective;
+    use hsv_synth::synthesis::dk::objective::BoundObjective;
     let p = mach8();
     let model = DesignModel::flexible(&p).unwrap();
     let s = structure(&p, "classical");

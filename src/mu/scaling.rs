@@ -15,7 +15,7 @@ use faer::{c64, MatRef};
 use crate::linalg::CMat;
 
 use super::structure::BlockStructure;
-use super::MuError;
+use super::{MuBounds, MuError};
 
 /// D scalings, one invertible block per structure block (r×r for a repeated scalar, 1×1 for
 /// a full block), normalised so the last block's (0, 0) entry is 1. The optimal-D and D–G
@@ -251,8 +251,126 @@ pub(crate) fn factor_from_any(d: &CMat) -> Result<CMat, MuError> {
     }))
 }
 
-/// The congruence Aᴴ B A (G in LMI coordinates from G̃ and D, and back).
+/// The congruence Aᴴ B A (G in LMI coordinates from G̃ and D, and back), block by block
+/// on a search's factors. [`HeldScaling::g_scalings`] forms the same G on a dense D in
+/// another order, (Dᴴ G̃) D: one code for both would change the last bits of one of them.
 pub(crate) fn congruence(a: &CMat, b: &CMat) -> CMat {
     let ab = b * a;
     a.adjoint() * &ab
+}
+
+/// Scalings held fixed at one frequency: D (block diagonal, the bound's D blocks and
+/// d·I on a full block), D⁻¹ and G̃ = D⁻ᴴ G D⁻¹, with the bound they prove on any Q,
+///
+///   h(Q; D, G̃) = λ_max(Nᴴ N + j(G̃ N − Nᴴ G̃)),   N = D Q D⁻¹,
+///
+/// μ̄(Q)² ≤ h(Q; D, G̃) for every D and G̃: scalings found at one point or frequency prove
+/// a bound at any other. The D–K iteration holds them in its K step and dense check.
+#[allow(non_snake_case)]
+#[derive(Debug, Clone)]
+pub struct HeldScaling {
+    pub D: CMat,
+    pub Dinv: CMat,
+    pub Gt: CMat,
+}
+
+#[allow(non_snake_case)]
+impl HeldScaling {
+    /// From the bounds of one frequency (the D–G scalings when present, else D with G = 0).
+    pub fn of(b: &MuBounds, s: &BlockStructure) -> Self {
+        Self::relaxed(b, s, 1.0)
+    }
+
+    /// As [`Self::of`] with G scaled by `g_factor`.
+    pub fn relaxed(b: &MuBounds, s: &BlockStructure, g_factor: f64) -> Self {
+        let n = s.q_shape().0;
+        let mut D = CMat::zeros(n, n);
+        for (i, blk) in b.d.blocks.iter().enumerate() {
+            let rows = s.q_rows(i);
+            let r = blk.nrows();
+            for a in 0..r {
+                for c in 0..r {
+                    D[(rows.start + a, rows.start + c)] = blk[(a, c)];
+                }
+            }
+            if r == 1 && rows.len() > 1 {
+                for a in rows.clone() {
+                    D[(a, a)] = blk[(0, 0)];
+                }
+            }
+        }
+        let Dinv = D.partial_piv_lu().inverse();
+        let G = match &b.g {
+            Some(g) => g.embed(s),
+            None => CMat::zeros(n, n),
+        };
+        let Gt = Dinv.adjoint() * &G * &Dinv * faer::Scale(c64::new(g_factor, 0.0));
+        // Hermitian to round-off; make it exactly so
+        let Gt = CMat::from_fn(n, n, |i, j| (Gt[(i, j)] + Gt[(j, i)].conj()) * 0.5);
+        Self { D, Dinv, Gt }
+    }
+
+    /// The same D with G̃ scaled by `t`.
+    pub fn with_g_scaled(&self, t: f64) -> Self {
+        Self {
+            D: self.D.clone(),
+            Dinv: self.Dinv.clone(),
+            Gt: &self.Gt * faer::Scale(c64::new(t, 0.0)),
+        }
+    }
+
+    /// The Hermitian matrix H = Nᴴ N + j(G̃ N − Nᴴ G̃) (its diagonal exactly real) and
+    /// N = D Q D⁻¹. The search's certificate (`search_io::lmi_matrix`) forms the same matrix
+    /// in another order, j(G̃N − (G̃N)ᴴ); one code for both would change the last bits of
+    /// one of them.
+    pub fn hermitian(&self, Q: &CMat) -> (CMat, CMat) {
+        let N = &self.D * Q * &self.Dinv;
+        let j = c64::new(0.0, 1.0);
+        let GN = &self.Gt * &N;
+        let n = N.nrows();
+        let NN = N.adjoint() * &N;
+        let H = CMat::from_fn(n, n, |a, b| {
+            let h = NN[(a, b)] + j * GN[(a, b)] - j * GN[(b, a)].conj();
+            if a == b {
+                c64::new(h.re, 0.0)
+            } else {
+                h
+            }
+        });
+        (H, N)
+    }
+
+    /// h(Q), the top eigenvector v of the Hermitian matrix and N = D Q D⁻¹.
+    pub fn bound(&self, Q: &CMat) -> Result<(f64, Vec<c64>, CMat), crate::linalg::LinalgError> {
+        let (H, N) = self.hermitian(Q);
+        let n = N.nrows();
+        let e = H.self_adjoint_eigen(faer::Side::Lower).map_err(|_| {
+            crate::linalg::LinalgError::NoConvergence {
+                what: "Hermitian eigendecomposition",
+                rows: n,
+                cols: n,
+            }
+        })?;
+        let top = n - 1;
+        let h = e.S()[top].re;
+        let v = (0..n).map(|i| e.U()[(i, top)]).collect();
+        Ok((h, v, N))
+    }
+
+    /// G = Dᴴ G̃ D, the G of the LMI with this D, as one r×r block per real block of `s`
+    /// (structure order, as [`GScalings`]).
+    pub fn g_scalings(&self, s: &BlockStructure) -> GScalings {
+        let g = self.D.adjoint() * &self.Gt * &self.D;
+        GScalings {
+            blocks: (0..s.len())
+                .filter(|&i| s.blocks()[i].is_real())
+                .map(|i| {
+                    let rows = s.q_rows(i);
+                    CMat::from_fn(rows.len(), rows.len(), |a, c| {
+                        g[(rows.start + a, rows.start + c)]
+                    })
+                })
+                .collect(),
+        }
+    }
 }

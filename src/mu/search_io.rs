@@ -255,7 +255,12 @@ pub(crate) fn embed(s: &BlockStructure, gp: &GParam, gs: &[CMat]) -> CMat {
     .embed_with(s, &gp.blocks.iter().map(|b| b.0).collect::<Vec<_>>())
 }
 
-/// The Hermitian matrix NᴴN + j(G N − Nᴴ Gᴴ).
+/// The Hermitian matrix NᴴN + j(G N − Nᴴ Gᴴ). [`HeldScaling::hermitian`] forms the same
+/// matrix for held scalings in another order, jG̃N − j(G̃N)ᴴ with its diagonal made real:
+/// one code for both would change the last bits of every bound of one of the two paths
+/// (docs/synthesis.md, 2026-12-25).
+///
+/// [`HeldScaling::hermitian`]: super::scaling::HeldScaling::hermitian
 pub(crate) fn lmi_matrix(n: &CMat, g: &CMat) -> CMat {
     let gn = g * n;
     let nn = n.adjoint() * n;

@@ -18,13 +18,16 @@
 //! ℓ_a = Lᴴ Dᴴ (N − j G̃) v_a and ρ_a = R·diag(columns)·D⁻¹ v_a,
 //!
 //!   ∂μ̄²/∂x_i = 2 Re Σ_ab W_ab ℓ_bᴴ (∂K/∂x_i) ρ_a.
+//!
+//! With the scalings held (h(Q; D, G̃) of [`HeldScaling`]) the derivative is that of the top
+//! eigenvalue alone, W = 1 ([`bound_gradient`]).
 
 #![allow(non_snake_case)]
 
 use crate::linalg::{c64, CMat};
+use crate::mu::scaling::HeldScaling;
 use crate::mu::BlockStructure;
 use crate::synthesis::controller::structure::TunableStructure;
-use crate::synthesis::dk::HeldScaling;
 use crate::synthesis::optim::fista::{minimize_projected, Fista};
 use crate::synthesis::optim::simplex::project_simplex;
 use crate::synthesis::plant::generalized::ClosedLoopPoint;
@@ -181,6 +184,23 @@ pub fn envelope_gradient(
         g[part.coordinate] = 2.0 * s.re;
     }
     Ok(g)
+}
+
+/// ∂h/∂x of h(Q(jω, x); D, G̃) with the scalings held (envelope theorem: with v the top
+/// eigenvector and a = N v − j G̃ v, ∂h = 2 Re(aᴴ D ∂Q D⁻¹ v), ∂Q = L ∂K R·diag(columns)).
+pub fn bound_gradient(
+    structure: &TunableStructure,
+    omega_rad_s: f64,
+    x: &[f64],
+    columns: &[f64],
+    hs: &HeldScaling,
+    Q: &CMat,
+    pt: &ClosedLoopPoint,
+) -> Result<Vec<f64>, SynthesisError> {
+    let (_, v, N) = hs.bound(Q)?;
+    let V = Mat::from_fn(v.len(), 1, |i, _| v[i]);
+    let W = Mat::from_fn(1, 1, |_, _| c64::new(1.0, 0.0));
+    envelope_gradient(structure, omega_rad_s, x, columns, hs, &N, &V, &W, pt)
 }
 
 /// An orthonormal basis (Frobenius) of the r×r Hermitian matrices.
