@@ -19,7 +19,13 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::Serialize;
 
-/// Settings of [`stabilize`].
+/// The BFGS target sits this far below −aim, relative to max(aim, [`AIM_FLOOR_RAD_S`]),
+/// so that reaching it means α < −aim strictly and not merely to rounding.
+const TARGET_BELOW_AIM: f64 = 1e-9;
+/// The scale of [`TARGET_BELOW_AIM`] for an aim near 0 (rad/s).
+const AIM_FLOOR_RAD_S: f64 = 1e-3;
+
+/// Settings of [`stabilize`]; checked by [`StabilizeSettings::validate`].
 #[derive(Debug, Clone)]
 pub struct StabilizeSettings {
     /// stop once α < −margin (rad/s; default 0.01)
@@ -53,6 +59,29 @@ impl Default for StabilizeSettings {
                 ..NonsmoothBfgsSettings::default()
             },
         }
+    }
+}
+
+impl StabilizeSettings {
+    /// Checks every field (the optimizer's too); the error names the first invalid one.
+    pub fn validate(&self) -> Result<(), SynthesisError> {
+        let bad = |name: &'static str, value: f64, valid: &'static str| {
+            Err(SynthesisError::BadSetting { name, value, valid })
+        };
+        for (name, value) in [
+            ("stabilize.margin_rad_s", self.margin_rad_s),
+            ("stabilize.spread", self.spread),
+        ] {
+            if !(value.is_finite() && value >= 0.0) {
+                return bad(name, value, "a finite number ≥ 0");
+            }
+        }
+        if let Some(aim) = self.aim_rad_s {
+            if !aim.is_finite() {
+                return bad("stabilize.aim_rad_s", aim, "a finite number (rad/s)");
+            }
+        }
+        Ok(self.bfgs.validate()?)
     }
 }
 
@@ -140,6 +169,7 @@ pub fn stabilize(
     x0: &[f64],
     settings: &StabilizeSettings,
 ) -> Result<Stabilization, SynthesisError> {
+    settings.validate()?;
     let coords = structure.coordinates();
     if x0.len() != coords.len() {
         return Err(SynthesisError::CoordinateLength {
@@ -153,8 +183,7 @@ pub fn stabilize(
         .unwrap_or(settings.margin_rad_s)
         .max(settings.margin_rad_s);
     let bfgs = NonsmoothBfgsSettings {
-        // strictly below −aim
-        target: Some(aim - 1e-9 * aim.abs().max(1e-3)),
+        target: Some(aim - TARGET_BELOW_AIM * aim.abs().max(AIM_FLOOR_RAD_S)),
         ..settings.bfgs.clone()
     };
     let mut rng = ChaCha8Rng::seed_from_u64(settings.seed);
