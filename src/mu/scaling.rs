@@ -8,6 +8,10 @@
 //! block's matrix entries row-major, each as its real part followed by its imaginary part.
 //! A full block or a 1×1 scalar block gives `[d, 0]`; a repeated scalar of size r gives 2r²
 //! numbers. `g` lists the real blocks only, in structure order.
+//!
+//! Scalings found at one point prove a bound at any other: [`HeldScaling`] holds them
+//! fixed, with G̃ = D⁻ᴴ G D⁻¹, and evaluates h(Q; D, G̃) = λ_max(NᴴN + j(G̃N − NᴴG̃)),
+//! N = D Q D⁻¹ (the D–K iteration's held bound).
 
 use faer::linalg::solvers::DenseSolveCore;
 use faer::{c64, MatRef};

@@ -20,13 +20,12 @@ use crate::synthesis::plant::q::scale_columns;
 use crate::synthesis::{GeneralizedPlant, SynthesisError};
 use serde::Serialize;
 
-/// A re-optimized step shorter than this (in the tuning coordinates) counts as
-/// stationary, and the held step is tried: the coordinates are of order 1 (gains, log
-/// frequencies), and the minimax SQP's own stationarity test stops it well before steps
-/// this short matter for the bound.
+/// A re-optimized step shorter than this (in the tuning coordinates, which are of order
+/// 1: gains, log frequencies) counts as no step: the minimax SQP found no way down, and
+/// the held step is tried from the same x.
 const STATIONARY_STEP: f64 = 1e-8;
-/// Bisection steps of [`quiet_scaling`]'s factor t: it ends within 2⁻¹² of the smallest
-/// factor, far finer than the held step's tolerance on the bound it walls in.
+/// Bisection steps of [`quiet_scaling`]'s factor t: it ends within 2⁻¹² ≈ 2.4e-4 of the
+/// smallest admissible factor, a change of G̃ too small to matter to the held step.
 const QUIET_BISECTION_STEPS: usize = 12;
 
 /// The K step that ran, and how it ended.
@@ -43,6 +42,7 @@ pub enum KStepStatus {
 pub struct KStep {
     /// ‖x_new − x‖
     pub step: f64,
+    /// accepted steps of the step's optimizer (minimax SQP or BFGS)
     pub iterations: usize,
     pub status: KStepStatus,
     /// at each frequency the step worked on, the scalings it held or last found, with the
