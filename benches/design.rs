@@ -5,12 +5,18 @@
 //! (400 frequencies, refined peak, 1000 sampled exact plants, destabilizing-scale search).
 //! Each sample is one run (about 30 s and 20 s on 2 cores), so the two take about ten
 //! minutes: `cargo bench --bench design`. The command-line figure in README.md is the
-//! binary timed as a whole process (wall clock, start to exit); this bench splits it.
+//! binary timed as a whole process (wall clock, start to exit); this bench splits it. The
+//! settings are the file's ([`DesignSettings::from_problem`]), as `design` runs them, and
+//! the run's LFT is built once, outside the timed loops, as `design` takes it from the
+//! analysis.
 
 use criterion::{criterion_group, criterion_main, Criterion};
 use hsv_synth::problem::Problem;
-use hsv_synth::synthesis::pipeline::{design, evaluate_on_flexible, DesignSettings};
+use hsv_synth::synthesis::certify::exact_plant::ExactSettings;
+use hsv_synth::synthesis::certify::CertifySettings;
+use hsv_synth::synthesis::pipeline::{DesignSettings, Pipeline};
 use hsv_synth::synthesis::plant::design_model::ModelKind;
+use hsv_synth::synthesis::requirement::Requirements;
 use hsv_synth::synthesis::TunableStructure;
 use std::path::Path;
 use std::time::Duration;
@@ -32,29 +38,30 @@ fn bench(c: &mut Criterion) {
         .structure("classical")
         .unwrap()
         .clone();
-    let settings = DesignSettings::default();
+    let settings = DesignSettings::from_problem(&p, p.seed).unwrap();
     let mut g = c.benchmark_group("mach8_design");
     g.sample_size(10);
     // short enough that criterion's flat sampling gives each of the 10 samples one run
     g.measurement_time(Duration::from_secs(200));
     // D–K only: certification is measured apart below
     let dk_only = DesignSettings {
-        certify: hsv_synth::synthesis::certify::CertifySettings {
+        certify: CertifySettings {
             points: 1,
-            exact: hsv_synth::synthesis::certify::exact_plant::ExactSettings {
+            exact: ExactSettings {
                 samples: 1,
                 random_directions: 0,
                 refine_rounds: 0,
-                ..Default::default()
+                ..settings.certify.exact.clone()
             },
-            ..Default::default()
+            ..settings.certify.clone()
         },
         ..settings.clone()
     };
+    let dk_run = Pipeline::new(&p, dk_only, None).unwrap();
     let mut x = Vec::new();
     g.bench_function("classical_flexible_stabilize_and_dk", |b| {
         b.iter(|| {
-            let d = design(&p, &spec, ModelKind::Flexible, &dk_only, &|_| {}).unwrap();
+            let d = dk_run.design(&spec, ModelKind::Flexible, &|_| {}).unwrap();
             x = d.parameters.iter().map(|(_, v)| *v).collect();
             d
         })
@@ -66,8 +73,10 @@ fn bench(c: &mut Criterion) {
         .zip(&x)
         .map(|(c, &v)| c.map.from_physical(v))
         .collect();
+    let run = Pipeline::new(&p, settings, None).unwrap();
+    let requirements = Requirements::stated(&p, &s).unwrap();
     g.bench_function("classical_flexible_certify_exact_lft", |b| {
-        b.iter(|| evaluate_on_flexible(&p, &s, &xc, &settings.certify).unwrap())
+        b.iter(|| run.evaluate_on_flexible(&s, &xc, &requirements).unwrap())
     });
     g.finish();
 }

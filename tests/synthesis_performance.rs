@@ -15,11 +15,11 @@ use hsv_synth::mu::MuSettings;
 use hsv_synth::problem::Problem;
 use hsv_synth::synthesis::certify::exact_plant::ExactSettings;
 use hsv_synth::synthesis::certify::CertifySettings;
-use hsv_synth::synthesis::pipeline::{
-    design, evaluate_on_flexible, performance_weights, DesignSettings, Objective,
-};
+use hsv_synth::synthesis::pipeline::{design, evaluate_on_flexible, DesignSettings};
 use hsv_synth::synthesis::plant::design_model::{DesignModel, ModelKind};
 use hsv_synth::synthesis::plant::q::mu_sweep;
+use hsv_synth::synthesis::requirement::robust_performance::performance_weights;
+use hsv_synth::synthesis::requirement::Objective;
 use hsv_synth::synthesis::TunableStructure;
 use num_complex::Complex64;
 use std::path::Path;

@@ -3,18 +3,76 @@
 //! plant), the Markdown and terminal tables, and the SVG figures (μ against frequency
 //! for each design and the baseline, the D–K history).
 
+use super::analysis_report::{report_json, report_markdown, write_analysis_figures};
 use super::markdown::{Border, Table};
 use super::svg::{LinePlot, Series};
+use super::{OutputDir, ReportError};
+use crate::problem::Problem;
 use crate::synthesis::pipeline::Design;
+pub use crate::synthesis::pipeline::StructureDesigns;
+use crate::synthesis::requirement::Objective;
 use crate::synthesis::Certificate;
+use crate::uncertainty::Analysis;
 use serde_json::{json, Map, Value};
 
-/// The designs of one structure.
-#[derive(Debug, Clone)]
-pub struct StructureDesigns {
-    pub name: String,
-    pub flexible: Design,
-    pub rigid: Design,
+/// Why the run failed, one line per broken rule ([`Design::stabilization_failure`],
+/// [`Certificate::verdict`]): a structure that cannot stabilize either model, and every
+/// requirement rule the FLEXIBLE design's certificate breaks (the rigid design is the
+/// seed's comparison; its certificate's breaches are reported, not failed on).
+pub fn failures(structures: &[StructureDesigns]) -> Vec<String> {
+    let mut out = Vec::new();
+    for s in structures {
+        for d in [&s.flexible, &s.rigid] {
+            if let Some(f) = d.stabilization_failure() {
+                out.push(format!("structure `{}` {}", s.name, f.sentence()));
+            }
+        }
+        if let Some(c) = &s.flexible.certificate {
+            for f in c.verdict() {
+                out.push(format!(
+                    "structure `{}` (flexible design): {}",
+                    s.name,
+                    f.sentence()
+                ));
+            }
+        }
+    }
+    out
+}
+
+/// Everything `design` writes: the analysis's figures, the designs' figures, report.md
+/// and report.json (the analysis keys, and `design` with its `failures` and `time_s`).
+pub fn write_design(
+    out: &mut OutputDir,
+    problem: &Problem,
+    analysis: &Analysis,
+    structures: &[StructureDesigns],
+    baseline: Option<&Design>,
+    failures: &[String],
+    time_s: f64,
+) -> Result<(), ReportError> {
+    write_analysis_figures(out, analysis)?;
+    out.write_svg("mu_designs.svg", &mu_figure(structures, baseline))?;
+    out.write_svg("dk_history.svg", &history_figure(structures))?;
+    for st in structures {
+        for d in [&st.flexible, &st.rigid] {
+            let tag = format!("{}_{}", st.name, d.model.as_str());
+            if let Some(p) = pole_figure(d) {
+                out.write_svg(&format!("poles_{tag}.svg"), &p)?;
+            }
+            if let Some(p) = step_figure(d) {
+                out.write_svg(&format!("steps_{tag}.svg"), &p)?;
+            }
+        }
+    }
+    let md = report_markdown(problem, analysis) + &design_markdown(structures, baseline);
+    out.write_str("report.md", &md)?;
+    let mut json = report_json(problem, analysis);
+    json["design"] = design_section(structures, baseline);
+    json["design"]["failures"] = json!(failures);
+    json["design"]["time_s"] = json!(time_s);
+    out.write_json("report.json", &json)?;
+    Ok(())
 }
 
 fn finite(x: f64) -> Value {
@@ -209,8 +267,8 @@ pub fn performance_table(
             name.to_string(),
             d.model.as_str().to_string(),
             match d.objective {
-                crate::synthesis::pipeline::Objective::RobustStability => "stability".into(),
-                crate::synthesis::pipeline::Objective::RobustPerformance => "performance".into(),
+                Objective::RobustStability => "stability".into(),
+                Objective::RobustPerformance => "performance".into(),
             },
             opt(p.map(|p| p.mu_peak_upper), 4),
             opt(p.map(|p| p.mu_peak_lower), 4),
@@ -452,11 +510,8 @@ pub fn design_markdown(structures: &[StructureDesigns], baseline: Option<&Design
                 st.name,
                 d.model.as_str()
             );
-            if let Some(st) = d.stabilization.as_ref().filter(|st| !st.stable) {
-                s += &format!(
-                    "Stabilization FAILED: best nominal abscissa {:.4} rad/s (needed < −{}).\n",
-                    st.abscissa, st.margin_rad_s
-                );
+            if let Some(f) = d.stabilization_failure() {
+                s += &format!("Stabilization FAILED: {}.\n", f.consequence);
                 continue;
             }
             let mut t = Table::new(["parameter", "value (physical units)"]);
@@ -497,25 +552,8 @@ pub fn design_markdown(structures: &[StructureDesigns], baseline: Option<&Design
             }
             s += "\n";
             s += &h.to_markdown();
-            if let Some(c) = &d.certificate {
-                if let Some(p) = c.performance.as_ref().filter(|p| !p.sampled.within_bound) {
-                    s += &format!(
-                        "\n**Robust performance does not hold as certified**: of {} sampled exact plants in the box scaled by {:.3}, {} are unstable and the largest ‖T_p‖ is {:.4} against μ_RP upper {:.4}.\n",
-                        p.sampled.count, p.sampled.box_scale, p.sampled.unstable, p.sampled.worst_norm, p.mu_peak_upper
-                    );
-                }
-                if let Some(scale) = c.exact_unstable_inside() {
-                    s += &format!(
-                        "\n**The exact plant is unstable at {scale:.4} of the ranges, inside the certified box (scale {:.3})**: the LFT's linearization error shows here (with the exact LFT, a defect); the μ margin does not hold for the exact plant.\n",
-                        c.sampled.box_scale
-                    );
-                }
-                if c.sampled.unstable > 0 {
-                    s += &format!(
-                        "\n**{} of {} sampled exact plants inside the certified box are unstable**: the LFT's linearization error shows here (with the exact LFT, a defect); the μ margin does not hold for the exact plant.\n",
-                        c.sampled.unstable, c.sampled.count
-                    );
-                }
+            for f in d.certificate.iter().flat_map(|c| c.verdict()) {
+                s += &format!("\n**{}**: {}.\n", f.finding, f.consequence);
             }
         }
     }

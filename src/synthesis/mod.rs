@@ -66,6 +66,12 @@ pub enum SynthesisError {
          no output (add a K2 element) or [design.performance] lists no weight"
     )]
     NoPerformanceChannel { structure: String },
+    #[error("setting `{setting}` is {value}; valid: {valid}")]
+    BadSetting {
+        setting: &'static str,
+        value: String,
+        valid: &'static str,
+    },
     #[error("grid mismatch: {given} frequencies given, {expected} expected")]
     GridMismatch { given: usize, expected: usize },
     #[error(transparent)]
@@ -91,6 +97,7 @@ impl SynthesisError {
             | SynthesisError::NoPerformanceChannel { .. }
             | SynthesisError::CoordinateLength { .. }
             | SynthesisError::GridMismatch { .. }
+            | SynthesisError::BadSetting { .. }
             | SynthesisError::Model(_) => 2,
             SynthesisError::Uncertainty(e) => e.exit_code(),
             SynthesisError::Mu(e) => e.exit_code(),

@@ -389,13 +389,11 @@ fn structured_mu(
     // the lower bound's Δ̃ as parameter values δ_i = range_i·δ̃_i, and the exact
     // plant's closed loop there: is the first-order model's worst case real?
     let worst = mu.peak.bounds.perturbation.as_ref().map(|p| {
-        let mut delta = vec![0.0; plant.parameters().len()];
-        let mut row = 0;
-        for b in &used {
-            delta[b.parameter] = plant.parameters()[b.parameter].range * p[(row, row)].re;
-            row += b.size;
-        }
-        delta
+        let channels = used.iter().map(|b| {
+            let range = plant.parameters()[b.parameter].range;
+            (Some(b.parameter), b.size, range)
+        });
+        perturbation_delta(channels, plant.parameters().len(), p).1
     });
     let worst_exact = match &worst {
         Some(d) => Some(closed_loop_poles(
@@ -434,4 +432,26 @@ fn structured_mu(
             crossing,
         },
     })
+}
+
+/// A μ lower bound's destabilizing Δ̃ (σ̄ = 1/lower) in parameter order: its direction
+/// Δ̃_i and the relative variations δ_i = range_i Δ̃_i, which on the LFT put a closed-loop
+/// pole at jω_peak. `channels` are Δ's repeated real blocks in order, each as (the
+/// parameter it stands for, if any; its size; its range); a parameter without a block
+/// gets 0.
+pub fn perturbation_delta(
+    channels: impl IntoIterator<Item = (Option<usize>, usize, f64)>,
+    parameters: usize,
+    perturbation: &crate::linalg::CMat,
+) -> (Vec<f64>, Vec<f64>) {
+    let (mut direction, mut delta) = (vec![0.0; parameters], vec![0.0; parameters]);
+    let mut row = 0;
+    for (parameter, size, range) in channels {
+        if let Some(i) = parameter {
+            direction[i] = perturbation[(row, row)].re;
+            delta[i] = range * direction[i];
+        }
+        row += size;
+    }
+    (direction, delta)
 }

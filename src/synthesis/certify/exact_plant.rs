@@ -1,4 +1,4 @@
-//! Certification checks on the EXACT parametric plant G(δ), not on its first-order LFT.
+//! Certification checks on the EXACT parametric plant G(δ), not on an LFT of it.
 //!
 //! Notation of the seed: each uncertain parameter is p_i = p̄_i (1 + δ_i), δ_i its
 //! relative variation, and the stated uncertainty box is {|δ_i| ≤ range_i}. The box
@@ -6,22 +6,25 @@
 //!
 //!   B(s) = {δ : |δ_i| ≤ s · range_i for every i},
 //!
-//! so B(1) is the stated box. A μ upper bound μ_peak computed on the first-order LFT
-//! G(δ) ≈ Ḡ + Σ_i δ_i ∂G/∂δ_i (seed Eq. (6)) proves robust stability of that
-//! LINEARIZED model on B(s) for every s < 1/μ_peak. The exact plant
-//! ([`ParametricPlant::at`]) differs from it at second order and beyond (products such as
-//! f·c_1 or f·(t_1 + t_2)/2, ω² in the elastic stiffness), so the certificate does not
-//! carry over by itself; these checks measure what it means for the exact plant, with the
-//! feedback law of a [`TunableStructure`] at coordinates x closed around G_s(δ) =
-//! S_out⁻¹ G(δ) S_in (the scaled signals the controller realization is written in):
+//! so B(1) is the stated box. A μ upper bound μ_peak computed on an LFT of the plant proves
+//! robust stability of that LFT's model on B(s) for every s < 1/μ_peak. On the exact LFT
+//! ([`crate::uncertainty::exact_lft`], `[analysis] lft = "exact"`, the default) that model
+//! is the parametric plant itself, and an unstable exact plant inside B(s) is a defect. On
+//! the first-order LFT G(δ) ≈ Ḡ + Σ_i δ_i ∂G/∂δ_i (seed Eq. (6)) it is the linearization:
+//! the exact plant ([`ParametricPlant::at`]) differs from it at second order and beyond
+//! (products such as f·c_1 or f·(t_1 + t_2)/2, ω² in the elastic stiffness), and the
+//! certificate does not carry over by itself. Either way, these checks measure what the
+//! certificate means for the exact plant, with the feedback law of a [`TunableStructure`]
+//! at coordinates x closed around G_s(δ) = S_out⁻¹ G(δ) S_in (the scaled signals the
+//! controller realization is written in):
 //!
 //! - [`closed_loop_at`]: the exact closed loop at one δ, its poles and spectral abscissa.
 //!   A loop that is ill posed at δ (I − D_k D(δ) singular) counts as NOT stable: the
 //!   interconnection has no proper closed loop there, and on either side a closed-loop
 //!   pole passes through infinity.
-//! - [`sample_exact`]: uniform random δ in B(s). Samples can only refute a claim (one
-//!   unstable δ in B(s) with s < 1/μ_peak shows the linearization error broke the
-//!   certificate); all stable is evidence, not proof.
+//! - [`sample_exact`]: uniform random δ in B(s) ([`uniform_in_box`]). Samples can only
+//!   refute a claim (one unstable δ in B(s) with s < 1/μ_peak shows the linearization
+//!   error, or the defect, that broke the certificate); all stable is evidence, not proof.
 //! - [`destabilizing_scale`]: along a direction d (|d_i| ≤ 1, max |d_i| = 1, δ_i =
 //!   s · d_i · range_i), the smallest s at which the exact closed loop is not stable.
 //!   Every value found is an upper bound on the exact robust-stability margin
@@ -55,7 +58,7 @@
 #![allow(non_snake_case)]
 
 use crate::linalg::{c64, eigenvalues_real};
-use crate::model::{ModelError, ParametricPlant};
+use crate::model::{ModelError, ParametricPlant, StateSpace};
 use crate::synthesis::controller::structure::{ControllerRealization, TunableStructure};
 use crate::synthesis::plant::poles::closed_loop_matrix;
 use crate::synthesis::SynthesisError;
@@ -71,12 +74,18 @@ pub const MIN_MULTIPLIER: f64 = 0.05;
 /// Above this many vertices (2^N), that many random vertices are searched instead.
 pub const MAX_VERTICES: usize = 4096;
 
+/// A μ margin certifies the OPEN box s < 1/μ_peak: a box read from a margin is shrunk by
+/// this relative amount before it is sampled, to lie strictly inside.
+pub const INSIDE_BOX: f64 = 1e-6;
+
 /// At most this many unstable samples are listed in [`SampledPlants::unstable_deltas`].
 pub const LISTED_UNSTABLE: usize = 10;
 
 // Separate ChaCha8 streams, so that changing how many samples are drawn does not change
 // the random directions (and the reverse).
-const STREAM_SAMPLES: u64 = 0;
+/// The ChaCha8 stream of the certificate's sampled exact plants (and of the step-response
+/// figure's, which draws its few from the start of the same stream).
+pub const STREAM_SAMPLES: u64 = 0;
 const STREAM_DIRECTIONS: u64 = 1;
 const STREAM_VERTICES: u64 = 2;
 
@@ -99,6 +108,39 @@ pub struct ExactSettings {
     /// rounds of the local search that shrinks the smallest scale found by moving its
     /// direction (default 200; 0: no local search)
     pub refine_rounds: usize,
+}
+
+impl ExactSettings {
+    /// Every setting in its valid range: `scale_max` finite and > 0, `bisection_tolerance`
+    /// in (0, 1), `scan_points` ≥ 1.
+    pub fn validate(&self) -> Result<(), SynthesisError> {
+        let bad = |setting, value: f64, valid| {
+            Err(SynthesisError::BadSetting {
+                setting,
+                value: value.to_string(),
+                valid,
+            })
+        };
+        if !(self.scale_max.is_finite() && self.scale_max > 0.0) {
+            return bad(
+                "exact.scale_max",
+                self.scale_max,
+                "a finite scale of the ranges > 0",
+            );
+        }
+        let tol = self.bisection_tolerance;
+        if !(tol.is_finite() && tol > 0.0 && tol < 1.0) {
+            return bad(
+                "exact.bisection_tolerance",
+                tol,
+                "a relative tolerance in (0, 1)",
+            );
+        }
+        if self.scan_points == 0 {
+            return bad("exact.scan_points", 0.0, "at least 1");
+        }
+        Ok(())
+    }
 }
 
 impl Default for ExactSettings {
@@ -201,15 +243,19 @@ pub struct DestabilizingScale {
 }
 
 /// The exact plant with the feedback law fixed: the controller realization is computed
-/// once per public call, not per δ.
-struct Evaluator<'a> {
+/// once, not per δ. Every check of this module, and every requirement certified on the
+/// exact plant, evaluates its closed loops through one of these.
+pub struct ExactClosedLoop<'a> {
     plant: &'a ParametricPlant,
     scaling: &'a SignalScaling,
     k: ControllerRealization,
 }
 
-impl<'a> Evaluator<'a> {
-    fn new(
+impl<'a> ExactClosedLoop<'a> {
+    /// The exact plant `plant` in the signals of `scaling` (the ones the structure's
+    /// realization is written in, [`SignalScaling::scaled`]) closed by the structure's
+    /// feedback law at x.
+    pub fn new(
         plant: &'a ParametricPlant,
         scaling: &'a SignalScaling,
         structure: &TunableStructure,
@@ -232,18 +278,40 @@ impl<'a> Evaluator<'a> {
         Ok(Self { plant, scaling, k })
     }
 
-    /// Closed-loop eigenvalues at δ; None if the loop is ill posed.
-    fn eigenvalues(&self, delta: &[f64]) -> Result<Option<Vec<c64>>, SynthesisError> {
-        let g = self.scaling.apply(&self.plant.at(delta)?)?;
-        match closed_loop_matrix(&g, &self.k) {
+    /// The parametric plant whose loop this is.
+    pub fn plant(&self) -> &ParametricPlant {
+        self.plant
+    }
+
+    /// The relative ranges of the plant's parameters, in parameter order.
+    pub fn ranges(&self) -> Vec<f64> {
+        ranges(self.plant)
+    }
+
+    /// G_s(δ) = S_out⁻¹ G(δ) S_in: the exact plant at δ in the controller's signals.
+    pub fn plant_at(&self, delta: &[f64]) -> Result<StateSpace, SynthesisError> {
+        Ok(self.scaling.apply(&self.plant.at(delta)?)?)
+    }
+
+    /// Closed-loop eigenvalues of `g` (the plant at some δ, [`Self::plant_at`]); None if
+    /// the loop is ill posed.
+    fn eigenvalues_of(&self, g: &StateSpace) -> Result<Option<Vec<c64>>, SynthesisError> {
+        match closed_loop_matrix(g, &self.k) {
             Ok(cl) => Ok(Some(eigenvalues_real(cl.A.as_ref())?)),
             Err(SynthesisError::IllPosedLoop) => Ok(None),
             Err(e) => Err(e),
         }
     }
 
-    fn exact_loop(&self, delta: &[f64]) -> Result<ExactLoop, SynthesisError> {
-        let Some(lambda) = self.eigenvalues(delta)? else {
+    /// The closed loop at δ.
+    pub fn at(&self, delta: &[f64]) -> Result<ExactLoop, SynthesisError> {
+        self.loop_of(&self.plant_at(delta)?, delta)
+    }
+
+    /// The closed loop of `g`, the plant at `delta` ([`Self::plant_at`]), for a caller
+    /// that needs the plant too.
+    pub fn loop_of(&self, g: &StateSpace, delta: &[f64]) -> Result<ExactLoop, SynthesisError> {
+        let Some(lambda) = self.eigenvalues_of(g)? else {
             return Ok(ExactLoop {
                 delta: delta.to_vec(),
                 abscissa: None,
@@ -264,7 +332,7 @@ impl<'a> Evaluator<'a> {
     }
 
     fn stable(&self, delta: &[f64]) -> Result<bool, SynthesisError> {
-        Ok(match self.eigenvalues(delta)? {
+        Ok(match self.eigenvalues_of(&self.plant_at(delta)?)? {
             None => false,
             Some(l) => l.iter().all(|l| l.re < 0.0),
         })
@@ -283,7 +351,7 @@ pub fn closed_loop_at(
     x: &[f64],
     delta: &[f64],
 ) -> Result<ExactLoop, SynthesisError> {
-    Evaluator::new(plant, scaling, structure, x)?.exact_loop(delta)
+    ExactClosedLoop::new(plant, scaling, structure, x)?.at(delta)
 }
 
 fn bad_setting(name: &str, value: f64) -> SynthesisError {
@@ -309,11 +377,33 @@ fn ordered<T: Send>(
     out.into_iter().collect()
 }
 
+/// `count` δ uniform in B(box_scale) = {|δ_i| ≤ box_scale · range_i}, δ_i = box_scale ·
+/// range_i · (2u − 1) with u uniform in [0, 1), drawn in order (sample by sample,
+/// parameter by parameter) from the ChaCha8 stream `stream` of `seed`. Every sampling of
+/// the box draws here: the exact plants of the certificate, of robust performance and of
+/// the step-response figure, each on its own stream.
+pub fn uniform_in_box(
+    ranges: &[f64],
+    box_scale: f64,
+    count: usize,
+    seed: u64,
+    stream: u64,
+) -> Vec<Vec<f64>> {
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    rng.set_stream(stream);
+    (0..count)
+        .map(|_| {
+            ranges
+                .iter()
+                .map(|&ri| box_scale * ri * (2.0 * rng.gen::<f64>() - 1.0))
+                .collect()
+        })
+        .collect()
+}
+
 /// `settings.samples` δ uniform in B(box_scale) = {|δ_i| ≤ box_scale · range_i}, drawn
-/// from the seeded RNG before any is evaluated, then evaluated in parallel.
-///
-/// The box is not capped: past box_scale · range_i = 1 a multiplier 1 + δ_i can reach 0.
-/// A `box_scale` that is not finite and > 0 is an input error ([`ModelError::BadScale`]).
+/// from the seeded RNG before any is evaluated, then evaluated in parallel
+/// ([`ExactClosedLoop::sample`]).
 pub fn sample_exact(
     plant: &ParametricPlant,
     scaling: &SignalScaling,
@@ -322,45 +412,57 @@ pub fn sample_exact(
     box_scale: f64,
     settings: &ExactSettings,
 ) -> Result<SampledPlants, SynthesisError> {
-    if !(box_scale.is_finite() && box_scale > 0.0) {
-        return Err(bad_setting("box_scale", box_scale));
-    }
-    let ev = Evaluator::new(plant, scaling, structure, x)?;
-    let r = ranges(plant);
-    let mut rng = ChaCha8Rng::seed_from_u64(settings.seed);
-    rng.set_stream(STREAM_SAMPLES);
-    let deltas: Vec<Vec<f64>> = (0..settings.samples)
-        .map(|_| {
-            r.iter()
-                .map(|&ri| box_scale * ri * (2.0 * rng.gen::<f64>() - 1.0))
-                .collect()
-        })
-        .collect();
-    let loops = ordered(deltas.len(), |i| ev.exact_loop(&deltas[i]))?;
-    let mut worst: Option<(f64, usize)> = None;
-    for (i, l) in loops.iter().enumerate() {
-        if let Some(a) = l.abscissa {
-            if worst.is_none_or(|(w, _)| a > w) {
-                worst = Some((a, i));
+    ExactClosedLoop::new(plant, scaling, structure, x)?.sample(box_scale, settings)
+}
+
+impl ExactClosedLoop<'_> {
+    /// `settings.samples` δ uniform in B(box_scale) ([`uniform_in_box`], stream
+    /// [`STREAM_SAMPLES`]), drawn before any is evaluated, then evaluated in parallel.
+    ///
+    /// The box is not capped: past box_scale · range_i = 1 a multiplier 1 + δ_i can reach
+    /// 0. A `box_scale` that is not finite and > 0 is an input error
+    /// ([`ModelError::BadScale`]).
+    pub fn sample(
+        &self,
+        box_scale: f64,
+        settings: &ExactSettings,
+    ) -> Result<SampledPlants, SynthesisError> {
+        if !(box_scale.is_finite() && box_scale > 0.0) {
+            return Err(bad_setting("box_scale", box_scale));
+        }
+        let deltas = uniform_in_box(
+            &self.ranges(),
+            box_scale,
+            settings.samples,
+            settings.seed,
+            STREAM_SAMPLES,
+        );
+        let loops = ordered(deltas.len(), |i| self.at(&deltas[i]))?;
+        let mut worst: Option<(f64, usize)> = None;
+        for (i, l) in loops.iter().enumerate() {
+            if let Some(a) = l.abscissa {
+                if worst.is_none_or(|(w, _)| a > w) {
+                    worst = Some((a, i));
+                }
             }
         }
+        let unstable: Vec<&ExactLoop> = loops.iter().filter(|l| !l.stable).collect();
+        Ok(SampledPlants {
+            count: loops.len(),
+            box_scale,
+            unstable: unstable.len(),
+            ill_posed: loops.iter().filter(|l| l.abscissa.is_none()).count(),
+            all_stable: unstable.is_empty(),
+            worst_abscissa: worst.map(|(a, _)| a),
+            worst_delta: worst.map(|(_, i)| deltas[i].clone()).unwrap_or_default(),
+            unstable_deltas: unstable
+                .iter()
+                .take(LISTED_UNSTABLE)
+                .map(|l| l.delta.clone())
+                .collect(),
+            poles: loops.into_iter().map(|l| l.poles).collect(),
+        })
     }
-    let unstable: Vec<&ExactLoop> = loops.iter().filter(|l| !l.stable).collect();
-    Ok(SampledPlants {
-        count: loops.len(),
-        box_scale,
-        unstable: unstable.len(),
-        ill_posed: loops.iter().filter(|l| l.abscissa.is_none()).count(),
-        all_stable: unstable.is_empty(),
-        worst_abscissa: worst.map(|(a, _)| a),
-        worst_delta: worst.map(|(_, i)| deltas[i].clone()).unwrap_or_default(),
-        unstable_deltas: unstable
-            .iter()
-            .take(LISTED_UNSTABLE)
-            .map(|l| l.delta.clone())
-            .collect(),
-        poles: loops.into_iter().map(|l| l.poles).collect(),
-    })
 }
 
 /// δ_i = s · d_i · range_i: the point at scale s along the direction d.
@@ -393,7 +495,7 @@ fn normalized(d: &[f64]) -> Vec<f64> {
 
 /// Scan then bisection along one direction (see the module documentation).
 fn search(
-    ev: &Evaluator,
+    ev: &ExactClosedLoop,
     ranges: &[f64],
     direction: Vec<f64>,
     nominal_stable: bool,
@@ -493,111 +595,123 @@ pub fn destabilizing_scale(
     lower_bound_direction: Option<&[f64]>,
     settings: &ExactSettings,
 ) -> Result<DestabilizingScale, SynthesisError> {
-    if !(settings.scale_max.is_finite() && settings.scale_max > 0.0) {
-        return Err(bad_setting("scale_max", settings.scale_max));
-    }
-    let tol = settings.bisection_tolerance;
-    if !(tol.is_finite() && tol > 0.0) {
-        return Err(bad_setting("bisection_tolerance", tol));
-    }
-    let ev = Evaluator::new(plant, scaling, structure, x)?;
-    let r = ranges(plant);
-    let n = r.len();
-    if let Some(d) = lower_bound_direction {
-        if d.len() != n {
-            return Err(ModelError::NameCount {
-                kind: "direction entry",
-                given: d.len(),
-                expected: n,
+    ExactClosedLoop::new(plant, scaling, structure, x)?
+        .destabilizing_scale(lower_bound_direction, settings)
+}
+
+impl ExactClosedLoop<'_> {
+    /// [`destabilizing_scale`] of this loop.
+    pub fn destabilizing_scale(
+        &self,
+        lower_bound_direction: Option<&[f64]>,
+        settings: &ExactSettings,
+    ) -> Result<DestabilizingScale, SynthesisError> {
+        if !(settings.scale_max.is_finite() && settings.scale_max > 0.0) {
+            return Err(bad_setting("scale_max", settings.scale_max));
+        }
+        let tol = settings.bisection_tolerance;
+        if !(tol.is_finite() && tol > 0.0) {
+            return Err(bad_setting("bisection_tolerance", tol));
+        }
+        let ev = self;
+        let r = self.ranges();
+        let n = r.len();
+        if let Some(d) = lower_bound_direction {
+            if d.len() != n {
+                return Err(ModelError::NameCount {
+                    kind: "direction entry",
+                    given: d.len(),
+                    expected: n,
+                }
+                .into());
             }
-            .into());
         }
-    }
 
-    // every direction is drawn before any is searched
-    let vertex = |bits: u64| -> Vec<f64> {
-        (0..n)
-            .map(|i| if bits >> i & 1 == 1 { 1.0 } else { -1.0 })
-            .collect()
-    };
-    let all_vertices = n < 63 && (1usize << n) <= MAX_VERTICES;
-    let vertices: Vec<Vec<f64>> = if all_vertices {
-        (0..1u64 << n).map(vertex).collect()
-    } else {
+        // every direction is drawn before any is searched
+        let vertex = |bits: u64| -> Vec<f64> {
+            (0..n)
+                .map(|i| if bits >> i & 1 == 1 { 1.0 } else { -1.0 })
+                .collect()
+        };
+        let all_vertices = n < 63 && (1usize << n) <= MAX_VERTICES;
+        let vertices: Vec<Vec<f64>> = if all_vertices {
+            (0..1u64 << n).map(vertex).collect()
+        } else {
+            let mut rng = ChaCha8Rng::seed_from_u64(settings.seed);
+            rng.set_stream(STREAM_VERTICES);
+            (0..MAX_VERTICES)
+                .map(|_| {
+                    (0..n)
+                        .map(|_| if rng.gen::<bool>() { 1.0 } else { -1.0 })
+                        .collect()
+                })
+                .collect()
+        };
         let mut rng = ChaCha8Rng::seed_from_u64(settings.seed);
-        rng.set_stream(STREAM_VERTICES);
-        (0..MAX_VERTICES)
+        rng.set_stream(STREAM_DIRECTIONS);
+        let random: Vec<Vec<f64>> = (0..settings.random_directions)
             .map(|_| {
-                (0..n)
-                    .map(|_| if rng.gen::<bool>() { 1.0 } else { -1.0 })
-                    .collect()
+                let d: Vec<f64> = (0..n).map(|_| 2.0 * rng.gen::<f64>() - 1.0).collect();
+                normalized(&d)
             })
-            .collect()
-    };
-    let mut rng = ChaCha8Rng::seed_from_u64(settings.seed);
-    rng.set_stream(STREAM_DIRECTIONS);
-    let random: Vec<Vec<f64>> = (0..settings.random_directions)
-        .map(|_| {
-            let d: Vec<f64> = (0..n).map(|_| 2.0 * rng.gen::<f64>() - 1.0).collect();
-            normalized(&d)
-        })
-        .collect();
-    let given: Vec<Vec<f64>> = lower_bound_direction.map(normalized).into_iter().collect();
+            .collect();
+        let given: Vec<Vec<f64>> = lower_bound_direction.map(normalized).into_iter().collect();
 
-    // the nominal loop is common to every direction
-    let nominal_stable = ev.stable(&vec![0.0; n])?;
-    let directions: Vec<&Vec<f64>> = given.iter().chain(&vertices).chain(&random).collect();
-    let found = ordered(directions.len(), |i| {
-        search(&ev, &r, directions[i].clone(), nominal_stable, settings)
-    })?;
-    let (g, rest) = found.split_at(given.len());
-    let (v, rnd) = rest.split_at(vertices.len());
-    let along_lower_bound = g.first().cloned();
-    let vertices_best = smallest_of(v);
-    let random_best = smallest_of(rnd);
-    let found_best = smallest_of(
-        along_lower_bound
-            .iter()
-            .chain(&vertices_best)
-            .chain(&random_best),
-    );
-    let refined = match &found_best {
-        Some(b) if settings.refine_rounds > 0 && b.scale.is_some_and(|s| s > 0.0) => {
-            Some(refine(&ev, &r, b, settings)?)
-        }
-        _ => None,
-    };
-    let smallest = smallest_of(found_best.iter().chain(&refined));
-    let crossing = match &smallest {
-        Some(DirectionScale {
-            direction,
-            scale: Some(s),
-            ..
-        }) if *s > 0.0 => Some(ev.exact_loop(&delta_at(direction, &r, *s))?),
-        _ => None,
-    };
-    let destabilizing = |s: &[DirectionScale]| s.iter().filter(|d| d.scale.is_some()).count();
-    Ok(DestabilizingScale {
-        along_lower_bound,
-        vertices: vertices_best,
-        vertices_sampled: !all_vertices,
-        vertices_searched: v.len(),
-        vertices_destabilizing: destabilizing(v),
-        random: random_best,
-        random_destabilizing: destabilizing(rnd),
-        smallest,
-        crossing_omega_rad_s: crossing
-            .as_ref()
-            .and_then(|l| l.poles.first())
-            .map(|p| p[1].abs()),
-        directions_searched: found.len(),
-        // + 1: the nominal loop
-        evaluations: 1
-            + found.iter().map(|d| d.evaluations).sum::<usize>()
-            + refined.as_ref().map_or(0, |d| d.evaluations)
-            + usize::from(crossing.is_some()),
-        refined,
-    })
+        // the nominal loop is common to every direction
+        let nominal_stable = ev.stable(&vec![0.0; n])?;
+        let directions: Vec<&Vec<f64>> = given.iter().chain(&vertices).chain(&random).collect();
+        let found = ordered(directions.len(), |i| {
+            search(ev, &r, directions[i].clone(), nominal_stable, settings)
+        })?;
+        let (g, rest) = found.split_at(given.len());
+        let (v, rnd) = rest.split_at(vertices.len());
+        let along_lower_bound = g.first().cloned();
+        let vertices_best = smallest_of(v);
+        let random_best = smallest_of(rnd);
+        let found_best = smallest_of(
+            along_lower_bound
+                .iter()
+                .chain(&vertices_best)
+                .chain(&random_best),
+        );
+        let refined = match &found_best {
+            Some(b) if settings.refine_rounds > 0 && b.scale.is_some_and(|s| s > 0.0) => {
+                Some(refine(ev, &r, b, settings)?)
+            }
+            _ => None,
+        };
+        let smallest = smallest_of(found_best.iter().chain(&refined));
+        let crossing = match &smallest {
+            Some(DirectionScale {
+                direction,
+                scale: Some(s),
+                ..
+            }) if *s > 0.0 => Some(ev.at(&delta_at(direction, &r, *s))?),
+            _ => None,
+        };
+        let destabilizing = |s: &[DirectionScale]| s.iter().filter(|d| d.scale.is_some()).count();
+        Ok(DestabilizingScale {
+            along_lower_bound,
+            vertices: vertices_best,
+            vertices_sampled: !all_vertices,
+            vertices_searched: v.len(),
+            vertices_destabilizing: destabilizing(v),
+            random: random_best,
+            random_destabilizing: destabilizing(rnd),
+            smallest,
+            crossing_omega_rad_s: crossing
+                .as_ref()
+                .and_then(|l| l.poles.first())
+                .map(|p| p[1].abs()),
+            directions_searched: found.len(),
+            // + 1: the nominal loop
+            evaluations: 1
+                + found.iter().map(|d| d.evaluations).sum::<usize>()
+                + refined.as_ref().map_or(0, |d| d.evaluations)
+                + usize::from(crossing.is_some()),
+            refined,
+        })
+    }
 }
 
 /// The local search from a destabilizing direction: a compass search on d over the faces
@@ -609,7 +723,7 @@ pub fn destabilizing_scale(
 /// finds a local minimum of s(d), where the vertices and random directions only sample.
 /// `evaluations` counts the whole search.
 fn refine(
-    ev: &Evaluator,
+    ev: &ExactClosedLoop,
     ranges: &[f64],
     start: &DirectionScale,
     settings: &ExactSettings,

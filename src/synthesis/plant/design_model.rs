@@ -1,7 +1,10 @@
 //! The uncertain loop a design is made on, in scaled signals:
 //!
-//! - flexible: the structured LFT of seed Eqs. (6)–(8) (joint factorization, every
-//!   parameter including the control powers), Δ = diag(δ̃_i I_{k_i}), |δ̃_i| ≤ 1;
+//! - flexible: an LFT of the problem's parametric plant in every parameter, the control
+//!   powers included, Δ = diag(δ̃_i I_{k_i}), |δ̃_i| ≤ 1: the exact LFT
+//!   ([`crate::uncertainty::exact_lft`], `[analysis] lft = "exact"`, the default), or the
+//!   seed's first-order LFT of Eqs. (6)–(8), jointly factored. It is built once per run
+//!   and shared ([`DesignModel::flexible_on`]);
 //! - rigid: the residualized G_rigid with only the control powers uncertain, the seed's
 //!   Δ_cs case: u_eff = (I + diag(δ_c)) u, i.e. y = G_rigid (u + d), z = diag(range_c) u,
 //!   d = diag(δ̃_c) z.
@@ -26,10 +29,12 @@ use crate::problem::Problem;
 use crate::synthesis::controller::structure::TunableStructure;
 use crate::synthesis::plant::generalized::{GeneralizedPlant, PerformanceWeights};
 use crate::synthesis::SynthesisError;
+use crate::uncertainty::analysis::perturbation_delta;
 use crate::uncertainty::{Factorization, LftModel, SignalScaling};
 use faer::Mat;
 use rayon::prelude::*;
 use serde::Serialize;
+use std::sync::Arc;
 
 /// Which model a design is made on.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
@@ -72,21 +77,26 @@ pub struct DesignModel {
     /// the performance channels closed by Δ_p, when the model is one of robust
     /// performance (the last block of `structure` is then Δ_p)
     pub performance: Option<PerformanceWeights>,
-    lft: Option<LftModel>,
+    lft: Option<Arc<LftModel>>,
 }
 
 impl DesignModel {
-    /// The flexible model: the Eq. (8) LFT of the problem's parametric plant (the seed's
-    /// first-order one, jointly factored).
+    /// The flexible model on the seed's first-order Eq. (8) LFT, jointly factored.
     pub fn flexible(problem: &Problem) -> Result<Self, SynthesisError> {
         Self::flexible_with(problem, Factorization::Joint)
     }
 
     /// The flexible model on the LFT `how` (e.g. [`Factorization::Exact`], whose μ bounds
-    /// hold for the parametric plant itself).
+    /// hold for the parametric plant itself), built here.
     pub fn flexible_with(problem: &Problem, how: Factorization) -> Result<Self, SynthesisError> {
         let scaling = SignalScaling::scaled(problem);
         let lft = LftModel::build(&problem.plant, &scaling, how)?;
+        Self::flexible_on(problem, Arc::new(lft))
+    }
+
+    /// The flexible model on an LFT already built (in the scaled signals,
+    /// [`SignalScaling::scaled`]): a run builds it once, or takes the analysis's.
+    pub fn flexible_on(problem: &Problem, lft: Arc<LftModel>) -> Result<Self, SynthesisError> {
         let channels: Vec<ParameterChannel> = lft
             .blocks
             .iter()
@@ -103,7 +113,7 @@ impl DesignModel {
             nominal: lft.nominal.clone(),
             structure: structure_of(&channels)?,
             channels,
-            lft_kind: Some(match how {
+            lft_kind: Some(match lft.factorization {
                 Factorization::Exact => crate::problem::LftChoice::Exact,
                 _ => crate::problem::LftChoice::FirstOrder,
             }),
@@ -174,6 +184,19 @@ impl DesignModel {
             .flat_map(|c| std::iter::repeat_n(c.range, c.size))
             .chain(std::iter::repeat_n(1.0, self.performance_size()))
             .collect()
+    }
+
+    /// A μ lower bound's Δ̃ on this model's channels in parameter order: its direction
+    /// Δ̃_i and the relative variations δ_i = range_i Δ̃_i, which on the model's LFT put a
+    /// closed-loop pole at jω_peak (0 for parameters without a block;
+    /// [`crate::uncertainty::analysis::perturbation_delta`]).
+    pub fn perturbation_delta(
+        &self,
+        parameters: usize,
+        perturbation: &CMat,
+    ) -> (Vec<f64>, Vec<f64>) {
+        let channels = self.channels.iter().map(|c| (c.parameter, c.size, c.range));
+        perturbation_delta(channels, parameters, perturbation)
     }
 
     /// The generalized plant on a grid: the uncertainty channels, and the performance

@@ -10,75 +10,122 @@
 //! ‖T_p‖ ≤ β; conversely the lower bound's δ̃ (σ̄ = 1/lower) leaves ‖T_p(jω_peak)‖ ≥ lower
 //! (a Δ_p of σ̄ 1/lower closes a loop through it). On the exact LFT both claims are about
 //! the parametric plant itself, and this module checks them there.
+//!
+//! Stated by `[design.performance]` for a structure that tracks an output (Δ_p's outputs
+//! are the references r). Its channels join the design model, so the K step minimizes
+//! μ_RP. Its rule: every sampled exact plant inside the box is stable with ‖T_p‖ within
+//! the bound.
 
 #![allow(non_snake_case)]
 
 use crate::linalg::{sigma_max, CMat};
 use crate::model::FrequencyResponder;
 use crate::problem::Problem;
-use crate::synthesis::certify::exact_plant::closed_loop_at;
-use crate::synthesis::certify::{dense_grid, perturbation_delta, refined_sweep, CertifySettings};
+use crate::synthesis::certify::certificate::{
+    Certified, Failure, Findings, PerformanceCertificate, RequirementCheck, SampledPerformance,
+};
+use crate::synthesis::certify::exact_plant::{uniform_in_box, ExactClosedLoop, INSIDE_BOX};
+use crate::synthesis::certify::grid::refined_sweep;
 use crate::synthesis::controller::structure::TunableStructure;
 use crate::synthesis::plant::design_model::DesignModel;
 use crate::synthesis::plant::generalized::{GeneralizedPlant, PerformanceWeights};
+use crate::synthesis::requirement::contract::{Certification, Objective, Requirement};
 use crate::synthesis::SynthesisError;
-use crate::uncertainty::SignalScaling;
-use rand::{Rng, SeedableRng};
-use rand_chacha::ChaCha8Rng;
 use rayon::prelude::*;
-use serde::Serialize;
+
+/// The name of this requirement.
+pub const NAME: &str = "robust_performance";
 
 /// The ChaCha8 stream of the performance samples (the stability samples use 0–2).
 const STREAM_PERFORMANCE: u64 = 3;
 
-/// Exact plants whose performance is sampled.
-#[derive(Debug, Clone, Serialize)]
-pub struct SampledPerformance {
-    pub count: usize,
-    /// s of the box B(s) sampled: min(1, 1/μ_peak_upper)
-    pub box_scale: f64,
-    /// samples whose exact closed loop is not stable (‖T_p‖ is then unbounded)
-    pub unstable: usize,
-    /// the largest ‖T_p(jω)‖ over the samples and the certification grid
-    pub worst_norm: f64,
-    /// the δ of `worst_norm` (relative variations, parameter order)
-    pub worst_delta: Vec<f64>,
-    /// every sample stable with ‖T_p‖ ≤ μ_peak_upper on the grid
-    pub within_bound: bool,
+/// A sampled ‖T_p‖ counts as within μ_RP upper when above it by less than this, relative:
+/// the norm and the bound are computed by different methods, each to round-off.
+pub const NORM_ROUND_OFF: f64 = 1e-9;
+
+/// Robust performance with the weights of `[design.performance]`.
+pub struct RobustPerformance {
+    weights: PerformanceWeights,
 }
 
-/// What the robust-performance certification found.
-#[derive(Debug, Clone, Serialize)]
-pub struct PerformanceCertificate {
-    pub omega_rad_s: Vec<f64>,
-    pub mu_upper: Vec<f64>,
-    pub mu_lower: Vec<f64>,
-    pub mu_peak_upper: f64,
-    pub mu_peak_lower: f64,
-    pub omega_peak: f64,
-    /// μ_peak_upper < 1: the weighted performance ‖T_p‖_∞ < 1 for every δ in the box
-    pub robust_performance: bool,
-    /// the lower bound's destabilizing δ (relative variations) and ‖T_p(jω_peak)‖ of the
-    /// exact plant there (at least μ_peak_lower on the exact LFT)
-    pub worst_delta: Vec<(String, f64)>,
-    pub worst_norm: Option<f64>,
-    pub sampled: SampledPerformance,
+/// Stated where the file has `[design.performance]` and the structure tracks an output.
+pub fn stated(
+    problem: &Problem,
+    structure: &TunableStructure,
+) -> Result<Option<Box<dyn Requirement>>, SynthesisError> {
+    Ok(performance_weights(problem, structure)?
+        .map(|weights| Box::new(RobustPerformance { weights }) as Box<dyn Requirement>))
+}
+
+/// The weights of the file's `[design.performance]` for `structure`: None without the
+/// section, or when the structure tracks no output (no reference r for Δ_p to drive).
+pub fn performance_weights(
+    problem: &Problem,
+    structure: &TunableStructure,
+) -> Result<Option<PerformanceWeights>, SynthesisError> {
+    match problem.design.as_ref().and_then(|d| d.performance.as_ref()) {
+        Some(spec) if !structure.tracked.is_empty() => {
+            Ok(Some(PerformanceWeights::new(spec, structure)?))
+        }
+        _ => Ok(None),
+    }
+}
+
+impl Requirement for RobustPerformance {
+    fn name(&self) -> &'static str {
+        NAME
+    }
+
+    fn channels(
+        &self,
+        model: DesignModel,
+        structure: &TunableStructure,
+    ) -> Result<DesignModel, SynthesisError> {
+        model.with_performance(self.weights.clone(), structure)
+    }
+
+    fn objective(&self) -> Option<Objective> {
+        Some(Objective::RobustPerformance)
+    }
+
+    fn certify(&self, on: &Certification<'_>) -> Result<Certified, SynthesisError> {
+        let model = self.channels(on.model.clone(), on.structure)?;
+        let found = certify_performance(on, &model, &self.weights)?;
+        let mut failures = Vec::new();
+        let p = &found;
+        if !p.sampled.within_bound {
+            failures.push(Failure {
+                requirement: NAME,
+                finding: "robust performance does not hold as certified".into(),
+                consequence: format!(
+                    "of {} sampled exact plants in the box scaled by {:.3}, {} are unstable and the largest weighted ‖T_p‖ is {:.4} against μ_RP upper {:.4}",
+                    p.sampled.count, p.sampled.box_scale, p.sampled.unstable, p.sampled.worst_norm, p.mu_peak_upper
+                ),
+            });
+        }
+        Ok(Certified {
+            check: RequirementCheck {
+                name: NAME,
+                failures,
+            },
+            findings: Findings::Performance(Box::new(found)),
+        })
+    }
 }
 
 /// ‖T_p(jω)‖ of the exact plant at δ on `grid`, None where its closed loop is unstable.
 pub fn exact_performance(
-    problem: &Problem,
+    exact: &ExactClosedLoop<'_>,
     weights: &PerformanceWeights,
     structure: &TunableStructure,
     x: &[f64],
     delta: &[f64],
     grid: &[f64],
 ) -> Result<Option<Vec<f64>>, SynthesisError> {
-    let scaling = SignalScaling::scaled(problem);
-    if !closed_loop_at(&problem.plant, &scaling, structure, x, delta)?.stable {
+    let g = exact.plant_at(delta)?;
+    if !exact.loop_of(&g, delta)?.stable {
         return Ok(None);
     }
-    let g = scaling.apply(&problem.plant.at(delta)?)?;
     let fr = FrequencyResponder::new(&g)?;
     let G = grid
         .iter()
@@ -103,55 +150,43 @@ pub fn exact_performance(
     ))
 }
 
-/// Certifies the robust performance of `x` on `model` (a flexible model with its
-/// performance channels, [`DesignModel::with_performance`]).
-pub fn certify_performance(
-    problem: &Problem,
+/// Certifies the robust performance of the structure at x on `model` (the flexible model
+/// with the performance channels of `weights`, [`DesignModel::with_performance`]).
+fn certify_performance(
+    on: &Certification<'_>,
     model: &DesignModel,
-    structure: &TunableStructure,
-    x: &[f64],
-    settings: &CertifySettings,
+    weights: &PerformanceWeights,
 ) -> Result<PerformanceCertificate, SynthesisError> {
-    let weights =
-        model
-            .performance
-            .as_ref()
-            .ok_or_else(|| SynthesisError::NoPerformanceChannel {
-                structure: structure.name.clone(),
-            })?;
-    let grid = dense_grid(settings, structure);
-    let sweep = refined_sweep(model, structure, x, &grid)?;
+    let (structure, x, grid) = (on.structure, on.x, &on.grid);
+    let sweep = refined_sweep(model, structure, x, grid)?;
     let peak = sweep.peak.bounds.clone();
-    let params = problem.plant.parameters();
+    let params = on.problem.plant.parameters();
     let (delta, worst_norm) = match &peak.perturbation {
         Some(p) => {
-            let delta = perturbation_delta(model, params.len(), p).1;
+            let delta = model.perturbation_delta(params.len(), p).1;
             let at = [sweep.peak.omega_rad_s];
-            let norm = exact_performance(problem, weights, structure, x, &delta, &at)?;
+            let norm = exact_performance(on.exact, weights, structure, x, &delta, &at)?;
             (delta, norm.map(|t| t[0]))
         }
         None => (vec![0.0; params.len()], None),
     };
 
     let box_scale = if peak.upper > 1.0 {
-        (1.0 - 1e-6) / peak.upper
+        (1.0 - INSIDE_BOX) / peak.upper
     } else {
         1.0
     };
-    let mut rng = ChaCha8Rng::seed_from_u64(settings.exact.seed);
-    rng.set_stream(STREAM_PERFORMANCE);
-    let deltas: Vec<Vec<f64>> = (0..settings.performance_samples)
-        .map(|_| {
-            params
-                .iter()
-                .map(|p| box_scale * p.range * (2.0 * rng.gen::<f64>() - 1.0))
-                .collect()
-        })
-        .collect();
+    let deltas = uniform_in_box(
+        &on.exact.ranges(),
+        box_scale,
+        on.settings.performance_samples,
+        on.settings.exact.seed,
+        STREAM_PERFORMANCE,
+    );
     let norms = deltas
         .par_iter()
         .map(|d| {
-            Ok(exact_performance(problem, weights, structure, x, d, &grid)?
+            Ok(exact_performance(on.exact, weights, structure, x, d, grid)?
                 .map(|t| t.into_iter().fold(0.0, f64::max)))
         })
         .collect::<Result<Vec<Option<f64>>, SynthesisError>>()?;
@@ -190,7 +225,7 @@ pub fn certify_performance(
             unstable,
             worst_norm: worst,
             worst_delta: worst_i.map(|i| deltas[i].clone()).unwrap_or_default(),
-            within_bound: unstable == 0 && worst <= peak.upper * (1.0 + 1e-9),
+            within_bound: unstable == 0 && worst <= peak.upper * (1.0 + NORM_ROUND_OFF),
         },
     })
 }
