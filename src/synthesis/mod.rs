@@ -6,18 +6,21 @@
 //!    filter, state-space block), a `[design]` structure as one tunable controller with
 //!    parameter vector θ, K(jω, θ), ∂K/∂θ and its realizations, and the box map of the
 //!    tuning coordinates.
-//! 2. [`plant`]: the design model (flexible: the seed's Eq. (6)–(8) LFT; rigid: G_rigid
-//!    with Δ_cs), the generalized plant and its closed loop N(jω, θ) = F_l(P(jω), K(jω, θ))
-//!    with ∂N/∂θ = L (∂K/∂θ) R, the nominal closed-loop matrix A_cl(θ), its poles and
-//!    step responses.
-//! 3. [`optim`]: BFGS for nonsmooth functions (HIFOO's method) and the minimax SQP.
-//! 4. [`dk`]: the nominal stabilization that starts a design, then the D–K iteration: D
+//! 2. [`plant`]: the design model (flexible: an LFT of the parametric plant, built once
+//!    per run; rigid: G_rigid with Δ_cs), the generalized plant and its closed loop
+//!    N(jω, θ) = F_l(P(jω), K(jω, θ)) with ∂N/∂θ = L (∂K/∂θ) R, and the one nominal
+//!    closed-loop matrix A_cl(θ) that the poles and the step responses read.
+//! 3. [`requirement`]: what a design must meet, one file each behind one trait: the
+//!    channels it adds to the design model, the μ problem the K step minimizes, and its
+//!    certification with the rules that fail it.
+//! 4. [`optim`]: BFGS for nonsmooth functions (HIFOO's method) and the minimax SQP.
+//! 5. [`dk`]: the nominal stabilization that starts a design, then the D–K iteration: D
 //!    step (optimal scalings per frequency), K step (gains), the dense check.
-//! 5. [`requirement`]: what a design must meet, one file each.
-//! 6. [`mod@certify`]: the certificate on the flexible uncertain plant: the dense-grid μ
-//!    bounds, the lower bound's δ, and the checks on the exact plant.
-//! 7. [`pipeline`]: one design start to end, the baseline `[controller]`, and the
-//!    settings read from the problem file.
+//! 6. [`mod@certify`]: every requirement certified on the flexible uncertain plant (the
+//!    dense grid, the exact plant's checks) into one [`Certificate`] and its verdict.
+//! 7. [`pipeline`]: the run: the settings read from the problem file, the flexible LFT
+//!    built once (or taken from the analysis), each design start to end, and the baseline
+//!    `[controller]`.
 //!
 //! Nothing below this module imports it.
 

@@ -21,12 +21,15 @@
 use crate::linalg::{c64, CMat};
 use crate::problem::design::{PerformanceSpec, WeightSpec};
 use crate::synthesis::controller::structure::{ResponsePart, TunableStructure};
+use crate::synthesis::plant::poles::singular_pivot;
 use crate::synthesis::SynthesisError;
 use crate::uncertainty::LftResponse;
 use faer::prelude::Solve;
 use faer::Mat;
 
-/// Relative pivot size below which I − K_v P_vu counts as singular.
+/// Relative pivot size below which I − K_v P_vu counts as singular (tested as the nominal
+/// loop's I − D_k D is, [`singular_pivot`], on the complex frequency response: a pole on
+/// the axis at that frequency).
 const SINGULAR: f64 = 1e-13;
 
 /// The performance weights of a structure: W_e on tracked outputs, W_u on plant inputs,
@@ -366,11 +369,11 @@ impl GeneralizedPlant {
         let scale = (0..m)
             .flat_map(|i| (0..m).map(move |j| (i, j)))
             .map(|(i, j)| W[(i, j)].norm())
-            .fold(1.0, f64::max);
+            .fold(0.0, f64::max);
         let umin = (0..m)
             .map(|i| lu.U()[(i, i)].norm())
             .fold(f64::INFINITY, f64::min);
-        if m > 0 && (umin.is_nan() || umin <= SINGULAR * scale) {
+        if m > 0 && singular_pivot(umin, scale, SINGULAR) {
             return Err(SynthesisError::SingularReturnDifference {
                 omega_rad_s: self.omega_rad_s[k],
             });
@@ -399,24 +402,6 @@ impl GeneralizedPlant {
                 Ok(self.point(k, &K)?.N)
             })
             .collect()
-    }
-
-    /// N, L, R and the parts of ∂K_v/∂x on the grid: ∂N/∂x_i at point k is
-    /// `points[k].derivative(&parts[k][i])`.
-    pub fn closed_loop_with_parts(
-        &self,
-        structure: &TunableStructure,
-        x: &[f64],
-    ) -> Result<(Vec<ClosedLoopPoint>, Vec<Vec<ResponsePart>>), SynthesisError> {
-        let mut points = Vec::with_capacity(self.len());
-        let mut parts = Vec::with_capacity(self.len());
-        for k in 0..self.len() {
-            let w = self.omega_rad_s[k];
-            let K = structure.response(x, w)?;
-            points.push(self.point(k, &K)?);
-            parts.push(structure.response_derivatives(x, w)?);
-        }
-        Ok((points, parts))
     }
 
     /// N and every ∂N/∂x_i (dense) on the grid: `(N[k], dN[k][i])`.

@@ -1,7 +1,8 @@
 //! What a controller is closed around: the design model ([`design_model`], the LFT built
 //! once and passed in), the generalized plant and its closed loop N = F_l(P, K)
-//! ([`generalized`]), the nominal closed-loop matrix A_cl with its poles ([`poles`]) and
-//! the step responses read from it ([`step`]).
+//! ([`generalized`]), Q = N·R and its μ sweep ([`q`]), the nominal closed-loop matrix
+//! A_cl with its poles ([`poles`]) and the step responses read from the same A_cl
+//! ([`step`]).
 
 pub mod design_model;
 pub mod generalized;

@@ -20,7 +20,7 @@ use crate::linalg::{c64, RMat};
 use crate::model::StateSpace;
 use crate::synthesis::controller::structure::ControllerRealization;
 use crate::synthesis::SynthesisError;
-use faer::linalg::solvers::DenseSolveCore;
+use faer::linalg::solvers::{DenseSolveCore, PartialPivLu};
 use faer::prelude::Solve;
 use faer::Mat;
 use serde::Serialize;
@@ -60,8 +60,11 @@ fn theta(k: &ControllerRealization) -> RMat {
     })
 }
 
-fn singular(lu_diag_min: f64, scale: f64) -> bool {
-    lu_diag_min.is_nan() || lu_diag_min <= ILL_POSED * scale.max(1.0)
+/// An LU factorization is singular when its smallest pivot is NaN or at most `tolerance`
+/// times the matrix's largest entry (or 1, whichever is larger): the one test of a loop's
+/// well-posedness, here and on the frequency response.
+pub fn singular_pivot(min_pivot: f64, max_entry: f64, tolerance: f64) -> bool {
+    min_pivot.is_nan() || min_pivot <= tolerance * max_entry.max(1.0)
 }
 
 /// The closed-loop matrix of `plant` with the feedback law `k` (y → u, same signals).
@@ -69,6 +72,55 @@ pub fn closed_loop_matrix(
     plant: &StateSpace,
     k: &ControllerRealization,
 ) -> Result<ClosedLoopMatrix, SynthesisError> {
+    Ok(assemble(plant, k)?.0)
+}
+
+/// The closed loop with exogenous inputs r that enter at the feedback law's outputs,
+/// [ẋ_k; u] = Θ [x_k; y] + E r (e.g. a tracking controller's references):
+///
+///   x̄' = A_cl x̄ + B̄ W r,   y = C_y x̄ + D W_u r,   W = (I − Θ D̄)⁻¹ E,
+///
+/// with C_y the y rows of (I − D̄ Θ)⁻¹ C̄ and W_u the u rows of W.
+#[derive(Debug, Clone)]
+pub struct ClosedLoopWithInputs {
+    pub matrix: ClosedLoopMatrix,
+    /// B̄ W, (n + n_k) × q
+    pub B: RMat,
+    /// y = C_y x̄ + D_y r: p × (n + n_k)
+    pub C_y: RMat,
+    /// p × q
+    pub D_y: RMat,
+}
+
+/// [`ClosedLoopWithInputs`] of `plant` with the feedback law `k` and the inputs `E`
+/// ((n_k + m) × q, rows: the controller's state derivatives, then the plant inputs). Ill
+/// posed where [`closed_loop_matrix`] is.
+pub fn closed_loop_with_inputs(
+    plant: &StateSpace,
+    k: &ControllerRealization,
+    E: &RMat,
+) -> Result<ClosedLoopWithInputs, SynthesisError> {
+    let (matrix, itd, bbar) = assemble(plant, k)?;
+    let (p, nk) = (plant.n_outputs(), k.A.nrows());
+    let W = itd.solve(E);
+    let B: RMat = &bbar * &W;
+    let C_y = Mat::from_fn(p, matrix.right.ncols(), |i, j| matrix.right[(nk + i, j)]);
+    let W_u = Mat::from_fn(plant.n_inputs(), W.ncols(), |i, j| W[(nk + i, j)]);
+    let D_y: RMat = plant.d() * &W_u;
+    Ok(ClosedLoopWithInputs {
+        matrix,
+        B,
+        C_y,
+        D_y,
+    })
+}
+
+/// A_cl with its factors, the LU of I − Θ D̄ and B̄; the one place the loop's
+/// well-posedness is tested.
+fn assemble(
+    plant: &StateSpace,
+    k: &ControllerRealization,
+) -> Result<(ClosedLoopMatrix, PartialPivLu<f64>, RMat), SynthesisError> {
     let (A, B, C, D) = (plant.a(), plant.b(), plant.c(), plant.d());
     let (n, m, p, nk) = (
         plant.n_states(),
@@ -88,7 +140,7 @@ pub fn closed_loop_matrix(
     let umin = (0..m)
         .map(|i| lu.U()[(i, i)].abs())
         .fold(f64::INFINITY, f64::min);
-    if m > 0 && singular(umin, scale) {
+    if m > 0 && singular_pivot(umin, scale, ILL_POSED) {
         return Err(SynthesisError::IllPosedLoop);
     }
     let T = theta(k);
@@ -113,8 +165,8 @@ pub fn closed_loop_matrix(
     let ITD: RMat = eye(nk + m) - &T * &Dbar;
     let IDT: RMat = eye(nk + p) - &Dbar * &T;
     // left = B̄ (I − Θ D̄)⁻¹: solve (I − Θ D̄)ᵀ leftᵀ = B̄ᵀ
-    let left = ITD
-        .partial_piv_lu()
+    let itd = ITD.partial_piv_lu();
+    let left = itd
         .solve_transpose(Bbar.transpose().to_owned())
         .transpose()
         .to_owned();
@@ -134,11 +186,15 @@ pub fn closed_loop_matrix(
     if !(0..Acl.ncols()).all(|j| (0..Acl.nrows()).all(|i| Acl[(i, j)].is_finite())) {
         return Err(SynthesisError::IllPosedLoop);
     }
-    Ok(ClosedLoopMatrix {
-        A: Acl,
-        left,
-        right,
-    })
+    Ok((
+        ClosedLoopMatrix {
+            A: Acl,
+            left,
+            right,
+        },
+        itd,
+        Bbar,
+    ))
 }
 
 /// One eigenvalue at the abscissa, with the gradient of its real part.

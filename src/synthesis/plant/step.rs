@@ -1,20 +1,20 @@
 //! Step responses of the tracked outputs: the closed loop of a plant ẋ = A x + B u,
 //! y = C x + D u with the tunable controller, r a unit step on one tracked output (one
-//! scale unit, scaled signals), e = r − y:
-//!
-//!   u = F (D_y C x + C_k x_k + D_r r),  F = (I − D_y D)⁻¹,
-//!   ẋ = A x + B u,  ẋ_k = A_k x_k + B_y (C x + D u) + B_r r,
-//!
-//! sampled exactly for the constant r: x_{k+1} = Φ x_k + Γ with [Φ Γ; 0 1] the exponential
-//! of [A_cl b; 0 0]·Δt (fast closed-loop poles, here near −500 rad/s, cost nothing).
+//! scale unit, scaled signals), e = r − y. The references enter at the controller's
+//! outputs beside its feedback law Θ, [ẋ_k; u] = Θ [x_k; y] + [B_r; D_r] r, so the loop is
+//! the nominal A_cl of [`crate::synthesis::plant::poles`] with its input and output maps
+//! ([`closed_loop_with_inputs`]: one A_cl, one test of well-posedness, for the poles and
+//! the responses), sampled exactly for the constant r: x_{k+1} = Φ x_k + Γ with [Φ Γ; 0 1]
+//! the exponential of [A_cl b; 0 0]·Δt (fast closed-loop poles, here near −500 rad/s,
+//! cost nothing).
 
 #![allow(non_snake_case)]
 
 use crate::linalg::RMat;
 use crate::model::StateSpace;
 use crate::synthesis::controller::structure::TunableStructure;
+use crate::synthesis::plant::poles::closed_loop_with_inputs;
 use crate::synthesis::SynthesisError;
-use faer::linalg::solvers::DenseSolveCore;
 use faer::Mat;
 use serde::Serialize;
 
@@ -26,22 +26,27 @@ pub struct StepResponses {
     pub outputs: Vec<(String, Vec<f64>)>,
 }
 
-/// e^M by scaling and squaring with a degree-16 Taylor polynomial (‖M/2^s‖₁ ≤ 1/2, where
-/// the truncation error is below 1/17!·2⁻¹⁷, far under round-off).
+/// e^M is computed on M/2^s with ‖M/2^s‖₁ at most this…
+const EXPM_NORM: f64 = 0.5;
+/// …by a Taylor polynomial of this degree, whose truncation error there is below
+/// 1/17!·2⁻¹⁷, far under round-off.
+const EXPM_DEGREE: usize = 16;
+
+/// e^M by scaling and squaring ([`EXPM_NORM`], [`EXPM_DEGREE`]).
 fn expm(M: &RMat) -> RMat {
     let n = M.nrows();
     let norm = (0..n)
         .map(|j| (0..n).map(|i| M[(i, j)].abs()).sum::<f64>())
         .fold(0.0, f64::max);
-    let s = if norm > 0.5 {
-        (norm / 0.5).log2().ceil() as i32
+    let s = if norm > EXPM_NORM {
+        (norm / EXPM_NORM).log2().ceil() as i32
     } else {
         0
     };
     let A = M * faer::Scale(0.5f64.powi(s));
     let mut term: RMat = Mat::<f64>::identity(n, n);
     let mut sum = term.clone();
-    for k in 1..=16 {
+    for k in 1..=EXPM_DEGREE {
         term = &term * &A * faer::Scale(1.0 / k as f64);
         sum += &term;
     }
@@ -64,48 +69,22 @@ pub fn step_responses(
     let f = structure.feedback_of(&r);
     let p = structure.n_outputs;
     let nt = structure.tracked.len();
-    let (A, B, C, D) = (plant.a(), plant.b(), plant.c(), plant.d());
-    let (n, m, nk) = (plant.n_states(), plant.n_inputs(), r.A.nrows());
-    let Br = Mat::from_fn(nk, nt, |i, j| r.B[(i, p + j)]);
-    let Dr = Mat::from_fn(m, nt, |i, j| r.D[(i, p + j)]);
-    let IDD: RMat = Mat::<f64>::identity(m, m) - &f.D * D;
-    let lu = IDD.partial_piv_lu();
-    let F = lu.inverse();
-    if !(0..m).all(|i| (0..m).all(|j| F[(i, j)].is_finite())) {
-        return Ok(None);
-    }
-    // u = Ux x̄ + Ur r with x̄ = [x; x_k]
-    let Ux = &F
-        * &Mat::from_fn(m, n + nk, |i, j| {
-            if j < n {
-                (0..p).map(|l| f.D[(i, l)] * C[(l, j)]).sum::<f64>()
-            } else {
-                f.C[(i, j - n)]
-            }
-        });
-    let Ur = &F * &Dr;
-    let Cbar = Mat::from_fn(p, n + nk, |i, j| if j < n { C[(i, j)] } else { 0.0 });
-    let Y_x: RMat = &Cbar + D * &Ux;
-    let Y_r: RMat = D * &Ur;
-    let N = n + nk;
-    let Acl = Mat::from_fn(N, N, |i, j| {
-        let bu = |row: usize| (0..m).map(|l| B[(row, l)] * Ux[(l, j)]).sum::<f64>();
-        if i < n {
-            (if j < n { A[(i, j)] } else { 0.0 }) + bu(i)
+    let nk = r.A.nrows();
+    // [ẋ_k; u] = Θ [x_k; y] + [B_r; D_r] r: the controller's reference columns
+    let E = Mat::from_fn(nk + plant.n_inputs(), nt, |i, j| {
+        if i < nk {
+            r.B[(i, p + j)]
         } else {
-            let k = i - n;
-            (if j >= n { r.A[(k, j - n)] } else { 0.0 })
-                + (0..p).map(|l| f.B[(k, l)] * Y_x[(l, j)]).sum::<f64>()
+            r.D[(i - nk, p + j)]
         }
     });
-    let Bcl = Mat::from_fn(N, nt, |i, j| {
-        if i < n {
-            (0..m).map(|l| B[(i, l)] * Ur[(l, j)]).sum::<f64>()
-        } else {
-            let k = i - n;
-            Br[(k, j)] + (0..p).map(|l| f.B[(k, l)] * Y_r[(l, j)]).sum::<f64>()
-        }
-    });
+    let cl = match closed_loop_with_inputs(plant, &f, &E) {
+        Ok(cl) => cl,
+        Err(SynthesisError::IllPosedLoop) => return Ok(None),
+        Err(e) => return Err(e),
+    };
+    let (Acl, Bcl, Y_x, Y_r) = (&cl.matrix.A, &cl.B, &cl.C_y, &cl.D_y);
+    let N = Acl.nrows();
     let dt = t_end_s / (points.max(2) - 1) as f64;
     let mut outputs = Vec::with_capacity(nt);
     for (j, &t) in structure.tracked.iter().enumerate() {
@@ -115,21 +94,20 @@ pub fn step_responses(
             (true, false) => Bcl[(a, j)] * dt,
             _ => 0.0,
         });
-        let E = expm(&M);
+        let step = expm(&M);
         let mut xs = vec![0.0; N];
         let mut y = Vec::with_capacity(points);
         for _ in 0..points {
             let out = (0..N).map(|c| Y_x[(t, c)] * xs[c]).sum::<f64>() + Y_r[(t, j)];
             y.push(if out.is_finite() { out } else { f64::NAN });
             xs = (0..N)
-                .map(|a| (0..N).map(|c| E[(a, c)] * xs[c]).sum::<f64>() + E[(a, N)])
+                .map(|a| (0..N).map(|c| step[(a, c)] * xs[c]).sum::<f64>() + step[(a, N)])
                 .collect();
         }
         outputs.push((structure.output_names[t].clone(), y));
     }
-    let dt_out = dt;
     Ok(Some(StepResponses {
-        t_s: (0..points).map(|k| k as f64 * dt_out).collect(),
+        t_s: (0..points).map(|k| k as f64 * dt).collect(),
         outputs,
     }))
 }
