@@ -380,6 +380,15 @@ fn crosses(points: &[[f64; 2]], hx: f64, hy: f64) -> (Vec<f64>, Vec<f64>) {
 /// Sampled exact plants drawn in the pole map (of the 1000 certified).
 pub const POLE_MAP_SAMPLES: usize = 200;
 
+/// A pole's cross spans this fraction of the map's range on each axis: small enough that
+/// the crosses of a sampled cluster stay apart, large enough to see…
+const CROSS_SIZE: f64 = 0.006;
+/// …and a nominal pole's cross is this much larger, to stand out of its samples' cloud.
+const NOMINAL_CROSS: f64 = 2.5;
+/// The map's range on an axis is at least this (1/s or rad/s): poles all on the real axis
+/// still get crosses of a visible height.
+const MIN_POLE_SPAN: f64 = 1e-3;
+
 /// The closed-loop pole map of one design: its nominal flexible loop and sampled exact
 /// plants inside the margin box.
 pub fn pole_figure(d: &Design) -> Option<LinePlot> {
@@ -410,9 +419,9 @@ pub fn pole_figure(d: &Design) -> Option<LinePlot> {
             .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| {
                 (a.min(v), b.max(v))
             });
-        (hi - lo).max(1e-3)
+        (hi - lo).max(MIN_POLE_SPAN)
     };
-    let (hx, hy) = (0.006 * span(0), 0.006 * span(1));
+    let (hx, hy) = (CROSS_SIZE * span(0), CROSS_SIZE * span(1));
     if let Some(c) = &d.certificate {
         let pts: Vec<[f64; 2]> = c
             .sampled
@@ -433,7 +442,7 @@ pub fn pole_figure(d: &Design) -> Option<LinePlot> {
             y,
         ));
     }
-    let (x, y) = crosses(&nominal.poles, 2.5 * hx, 2.5 * hy);
+    let (x, y) = crosses(&nominal.poles, NOMINAL_CROSS * hx, NOMINAL_CROSS * hy);
     p.series.push(Series::new("nominal flexible plant", x, y));
     p.vertical_markers = vec![super::svg::Marker::new(0.0, "Re = 0")];
     Some(p)

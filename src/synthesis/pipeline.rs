@@ -1,9 +1,19 @@
-//! One design, start to end, and the seed's comparison of design models: the same method
-//! (stabilization, then the D–K iteration) on the flexible model (Eq. (8) structure,
-//! every parameter, on the LFT `[analysis] lft` names: by default the exact one, so that
-//! the bound the K step lowers is the one the certificate states) and on the rigid model
-//! (G_rigid, control powers only: the Δ_cs case), both certified on the FLEXIBLE
-//! uncertain plant, beside the file's `[controller]`.
+//! The design run, start to end, and the seed's comparison of design models: the same
+//! method (stabilization, then the D–K iteration) on the flexible model (every parameter,
+//! on the LFT `[analysis] lft` names: by default the exact one, so that the bound the K
+//! step lowers is the one the certificate states) and on the rigid model (G_rigid,
+//! control powers only: the Δ_cs case), both certified on the FLEXIBLE uncertain plant,
+//! beside the file's `[controller]`.
+//!
+//! - [`DesignSettings::from_problem`]: the settings the problem file asks for;
+//! - [`Pipeline::new`]: what every design of the run shares, built once: the scaled
+//!   signals and the flexible model's LFT (the analysis's, where it has one);
+//! - [`Pipeline::design`], in steps: the structure's requirements and the design model
+//!   with their channels ([`Requirements`]), the D–K starts, and the kept start judged on
+//!   the flexible plant (its nominal exact loop, the certificate of every requirement,
+//!   the step responses inside the certified box);
+//! - [`Pipeline::baseline`]: the file's `[controller]` judged the same way;
+//! - [`Pipeline::run`]: every structure asked, on both models, beside the baseline.
 
 use crate::model::StateSpace;
 use crate::problem::design::{

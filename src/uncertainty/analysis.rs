@@ -38,6 +38,11 @@ pub const LINEARIZATION_LIMIT: f64 = 0.1;
 /// convex minimization over the 200 samples).
 pub const NONSQUARE_STRIDE: usize = 5;
 
+/// Warm-start chains of the μ(Q22) sweep: the cost per frequency varies by 2× and more
+/// along ω, so the grid is cut in more chains than cores to keep both busy to the end
+/// (the result depends on the chains, not on the threads).
+pub const MU_CHAINS: usize = 6;
+
 /// What to run.
 #[derive(Debug, Clone)]
 pub struct AnalysisSettings {
@@ -363,11 +368,8 @@ fn structured_mu(
         Ok(q22)
     };
     let mu_grid = log_grid(a.omega_min_rad_s, a.omega_max_rad_s, a.mu_points);
-    // six warm-start chains over the grid: the cost per frequency varies by 2× and
-    // more along ω, so two long chains left one core idle for a third of the sweep
-    // (the result depends on the chain length, not on the threads)
     let settings = MuSettings {
-        sweep_chunk: a.mu_points.div_ceil(6),
+        sweep_chunk: a.mu_points.div_ceil(MU_CHAINS),
         ..MuSettings::default()
     };
     let mut mu = sweep(&mu_grid, &q22_at(&mu_grid)?, &structure, &settings, None)?;

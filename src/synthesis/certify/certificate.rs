@@ -187,7 +187,7 @@ impl RequirementCheck {
 pub enum Findings {
     Stability(Box<StabilityCertificate>),
     Performance(Box<PerformanceCertificate>),
-    InCheck,
+    CheckOnly,
 }
 
 /// What one requirement's certification found.
@@ -230,7 +230,7 @@ impl Certificate {
             match c.findings {
                 Findings::Stability(s) => stability = Some(*s),
                 Findings::Performance(p) => performance = Some(*p),
-                Findings::InCheck => {}
+                Findings::CheckOnly => {}
             }
             requirements.push(c.check);
         }

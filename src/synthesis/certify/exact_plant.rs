@@ -74,6 +74,20 @@ pub const MIN_MULTIPLIER: f64 = 0.05;
 /// Above this many vertices (2^N), that many random vertices are searched instead.
 pub const MAX_VERTICES: usize = 4096;
 
+/// Bisection steps on one direction at most: the tolerance ends it long before (about a
+/// dozen steps shrink the default scan spacing to the default tolerance); the cap only
+/// guards against a tolerance too small for f64 to resolve.
+const MAX_BISECTIONS: usize = 200;
+
+/// The local search's first step on each d_i (a quarter of the cube's half-width)…
+const REFINE_FIRST_STEP: f64 = 0.25;
+/// …halved where no move is taken; the search ends below this (seven halvings)…
+const REFINE_LAST_STEP: f64 = 1.0 / 512.0;
+/// …and a move is tried only where the loop is already unstable at s(1 − this·tolerance):
+/// below the current scale by more than its bisection bracket, so that a move never wins
+/// on the bracket's width alone.
+const REFINE_BELOW_TOLERANCES: f64 = 2.0;
+
 /// A μ margin certifies the OPEN box s < 1/μ_peak: a box read from a margin is shrunk by
 /// this relative amount before it is sampled, to lie strictly inside.
 pub const INSIDE_BOX: f64 = 1e-6;
@@ -534,8 +548,7 @@ fn search(
             evaluations,
         });
     };
-    // the cap only guards against a tolerance too small for f64 to resolve
-    for _ in 0..200 {
+    for _ in 0..MAX_BISECTIONS {
         if hi - lo <= settings.bisection_tolerance * hi {
             break;
         }
@@ -730,14 +743,14 @@ fn refine(
 ) -> Result<DirectionScale, SynthesisError> {
     let mut best = start.clone();
     let mut evaluations = 0;
-    let mut h = 0.25;
+    let mut h = REFINE_FIRST_STEP;
     let n = best.direction.len();
     for _ in 0..settings.refine_rounds {
-        if h < 1.0 / 512.0 {
+        if h < REFINE_LAST_STEP {
             break;
         }
         let s = best.scale.expect("a destabilizing start");
-        let t = s * (1.0 - 2.0 * settings.bisection_tolerance);
+        let t = s * (1.0 - REFINE_BELOW_TOLERANCES * settings.bisection_tolerance);
         let candidates: Vec<Vec<f64>> = (0..2 * n)
             .map(|c| {
                 let mut d = best.direction.clone();

@@ -55,8 +55,11 @@ pub fn mu_sweep(
     sweep_q(grid, &q, &model.structure, mu, warm)
 }
 
-/// μ bounds of given Q on a grid, in four warm-start chains: enough for two cores, and
-/// fixed, so that the result does not depend on the number of threads.
+/// Warm-start chains of a μ sweep: enough for two cores, and fixed, so that the result
+/// does not depend on the number of threads.
+pub const SWEEP_CHAINS: usize = 4;
+
+/// μ bounds of given Q on a grid, in [`SWEEP_CHAINS`] warm-start chains.
 pub fn sweep_q(
     grid: &[f64],
     q: &[CMat],
@@ -65,7 +68,7 @@ pub fn sweep_q(
     warm: Option<&SweepResult>,
 ) -> Result<SweepResult, SynthesisError> {
     let settings = MuSettings {
-        sweep_chunk: grid.len().div_ceil(4),
+        sweep_chunk: grid.len().div_ceil(SWEEP_CHAINS),
         ..*mu
     };
     Ok(sweep(grid, q, s, &settings, warm)?)
