@@ -30,7 +30,6 @@ macro_rules! requirements {
 requirements! {
     robust_stability,
     robust_performance,
-    nominal_decay,
 }
 
 /// The requirements a problem states for one structure, in the listed order.
