@@ -38,6 +38,11 @@ pub const LINEARIZATION_LIMIT: f64 = 0.1;
 /// convex minimization over the 200 samples).
 pub const NONSQUARE_STRIDE: usize = 5;
 
+/// Warm-start chains of the μ(Q22) sweep: the cost per frequency varies by 2× and more
+/// along ω, so the grid is cut in more chains than cores to keep both busy to the end
+/// (the result depends on the chains, not on the threads).
+pub const MU_CHAINS: usize = 6;
+
 /// What to run.
 #[derive(Debug, Clone)]
 pub struct AnalysisSettings {
@@ -363,11 +368,8 @@ fn structured_mu(
         Ok(q22)
     };
     let mu_grid = log_grid(a.omega_min_rad_s, a.omega_max_rad_s, a.mu_points);
-    // six warm-start chains over the grid: the cost per frequency varies by 2× and
-    // more along ω, so two long chains left one core idle for a third of the sweep
-    // (the result depends on the chain length, not on the threads)
     let settings = MuSettings {
-        sweep_chunk: a.mu_points.div_ceil(6),
+        sweep_chunk: a.mu_points.div_ceil(MU_CHAINS),
         ..MuSettings::default()
     };
     let mut mu = sweep(&mu_grid, &q22_at(&mu_grid)?, &structure, &settings, None)?;
@@ -389,13 +391,11 @@ fn structured_mu(
     // the lower bound's Δ̃ as parameter values δ_i = range_i·δ̃_i, and the exact
     // plant's closed loop there: is the first-order model's worst case real?
     let worst = mu.peak.bounds.perturbation.as_ref().map(|p| {
-        let mut delta = vec![0.0; plant.parameters().len()];
-        let mut row = 0;
-        for b in &used {
-            delta[b.parameter] = plant.parameters()[b.parameter].range * p[(row, row)].re;
-            row += b.size;
-        }
-        delta
+        let channels = used.iter().map(|b| {
+            let range = plant.parameters()[b.parameter].range;
+            (Some(b.parameter), b.size, range)
+        });
+        perturbation_delta(channels, plant.parameters().len(), p).1
     });
     let worst_exact = match &worst {
         Some(d) => Some(closed_loop_poles(
@@ -434,4 +434,26 @@ fn structured_mu(
             crossing,
         },
     })
+}
+
+/// A μ lower bound's destabilizing Δ̃ (σ̄ = 1/lower) in parameter order: its direction
+/// Δ̃_i and the relative variations δ_i = range_i Δ̃_i, which on the LFT put a closed-loop
+/// pole at jω_peak. `channels` are Δ's repeated real blocks in order, each as (the
+/// parameter it stands for, if any; its size; its range); a parameter without a block
+/// gets 0.
+pub fn perturbation_delta(
+    channels: impl IntoIterator<Item = (Option<usize>, usize, f64)>,
+    parameters: usize,
+    perturbation: &crate::linalg::CMat,
+) -> (Vec<f64>, Vec<f64>) {
+    let (mut direction, mut delta) = (vec![0.0; parameters], vec![0.0; parameters]);
+    let mut row = 0;
+    for (parameter, size, range) in channels {
+        if let Some(i) = parameter {
+            direction[i] = perturbation[(row, row)].re;
+            delta[i] = range * direction[i];
+        }
+        row += size;
+    }
+    (direction, delta)
 }
