@@ -77,12 +77,6 @@ pub enum SynthesisError {
     },
     #[error("grid mismatch: {given} frequencies given, {expected} expected")]
     GridMismatch { given: usize, expected: usize },
-    #[error("setting `{name}` = {value} is out of range: expected {valid}")]
-    BadSetting {
-        name: &'static str,
-        value: f64,
-        valid: &'static str,
-    },
     #[error(transparent)]
     Model(#[from] crate::model::ModelError),
     #[error(transparent)]

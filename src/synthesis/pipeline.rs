@@ -67,8 +67,11 @@ impl DesignSettings {
         Ok(ds)
     }
 
-    /// Every setting in its valid range (the certification's: [`CertifySettings::validate`]).
+    /// Every setting in its valid range: the stabilization, the D–K iteration and the
+    /// certification ([`CertifySettings::validate`]).
     pub fn validate(&self) -> Result<(), SynthesisError> {
+        self.stabilize.validate()?;
+        self.dk.validate()?;
         self.certify.validate()
     }
 }

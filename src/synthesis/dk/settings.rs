@@ -89,7 +89,11 @@ impl DkSettings {
     /// the first invalid one.
     pub fn validate(&self) -> Result<(), SynthesisError> {
         let bad = |name: &'static str, value: f64, valid: &'static str| {
-            Err(SynthesisError::BadSetting { name, value, valid })
+            Err(SynthesisError::BadSetting {
+                setting: name,
+                value: value.to_string(),
+                valid,
+            })
         };
         for (name, value) in [
             ("dk.grid_points", self.grid_points),

@@ -66,7 +66,11 @@ impl StabilizeSettings {
     /// Checks every field (the optimizer's too); the error names the first invalid one.
     pub fn validate(&self) -> Result<(), SynthesisError> {
         let bad = |name: &'static str, value: f64, valid: &'static str| {
-            Err(SynthesisError::BadSetting { name, value, valid })
+            Err(SynthesisError::BadSetting {
+                setting: name,
+                value: value.to_string(),
+                valid,
+            })
         };
         for (name, value) in [
             ("stabilize.margin_rad_s", self.margin_rad_s),
