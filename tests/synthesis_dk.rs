@@ -119,7 +119,7 @@ fn held_scalings_reproduce_the_d_step_bound() {
     let held: Vec<HeldScaling> = d
         .bounds
         .iter()
-        .map(|b| HeldScaling::of(b, &model.structure))
+        .map(|b| HeldScaling::of(b, &model.blocks))
         .collect();
     let plant = model.plant_on(&s, &grid).unwrap();
     let obj = HeldObjective {
@@ -161,7 +161,7 @@ fn k_step_gradient_matches_central_differences_for_every_element_kind() {
     let held: Vec<HeldScaling> = d
         .bounds
         .iter()
-        .map(|b| HeldScaling::relaxed(b, &model.structure, 0.5))
+        .map(|b| HeldScaling::relaxed(b, &model.blocks, 0.5))
         .collect();
     let plant = model.plant_on(&s, &grid).unwrap();
     let obj = HeldObjective {
@@ -312,7 +312,7 @@ fn reoptimized_bound_is_the_d_step_peak_and_its_gradient_the_derivative() {
             cache: std::sync::Mutex::new(
                 d.bounds
                     .iter()
-                    .map(|b| (b.clone(), HeldScaling::of(b, &model.structure)))
+                    .map(|b| (b.clone(), HeldScaling::of(b, &model.blocks)))
                     .collect(),
             ),
             searches: Default::default(),

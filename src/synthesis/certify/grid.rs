@@ -43,7 +43,7 @@ pub fn refined_sweep(
     refine_peaks(
         &mut sweep,
         q_at(model, structure, x),
-        &model.structure,
+        &model.blocks,
         &mu,
         LOCAL_PEAK_SHARE,
         MAX_LOCAL_PEAKS,
@@ -78,7 +78,7 @@ pub fn add_frequency(
         bounds: point.bounds[0].clone(),
         refined: false,
     };
-    refine_peak(sweep, q_at(model, structure, x), &model.structure, &mu)?;
+    refine_peak(sweep, q_at(model, structure, x), &model.blocks, &mu)?;
     if sweep.peak.bounds.upper <= before.bounds.upper {
         sweep.peak = before;
     }

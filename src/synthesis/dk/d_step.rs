@@ -20,7 +20,7 @@ pub fn d_step(
     held: Option<&[(MuBounds, HeldScaling)]>,
 ) -> Result<SweepResult, SynthesisError> {
     let q = q_on_grid(&round.plant, round.structure, x, &round.columns)?;
-    let blocks = &round.model.structure;
+    let blocks = &round.model.blocks;
     let mut d = sweep_q(round.grid, &q, blocks, &round.settings.mu, warm)?;
     if let Some(held) = held {
         keep_held(&mut d, held, &q, blocks)?;

@@ -96,7 +96,7 @@ impl DenseCheck<'_> {
         let held: Vec<HeldScaling> = design
             .bounds
             .iter()
-            .map(|b| HeldScaling::of(b, &self.model.structure))
+            .map(|b| HeldScaling::of(b, &self.model.blocks))
             .collect();
         (0..self.dense.len())
             .into_par_iter()
@@ -158,7 +158,7 @@ impl DenseCheck<'_> {
     ) -> Result<Vec<usize>, SynthesisError> {
         let mut at: Vec<Option<HeldScaling>> = vec![None; self.dense.len()];
         for (j, b) in found {
-            at[*j] = Some(HeldScaling::of(b, &self.model.structure));
+            at[*j] = Some(HeldScaling::of(b, &self.model.blocks));
         }
         let searched_at = |k: usize| at[k].as_ref().expect("a second-pass neighbour is searched");
         Ok((0..self.dense.len())
@@ -185,7 +185,7 @@ impl DenseCheck<'_> {
         }
         let omega: Vec<f64> = js.iter().map(|&j| self.dense[j]).collect();
         let qs: Vec<CMat> = js.iter().map(|&j| self.q[j].clone()).collect();
-        let ds = sweep_q(&omega, &qs, &self.model.structure, mu, None)?;
+        let ds = sweep_q(&omega, &qs, &self.model.blocks, mu, None)?;
         Ok(js.iter().copied().zip(ds.bounds).collect())
     }
 }

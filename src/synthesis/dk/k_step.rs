@@ -126,7 +126,7 @@ fn reoptimized_step(
         cache: std::sync::Mutex::new(
             d.bounds
                 .iter()
-                .map(|b| (b.clone(), HeldScaling::of(b, &round.model.structure)))
+                .map(|b| (b.clone(), HeldScaling::of(b, &round.model.blocks)))
                 .collect(),
         ),
         searches: Default::default(),
@@ -181,7 +181,7 @@ fn held_step(
                 x,
                 &round.columns,
                 &d.bounds[k],
-                &round.model.structure,
+                &round.model.blocks,
                 (settings.quiet_level * peak).powi(2),
             )
         })

@@ -234,7 +234,7 @@ impl BoundObjective<'_> {
                     let warm = WarmStart::from(&cache[k].0);
                     Ok(mu_bounds(
                         points[k].Q.as_ref(),
-                        &self.model.structure,
+                        &self.model.blocks,
                         &self.mu,
                         Some(&warm),
                     )?)
@@ -243,7 +243,7 @@ impl BoundObjective<'_> {
             self.searches.fetch_add(batch.len(), Ordering::Relaxed);
             for (&k, b) in batch.iter().zip(bounds) {
                 let b = b?;
-                let hs = HeldScaling::of(&b, &self.model.structure);
+                let hs = HeldScaling::of(&b, &self.model.blocks);
                 let hk = hs.bound(&points[k].Q)?.0;
                 if hk < h[k] {
                     h[k] = hk;
@@ -273,7 +273,7 @@ impl BoundObjective<'_> {
             let (w, hs) = (self.plant.omega_rad_s[k], &cache[k].1);
             let dual = dual_gradient(
                 self.structure,
-                &self.model.structure,
+                &self.model.blocks,
                 w,
                 x,
                 &self.columns,

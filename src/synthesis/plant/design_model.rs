@@ -71,11 +71,13 @@ pub struct DesignModel {
     /// the nominal plant of the model (scaled signals)
     pub nominal: StateSpace,
     pub channels: Vec<ParameterChannel>,
-    pub structure: BlockStructure,
+    /// the μ block structure of Q: Δ = diag(δ̃_i I_{k_i}), and Δ_p last with performance
+    /// channels (the controller's structure is a [`crate::synthesis::TunableStructure`])
+    pub blocks: BlockStructure,
     /// which LFT of the parametric plant the flexible model is (None for the rigid model)
     pub lft_kind: Option<crate::problem::LftChoice>,
     /// the performance channels closed by Δ_p, when the model is one of robust
-    /// performance (the last block of `structure` is then Δ_p)
+    /// performance (the last block of `blocks` is then Δ_p)
     pub performance: Option<PerformanceWeights>,
     lft: Option<Arc<LftModel>>,
 }
@@ -111,7 +113,7 @@ impl DesignModel {
         Ok(Self {
             kind: ModelKind::Flexible,
             nominal: lft.nominal.clone(),
-            structure: structure_of(&channels)?,
+            blocks: blocks_of(&channels)?,
             channels,
             lft_kind: Some(match lft.factorization {
                 Factorization::Exact => crate::problem::LftChoice::Exact,
@@ -138,7 +140,7 @@ impl DesignModel {
         Ok(Self {
             kind: ModelKind::Rigid,
             nominal: rigid,
-            structure: structure_of(&channels)?,
+            blocks: blocks_of(&channels)?,
             channels,
             lft_kind: None,
             performance: None,
@@ -161,16 +163,16 @@ impl DesignModel {
             });
         }
         let n = inputs.max(weights.tracking_error.len() + weights.control.len());
-        let mut blocks = self.structure.blocks().to_vec();
+        let mut blocks = self.blocks.blocks().to_vec();
         blocks.push(Block::FullComplex { rows: n, cols: n });
-        self.structure = BlockStructure::new(blocks).map_err(SynthesisError::Mu)?;
+        self.blocks = BlockStructure::new(blocks).map_err(SynthesisError::Mu)?;
         self.performance = Some(weights);
         Ok(self)
     }
 
     /// The side of the (padded) performance block Δ_p; 0 without one.
     pub fn performance_size(&self) -> usize {
-        match (&self.performance, self.structure.blocks().last()) {
+        match (&self.performance, self.blocks.blocks().last()) {
             (Some(_), Some(Block::FullComplex { rows, .. })) => *rows,
             _ => 0,
         }
@@ -247,7 +249,7 @@ impl DesignModel {
     }
 }
 
-fn structure_of(channels: &[ParameterChannel]) -> Result<BlockStructure, SynthesisError> {
+fn blocks_of(channels: &[ParameterChannel]) -> Result<BlockStructure, SynthesisError> {
     BlockStructure::new(
         channels
             .iter()

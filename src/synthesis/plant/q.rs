@@ -16,7 +16,7 @@ pub fn q_at<'a>(
     x: &'a [f64],
 ) -> impl Fn(f64) -> CMat + Sync + 'a {
     let columns = model.column_ranges();
-    let (nr, nc) = model.structure.q_shape();
+    let (nr, nc) = model.blocks.q_shape();
     move |w| {
         model
             .plant_on(structure, &[w])
@@ -52,7 +52,7 @@ pub fn mu_sweep(
 ) -> Result<SweepResult, SynthesisError> {
     let plant = model.plant_on(structure, grid)?;
     let q = q_on_grid(&plant, structure, x, &model.column_ranges())?;
-    sweep_q(grid, &q, &model.structure, mu, warm)
+    sweep_q(grid, &q, &model.blocks, mu, warm)
 }
 
 /// Warm-start chains of a μ sweep: enough for two cores, and fixed, so that the result
