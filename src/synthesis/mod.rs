@@ -90,6 +90,19 @@ pub enum SynthesisError {
 }
 
 impl SynthesisError {
+    /// A setting outside its valid range: its name, the value given and what is valid.
+    pub fn bad_setting(
+        setting: &'static str,
+        value: impl std::fmt::Display,
+        valid: &'static str,
+    ) -> Self {
+        SynthesisError::BadSetting {
+            setting,
+            value: value.to_string(),
+            valid,
+        }
+    }
+
     /// 2 for what the input asks that cannot be done, 1 for a numerical failure.
     pub fn exit_code(&self) -> i32 {
         match self {

@@ -43,26 +43,26 @@ impl CertifySettings {
     /// finite, and the exact-plant settings ([`ExactSettings::validate`]).
     pub fn validate(&self) -> Result<(), SynthesisError> {
         if self.points == 0 {
-            return Err(SynthesisError::BadSetting {
-                setting: "certify.points",
-                value: "0".into(),
-                valid: "at least 1 frequency",
-            });
+            return Err(SynthesisError::bad_setting(
+                "certify.points",
+                "0",
+                "at least 1 frequency",
+            ));
         }
         let (lo, hi) = (self.omega_min_rad_s, self.omega_max_rad_s);
         if !(lo.is_finite() && lo > 0.0) {
-            return Err(SynthesisError::BadSetting {
-                setting: "certify.omega_min_rad_s",
-                value: lo.to_string(),
-                valid: "a finite frequency > 0 (rad/s); ω = 0 is `include_dc`",
-            });
+            return Err(SynthesisError::bad_setting(
+                "certify.omega_min_rad_s",
+                lo,
+                "a finite frequency > 0 (rad/s); ω = 0 is `include_dc`",
+            ));
         }
         if !(hi.is_finite() && hi > lo) {
-            return Err(SynthesisError::BadSetting {
-                setting: "certify.omega_max_rad_s",
-                value: hi.to_string(),
-                valid: "a finite frequency above omega_min_rad_s (rad/s)",
-            });
+            return Err(SynthesisError::bad_setting(
+                "certify.omega_max_rad_s",
+                hi,
+                "a finite frequency above omega_min_rad_s (rad/s)",
+            ));
         }
         self.exact.validate()
     }

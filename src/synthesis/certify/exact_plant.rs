@@ -128,13 +128,8 @@ impl ExactSettings {
     /// Every setting in its valid range: `scale_max` finite and > 0, `bisection_tolerance`
     /// in (0, 1), `scan_points` ≥ 1.
     pub fn validate(&self) -> Result<(), SynthesisError> {
-        let bad = |setting, value: f64, valid| {
-            Err(SynthesisError::BadSetting {
-                setting,
-                value: value.to_string(),
-                valid,
-            })
-        };
+        let bad =
+            |setting, value: f64, valid| Err(SynthesisError::bad_setting(setting, value, valid));
         if !(self.scale_max.is_finite() && self.scale_max > 0.0) {
             return bad(
                 "exact.scale_max",

@@ -88,13 +88,7 @@ impl DkSettings {
     /// Checks every field (the optimizers' and the bound's settings too); the error names
     /// the first invalid one.
     pub fn validate(&self) -> Result<(), SynthesisError> {
-        let bad = |name: &'static str, value: f64, valid: &'static str| {
-            Err(SynthesisError::BadSetting {
-                setting: name,
-                value: value.to_string(),
-                valid,
-            })
-        };
+        let bad = |name, value: f64, valid| Err(SynthesisError::bad_setting(name, value, valid));
         for (name, value) in [
             ("dk.grid_points", self.grid_points),
             ("dk.dense_factor", self.dense_factor),

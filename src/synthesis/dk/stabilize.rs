@@ -65,13 +65,7 @@ impl Default for StabilizeSettings {
 impl StabilizeSettings {
     /// Checks every field (the optimizer's too); the error names the first invalid one.
     pub fn validate(&self) -> Result<(), SynthesisError> {
-        let bad = |name: &'static str, value: f64, valid: &'static str| {
-            Err(SynthesisError::BadSetting {
-                setting: name,
-                value: value.to_string(),
-                valid,
-            })
-        };
+        let bad = |name, value: f64, valid| Err(SynthesisError::bad_setting(name, value, valid));
         for (name, value) in [
             ("stabilize.margin_rad_s", self.margin_rad_s),
             ("stabilize.spread", self.spread),

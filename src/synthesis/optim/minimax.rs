@@ -84,19 +84,19 @@ impl MinimaxSettings {
         ];
         for (name, value) in non_negative {
             if !(value.is_finite() && value >= 0.0) {
-                return Err(SynthesisError::BadSetting {
-                    setting: name,
-                    value: value.to_string(),
-                    valid: "a finite number ≥ 0",
-                });
+                return Err(SynthesisError::bad_setting(
+                    name,
+                    value,
+                    "a finite number ≥ 0",
+                ));
             }
         }
         if !(self.c1 > 0.0 && self.c1 < 1.0) {
-            return Err(SynthesisError::BadSetting {
-                setting: "minimax.c1",
-                value: self.c1.to_string(),
-                valid: "0 < c1 < 1",
-            });
+            return Err(SynthesisError::bad_setting(
+                "minimax.c1",
+                self.c1,
+                "0 < c1 < 1",
+            ));
         }
         Ok(())
     }
