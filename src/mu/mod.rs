@@ -20,6 +20,7 @@
 //! which both sides import. [`mu_bounds`] runs them all, each step feeding the next;
 //! [`sweep()`] runs them over a frequency grid in parallel with deterministic warm starts.
 
+pub mod axis;
 pub mod bfgs;
 pub mod centers;
 pub mod dscale;
@@ -40,6 +41,7 @@ use std::time::Instant;
 
 use faer::{c64, MatRef};
 
+pub use axis::{axis_certificate, AxisCertificate, AxisSettings};
 pub use bfgs::{BfgsDSettings, BfgsDgSettings, BfgsSettings, BfgsUpperSettings};
 pub use centers::CentersSettings;
 pub use error::MuError;

@@ -1,0 +1,598 @@
+//! The cover: intervals with fixed scalings, from ω = 0 up to ω = ∞, each proved by the
+//! interval test ([`super::interval`]), the union all of [0, ∞].
+//!
+//! The level starts at (1 + tol)·(the sweep's peak upper bound). ω = ∞ comes first: new
+//! scalings for M(∞) = D_M, and the interval they prove down from ∞. Then a frontier f
+//! walks up from 0; at each frontier
+//!
+//! 1. the sweep's scalings nearest f (the grid point at or below it and the next
+//!    [`AxisSettings::grid_candidates`] above) are tested at the level with f as the
+//!    centre, and the one that reaches farthest is kept;
+//! 2. if none makes headway, new scalings are computed at f ([`mu_bounds`]) and tested at
+//!    β = max(level, (1 + tol)·b), b the bound they prove at f beyond round-off
+//!    ([`super::system::PointCheck::proved_bound`]: every β is verified with the margin, so
+//!    a D–G bound that falls below μ by round-off, G̃ near its cap, does not pass); if the
+//!    D–G scalings fail, the optimal complex-D ones (G = 0) are tried — the level rises to
+//!    β where β exceeds it (robstab's rule: max(peak, (1 + tol)·point bound));
+//! 3. if that makes no headway either (a real-μ peak, sharp between grid points, where
+//!    each fixed G holds on a sliver), the bound's peak between f and the next grid point
+//!    is searched (golden section), the level raised to it and an interval proved there;
+//!    if the frontier still stalls, the level at f is raised by (1 + tol)^(2^k) until it
+//!    moves.
+//!
+//! The frontier then jumps to the farthest end of the proved intervals that contain it.
+//! Headway means an end at least [`AxisSettings::min_step_rel`]·max(f, ω_min) beyond f.
+//! The weak spot: where the bound is nearly flat at the level over a wide band, the
+//! crossings of H cluster and their radii grow ([`super::rounding`]); the interval then
+//! ends at the cluster and the cover splits there, counted as a fallback.
+
+use std::time::Instant;
+
+use crate::linalg::CMat;
+use crate::mu::{mu_bounds, MuBounds, MuSettings, SweepResult, WarmStart};
+
+use super::certificate::{
+    AxisCertificate, AxisInterval, AxisLower, ComplexRows, Fallback, FallbackKind, Fallbacks,
+    LevelRaise,
+};
+use super::interval::{interval_around, Centre, Interval, IntervalTest, Verdict};
+use super::scalings::FixedScalings;
+use super::system::{AxisSystem, ScaledLoop};
+use super::AxisError;
+
+/// Settings of the cover, with documented defaults.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct AxisSettings {
+    /// Each level lies this much (relative) above the bound it must exceed (default 1e-3):
+    /// the gap that keeps Φ ≺ 0 a margin away from singular, so that intervals are wide.
+    pub level_tol: f64,
+    /// Intervals proved at most (default 2000).
+    pub max_intervals: usize,
+    /// Sweep scalings tried above the frontier, beside the one at or below it (default 3).
+    pub grid_candidates: usize,
+    /// Headway below this times max(f, ω_min) is a stall (default 1e-6).
+    pub min_step_rel: f64,
+    /// μ solves of one peak search (default 60: a golden section narrows the bracket to
+    /// 0.618⁶⁰ ≈ 3e-13 of its width, enough for a real-μ spike between grid points).
+    pub peak_search_evaluations: usize,
+    /// Level raises at one stalled frontier at most (default 12: (1 + tol)^(2^12)).
+    pub max_stall_raises: usize,
+    /// Settings of the μ solves of new scalings.
+    pub mu: MuSettings,
+}
+
+impl Default for AxisSettings {
+    fn default() -> Self {
+        Self {
+            level_tol: 1e-3,
+            max_intervals: 2000,
+            grid_candidates: 3,
+            min_step_rel: 1e-6,
+            peak_search_evaluations: 60,
+            max_stall_raises: 12,
+            mu: MuSettings::default(),
+        }
+    }
+}
+
+impl AxisSettings {
+    pub fn validate(&self) -> Result<(), AxisError> {
+        let bad = |field: &'static str, reason: &str| {
+            Err(AxisError::Settings {
+                field,
+                reason: reason.to_string(),
+            })
+        };
+        if !(self.level_tol.is_finite() && self.level_tol > 0.0 && self.level_tol < 1.0) {
+            return bad("level_tol", "must lie in (0, 1)");
+        }
+        if self.max_intervals == 0 {
+            return bad("max_intervals", "must be at least 1");
+        }
+        if !(self.min_step_rel.is_finite() && self.min_step_rel > 0.0 && self.min_step_rel < 1.0) {
+            return bad("min_step_rel", "must lie in (0, 1)");
+        }
+        if self.peak_search_evaluations < 2 {
+            return bad("peak_search_evaluations", "must be at least 2");
+        }
+        self.mu.validate()?;
+        Ok(())
+    }
+}
+
+/// A proved interval with what proved it.
+struct Proved {
+    interval: Interval,
+    centre: Centre,
+    beta: f64,
+    scalings: FixedScalings,
+}
+
+struct Cover<'a> {
+    system: &'a AxisSystem,
+    st: &'a AxisSettings,
+    /// The sweep's frequencies and bounds (grid and refined peak), increasing ω.
+    grid: Vec<(f64, &'a MuBounds)>,
+    /// Their scalings, built on first use (None when they do not fit).
+    grid_scalings: Vec<Option<Option<FixedScalings>>>,
+    level: f64,
+    proved: Vec<Proved>,
+    fallbacks: Fallbacks,
+    level_raises: Vec<LevelRaise>,
+    lower: (f64, Option<f64>, Option<CMat>),
+    mu_solves: usize,
+    tests: usize,
+    omega_floor: f64,
+    /// The bounds last computed at a frontier, kept while it stalls.
+    at_frontier: Option<(f64, MuBounds)>,
+    /// The frontier that stalled last and how often.
+    stalled: Option<(f64, usize)>,
+}
+
+/// Sup over [0, ∞] of μ(M(jω)) bounded by a cover of fixed-scaling intervals, started from
+/// the scalings of `sweep` (a sweep of the same M over any grid).
+pub fn axis_certificate(
+    system: &AxisSystem,
+    sweep: &SweepResult,
+    settings: &AxisSettings,
+) -> Result<AxisCertificate, AxisError> {
+    let t0 = Instant::now();
+    settings.validate()?;
+    let s = system.structure();
+    let mut grid: Vec<(f64, &MuBounds)> = sweep
+        .omega_rad_s
+        .iter()
+        .copied()
+        .zip(&sweep.bounds)
+        .chain(std::iter::once((
+            sweep.peak.omega_rad_s,
+            &sweep.peak.bounds,
+        )))
+        .filter(|(w, _)| w.is_finite() && *w >= 0.0)
+        .collect();
+    for (_, b) in &grid {
+        b.d.check(s)?;
+    }
+    grid.sort_by(|a, b| a.0.total_cmp(&b.0));
+    grid.dedup_by(|a, b| a.0 == b.0);
+    let peak = grid.iter().map(|(_, b)| b.upper).fold(0.0, f64::max);
+    let (mut lower, mut lower_at, mut lower_delta) = (0.0, None, None);
+    for (w, b) in &grid {
+        if b.lower > lower {
+            (lower, lower_at, lower_delta) = (b.lower, Some(*w), b.perturbation.clone());
+        }
+    }
+    let omega_floor = grid.iter().map(|g| g.0).find(|&w| w > 0.0).unwrap_or(1.0);
+    let n = grid.len();
+    let mut c = Cover {
+        system,
+        st: settings,
+        grid,
+        grid_scalings: vec![None; n],
+        level: (1.0 + settings.level_tol) * peak,
+        proved: Vec::new(),
+        fallbacks: Fallbacks::default(),
+        level_raises: Vec::new(),
+        lower: (lower, lower_at, lower_delta),
+        mu_solves: 0,
+        tests: 0,
+        omega_floor,
+        at_frontier: None,
+        stalled: None,
+    };
+    if c.level == 0.0 {
+        c.level = zero_level_floor(system, settings.level_tol);
+    }
+    c.prove_infinity()?;
+    let chain = c.walk()?;
+    let intervals: Vec<AxisInterval> = chain
+        .iter()
+        .map(|&(k, lo, hi)| {
+            let p = &c.proved[k];
+            AxisInterval {
+                omega_lo_rad_s: lo,
+                omega_hi_rad_s: hi,
+                beta: p.beta,
+                d: p.scalings.d.clone(),
+                g: p.scalings.g.clone(),
+                centre_rad_s: match p.centre {
+                    Centre::Finite(w) => Some(w),
+                    Centre::Infinity => None,
+                },
+                proved_lo_rad_s: p.interval.lo_rad_s,
+                proved_hi_rad_s: p.interval.hi_rad_s,
+            }
+        })
+        .collect();
+    let upper = intervals.iter().map(|i| i.beta).fold(0.0, f64::max);
+    Ok(AxisCertificate {
+        upper,
+        intervals,
+        fallbacks: c.fallbacks,
+        lower: AxisLower {
+            value: c.lower.0,
+            omega_rad_s: c.lower.1,
+            perturbation: c.lower.2.as_ref().map(ComplexRows::of),
+        },
+        level_raises: c.level_raises,
+        mu_solves: c.mu_solves,
+        interval_tests: c.tests,
+        solve_time_s: t0.elapsed().as_secs_f64(),
+    })
+}
+
+/// A level for an M whose sweep bounds are all 0: tol·σ̄ of M at ω = 0 and ∞, or the
+/// smallest positive normal number squared-safe when M vanishes there too.
+fn zero_level_floor(system: &AxisSystem, tol: f64) -> f64 {
+    let s0 = crate::linalg::sigma_max(system.response(0.0).as_ref()).unwrap_or(0.0);
+    let s_inf = crate::linalg::sigma_max(system.feedthrough().as_ref()).unwrap_or(0.0);
+    let v = tol * s0.max(s_inf);
+    if v > 0.0 {
+        v
+    } else {
+        f64::MIN_POSITIVE.sqrt()
+    }
+}
+
+impl Cover<'_> {
+    fn m_at(&self, c: Centre) -> CMat {
+        match c {
+            Centre::Finite(w) => self.system.response(w),
+            Centre::Infinity => self.system.feedthrough().clone(),
+        }
+    }
+
+    /// The warm start from the grid point nearest `c` in ln ω.
+    fn warm_for(&self, c: Centre) -> Option<WarmStart> {
+        let near = match c {
+            Centre::Infinity => self.grid.last(),
+            Centre::Finite(w) => self.grid.iter().min_by(|a, b| {
+                let d = |x: f64| {
+                    (x.max(f64::MIN_POSITIVE) / w.max(f64::MIN_POSITIVE))
+                        .ln()
+                        .abs()
+                };
+                d(a.0).total_cmp(&d(b.0))
+            }),
+        };
+        near.map(|(_, b)| WarmStart::from(*b))
+    }
+
+    /// All bounds at `c`, keeping the best lower bound.
+    fn solve(&mut self, c: Centre) -> Result<MuBounds, AxisError> {
+        let q = self.m_at(c);
+        let warm = self.warm_for(c);
+        let b = mu_bounds(
+            q.as_ref(),
+            self.system.structure(),
+            &self.st.mu,
+            warm.as_ref(),
+        )?;
+        self.mu_solves += 1;
+        if b.lower > self.lower.0 {
+            let at = match c {
+                Centre::Finite(w) => Some(w),
+                Centre::Infinity => None,
+            };
+            self.lower = (b.lower, at, b.perturbation.clone());
+        }
+        Ok(b)
+    }
+
+    fn test(
+        &mut self,
+        sc: &FixedScalings,
+        beta: f64,
+        c: Centre,
+    ) -> Result<IntervalTest, AxisError> {
+        self.tests += 1;
+        interval_around(&ScaledLoop::new(self.system, sc), beta, c)
+    }
+
+    fn raise_to(&mut self, beta: f64, c: Centre) {
+        if beta > self.level {
+            self.level_raises.push(LevelRaise {
+                omega_rad_s: omega_of(c),
+                from: self.level,
+                to: beta,
+            });
+            self.level = beta;
+        }
+    }
+
+    /// An interval around `c` from the bounds `b` computed there, at β = max(`floor`,
+    /// (1 + tol)·proved bound): the D–G scalings, else the optimal complex-D ones.
+    fn prove_from_bounds(
+        &mut self,
+        b: &MuBounds,
+        c: Centre,
+        floor: f64,
+    ) -> Result<Option<Proved>, AxisError> {
+        let s = self.system.structure();
+        let mut options = vec![(&b.d, b.g.as_ref())];
+        if b.g.is_some() {
+            options.push((&b.d_complex, None));
+        }
+        for (k, (d, g)) in options.into_iter().enumerate() {
+            let Ok(sc) = FixedScalings::new(s, d, g) else {
+                continue;
+            };
+            let point = ScaledLoop::new(self.system, &sc).point(omega_of(c))?;
+            let beta = floor.max((1.0 + self.st.level_tol) * point.proved_bound()?);
+            let t = self.test(&sc, beta, c)?;
+            if let Verdict::Proved(interval) = t.verdict {
+                if k > 0 {
+                    self.fallbacks.push(Fallback {
+                        omega_rad_s: omega_of(c),
+                        kind: FallbackKind::DgRoundOff,
+                        beta,
+                    });
+                }
+                return Ok(Some(Proved {
+                    interval,
+                    centre: c,
+                    beta,
+                    scalings: sc,
+                }));
+            }
+        }
+        Ok(None)
+    }
+
+    /// The interval at ω = ∞, from new scalings for D_M.
+    fn prove_infinity(&mut self) -> Result<(), AxisError> {
+        let b = self.solve(Centre::Infinity)?;
+        for k in 0..=self.st.max_stall_raises {
+            let floor = self.level * raise_factor(self.st.level_tol, k);
+            if let Some(p) = self.prove_from_bounds(&b, Centre::Infinity, floor)? {
+                if k > 0 {
+                    self.stall_raise(None, p.beta);
+                }
+                self.raise_to(p.beta, Centre::Infinity);
+                self.proved.push(p);
+                return Ok(());
+            }
+        }
+        Err(AxisError::Incomplete {
+            frontier_rad_s: f64::INFINITY,
+            intervals: 0,
+            why: "no scalings prove a level at ω = ∞",
+            setting: "max_stall_raises",
+        })
+    }
+
+    fn stall_raise(&mut self, at: Option<f64>, beta: f64) {
+        self.fallbacks.push(Fallback {
+            omega_rad_s: at,
+            kind: FallbackKind::StallRaise,
+            beta,
+        });
+    }
+
+    /// The frontier's walk from 0 to ∞: the chain of (proved interval, from, to).
+    fn walk(&mut self) -> Result<Vec<(usize, f64, Option<f64>)>, AxisError> {
+        let mut chain = Vec::new();
+        let mut f = 0.0;
+        loop {
+            while let Some((k, hi)) = self.farthest_containing(f) {
+                chain.push((k, f, hi));
+                match hi {
+                    None => return Ok(chain),
+                    Some(h) => f = h,
+                }
+            }
+            if self.proved.len() >= self.st.max_intervals {
+                return Err(AxisError::Incomplete {
+                    frontier_rad_s: f,
+                    intervals: self.proved.len(),
+                    why: "the interval limit was reached",
+                    setting: "max_intervals",
+                });
+            }
+            self.step(f)?;
+        }
+    }
+
+    /// The proved interval containing f that reaches farthest beyond it.
+    fn farthest_containing(&self, f: f64) -> Option<(usize, Option<f64>)> {
+        let mut best: Option<(usize, Option<f64>)> = None;
+        for (k, p) in self.proved.iter().enumerate() {
+            let iv = &p.interval;
+            if !(iv.contains(f) && iv.hi_rad_s.is_none_or(|h| h > f)) {
+                continue;
+            }
+            let better = match (best, iv.hi_rad_s) {
+                (None, _) => true,
+                (Some((_, None)), _) => false,
+                (Some(_), None) => true,
+                (Some((_, Some(b))), Some(h)) => h > b,
+            };
+            if better {
+                best = Some((k, iv.hi_rad_s));
+            }
+        }
+        best
+    }
+
+    fn headway(&self, f: f64, iv: &Interval) -> bool {
+        let step = self.st.min_step_rel * f.max(self.omega_floor);
+        iv.hi_rad_s.is_none_or(|h| h - f >= step)
+    }
+
+    fn accept(&mut self, p: Proved) {
+        if p.interval.ill_conditioned_end {
+            self.fallbacks.push(Fallback {
+                omega_rad_s: p.interval.hi_rad_s,
+                kind: FallbackKind::ClusteredCrossing,
+                beta: p.beta,
+            });
+        }
+        self.proved.push(p);
+    }
+
+    /// Indices of the sweep's scalings tried at frontier f.
+    fn candidates(&self, f: f64) -> std::ops::Range<usize> {
+        let above = self.grid.partition_point(|g| g.0 <= f);
+        above.saturating_sub(1)..(above + self.st.grid_candidates).min(self.grid.len())
+    }
+
+    fn grid_scaling(&mut self, j: usize) -> Option<FixedScalings> {
+        if self.grid_scalings[j].is_none() {
+            let b = self.grid[j].1;
+            let sc = FixedScalings::new(self.system.structure(), &b.d, b.g.as_ref()).ok();
+            self.grid_scalings[j] = Some(sc);
+        }
+        self.grid_scalings[j].clone().flatten()
+    }
+
+    /// One step at frontier f (see the module doc).
+    fn step(&mut self, f: f64) -> Result<(), AxisError> {
+        let c = Centre::Finite(f);
+        // 1. the sweep's scalings
+        let mut best: Option<Proved> = None;
+        for j in self.candidates(f) {
+            let Some(sc) = self.grid_scaling(j) else {
+                continue;
+            };
+            let level = self.level;
+            if let Verdict::Proved(iv) = self.test(&sc, level, c)?.verdict {
+                let better = best
+                    .as_ref()
+                    .is_none_or(|b| reaches_beyond(&iv, &b.interval));
+                if better {
+                    best = Some(Proved {
+                        interval: iv,
+                        centre: c,
+                        beta: level,
+                        scalings: sc,
+                    });
+                }
+            }
+        }
+        if let Some(p) = best.filter(|p| self.headway(f, &p.interval)) {
+            self.accept(p);
+            return Ok(());
+        }
+        // 2. new scalings at f
+        let b = match self.at_frontier.take() {
+            Some((w, b)) if w == f => b,
+            _ => self.solve(c)?,
+        };
+        let stalls = match self.stalled {
+            Some((w, k)) if w == f => k,
+            _ => 0,
+        };
+        let floor = self.level * raise_factor(self.st.level_tol, stalls.saturating_sub(1));
+        let found = self.prove_from_bounds(&b, c, floor)?;
+        self.at_frontier = Some((f, b));
+        if let Some(p) = found.filter(|p| self.headway(f, &p.interval)) {
+            if stalls > 1 {
+                self.stall_raise(Some(f), p.beta);
+            }
+            self.raise_to(p.beta, c);
+            self.accept(p);
+            self.at_frontier = None;
+            return Ok(());
+        }
+        // 3. a stall
+        self.stalled = Some((f, stalls + 1));
+        if stalls == 0 {
+            self.peak_search(f)?;
+        } else if stalls > self.st.max_stall_raises {
+            return Err(AxisError::Incomplete {
+                frontier_rad_s: f,
+                intervals: self.proved.len(),
+                why: "raising the level did not move the frontier",
+                setting: "max_stall_raises",
+            });
+        }
+        Ok(())
+    }
+
+    /// The bound's peak between f and the next grid point beyond it (golden section, in
+    /// ln ω where f > 0), the level raised to it and an interval proved there.
+    fn peak_search(&mut self, f: f64) -> Result<(), AxisError> {
+        let next = self
+            .grid
+            .iter()
+            .map(|g| g.0)
+            .find(|&w| w > f * (1.0 + self.st.min_step_rel) && w > f);
+        let b_end = next.unwrap_or(2.0 * f.max(self.omega_floor));
+        let log = f > 0.0;
+        let (to, from): (Map, Map) = if log {
+            (f64::ln, f64::exp)
+        } else {
+            (|x| x, |x| x)
+        };
+        let (mut a, mut b) = (to(f), to(b_end));
+        let ratio = 0.5 * (5.0_f64.sqrt() - 1.0);
+        let mut best: Option<(f64, MuBounds)> = None;
+        let mut eval = |me: &mut Self, x: f64| -> Result<f64, AxisError> {
+            let w = from(x);
+            let bw = me.solve(Centre::Finite(w))?;
+            let u = bw.upper;
+            if best.as_ref().is_none_or(|(_, bb)| u > bb.upper) {
+                best = Some((w, bw));
+            }
+            Ok(u)
+        };
+        let mut x1 = b - ratio * (b - a);
+        let mut x2 = a + ratio * (b - a);
+        let mut f1 = eval(self, x1)?;
+        let mut f2 = eval(self, x2)?;
+        for _ in 2..self.st.peak_search_evaluations {
+            if f1 < f2 {
+                a = x1;
+                (x1, f1) = (x2, f2);
+                x2 = a + ratio * (b - a);
+                f2 = eval(self, x2)?;
+            } else {
+                b = x2;
+                (x2, f2) = (x1, f1);
+                x1 = b - ratio * (b - a);
+                f1 = eval(self, x1)?;
+            }
+        }
+        let Some((w, bw)) = best else { return Ok(()) };
+        let c = Centre::Finite(w);
+        let level = self.level;
+        if let Some(p) = self.prove_from_bounds(&bw, c, level)? {
+            self.fallbacks.push(Fallback {
+                omega_rad_s: Some(w),
+                kind: FallbackKind::PeakSearch,
+                beta: p.beta,
+            });
+            self.raise_to(p.beta, c);
+            self.accept(p);
+        }
+        Ok(())
+    }
+}
+
+/// A change of the frequency variable.
+type Map = fn(f64) -> f64;
+
+fn omega_of(c: Centre) -> Option<f64> {
+    match c {
+        Centre::Finite(w) => Some(w),
+        Centre::Infinity => None,
+    }
+}
+
+/// (1 + tol)^(2^k): the level factor of the k-th raise at a stalled frontier (1 for k = 0).
+fn raise_factor(tol: f64, k: usize) -> f64 {
+    if k == 0 {
+        1.0
+    } else {
+        (1.0 + tol).powf(2f64.powi(k as i32))
+    }
+}
+
+/// Whether `a` reaches beyond `b` (ω = ∞ beyond everything).
+fn reaches_beyond(a: &Interval, b: &Interval) -> bool {
+    match (a.hi_rad_s, b.hi_rad_s) {
+        (_, None) => false,
+        (None, Some(_)) => true,
+        (Some(x), Some(y)) => x > y,
+    }
+}

@@ -1,0 +1,401 @@
+//! The axis certificate (`mu::axis`): the H∞ special case against closed forms and an
+//! independent textbook Hamiltonian, crossings where Φ is singular, proved intervals
+//! checked by dense sampling through a separate code path, the whole cover on a real-μ
+//! peak that a grid steps over (against the exact plant), and the state-space Q22 against
+//! the frequency responses of `uncertainty::q22`.
+
+#![allow(non_snake_case)]
+
+mod common;
+
+use faer::linalg::solvers::Solve;
+use faer::Mat;
+use hsv_synth::linalg::{c64, eigenvalues_real, sigma_max, CMat, RMat};
+use hsv_synth::model::{log_grid, StateSpace};
+use hsv_synth::mu::axis::*;
+use hsv_synth::mu::{Block, BlockStructure, GScalings, MuSettings, Scalings};
+use rand::Rng;
+
+fn rmat(rows: &[&[f64]]) -> RMat {
+    Mat::from_fn(rows.len(), rows[0].len(), |i, j| rows[i][j])
+}
+
+/// M(jω) by its own dense solve (not the library's).
+fn response(sys: &StateSpace, omega: f64) -> CMat {
+    let n = sys.n_states();
+    let t = Mat::from_fn(n, n, |i, j| {
+        c64::new(-sys.a()[(i, j)], if i == j { omega } else { 0.0 })
+    });
+    let b = Mat::from_fn(n, sys.n_inputs(), |i, j| c64::new(sys.b()[(i, j)], 0.0));
+    let x = t.partial_piv_lu().solve(b);
+    Mat::from_fn(sys.n_outputs(), sys.n_inputs(), |i, j| {
+        c64::new(sys.d()[(i, j)], 0.0) + (0..n).map(|k| x[(k, j)] * sys.c()[(i, k)]).sum::<c64>()
+    })
+}
+
+fn full_block(sys: &StateSpace) -> BlockStructure {
+    BlockStructure::new(vec![Block::FullComplex {
+        rows: sys.n_inputs(),
+        cols: sys.n_outputs(),
+    }])
+    .unwrap()
+}
+
+/// ‖sys‖_∞ by bisection on the textbook real Hamiltonian (Boyd, Balakrishnan & Kabamba
+/// 1989): with R = γ²I − DᵀD ≻ 0,
+/// H_γ = [A + BR⁻¹DᵀC, BR⁻¹Bᵀ; −Cᵀ(I + DR⁻¹Dᵀ)C, −(A + BR⁻¹DᵀC)ᵀ] has an eigenvalue on
+/// the imaginary axis iff σ̄(G(jω)) = γ for some ω.
+fn hinf_bisection(sys: &StateSpace, rel_tol: f64) -> f64 {
+    let (A, B, C, D) = (sys.a(), sys.b(), sys.c(), sys.d());
+    let n = A.nrows();
+    let sd = sigma_max(hsv_synth::linalg::to_complex(D.as_ref()).as_ref()).unwrap();
+    let on_axis = |g: f64| -> bool {
+        let m = D.ncols();
+        let R: RMat =
+            Mat::from_fn(m, m, |i, j| if i == j { g * g } else { 0.0 }) - D.transpose() * D;
+        let Ri = R.partial_piv_lu().solve(Mat::<f64>::identity(m, m));
+        let A1 = A + B * &Ri * D.transpose() * C;
+        let p = D.nrows();
+        let E = Mat::<f64>::identity(p, p) + D * &Ri * D.transpose();
+        let H12 = B * &Ri * B.transpose();
+        let H21 = -(C.transpose() * &E * C);
+        let H = Mat::from_fn(2 * n, 2 * n, |i, j| match (i < n, j < n) {
+            (true, true) => A1[(i, j)],
+            (true, false) => H12[(i, j - n)],
+            (false, true) => H21[(i - n, j)],
+            (false, false) => -A1[(j - n, i - n)],
+        });
+        let scale = H.norm_l2();
+        eigenvalues_real(H.as_ref())
+            .unwrap()
+            .iter()
+            .any(|z| z.re.abs() < 1e-9 * scale)
+    };
+    // a bracket: lo below the norm (σ̄ at ω = 0), hi above it
+    let mut lo = sd.max(sigma_max(response(sys, 0.0).as_ref()).unwrap());
+    let mut hi = 2.0 * lo.max(1e-300);
+    while on_axis(hi) {
+        hi *= 2.0;
+    }
+    while hi - lo > rel_tol * hi {
+        let mid = 0.5 * (lo + hi);
+        if on_axis(mid) {
+            lo = mid;
+        } else {
+            hi = mid;
+        }
+    }
+    0.5 * (lo + hi)
+}
+
+/// σ̄(M(jω)) maximised on a dense log grid, then refined by golden section around the
+/// best point.
+fn sampled_peak(sys: &StateSpace, lo: f64, hi: f64, n: usize) -> (f64, f64) {
+    let sig = |w: f64| sigma_max(response(sys, w).as_ref()).unwrap();
+    let grid = log_grid(lo, hi, n);
+    let (k, _) = grid
+        .iter()
+        .map(|&w| sig(w))
+        .enumerate()
+        .max_by(|a, b| a.1.total_cmp(&b.1))
+        .unwrap();
+    let (mut a, mut b) = (
+        grid[k.saturating_sub(1)].ln(),
+        grid[(k + 1).min(n - 1)].ln(),
+    );
+    let r = 0.5 * (5.0_f64.sqrt() - 1.0);
+    for _ in 0..100 {
+        let (x1, x2) = (b - r * (b - a), a + r * (b - a));
+        if sig(x1.exp()) < sig(x2.exp()) {
+            a = x1;
+        } else {
+            b = x2;
+        }
+    }
+    let w = (0.5 * (a + b)).exp();
+    (sig(w), w)
+}
+
+fn second_order(k: f64, zeta: f64, wn: f64) -> StateSpace {
+    StateSpace::new(
+        rmat(&[&[0.0, 1.0], &[-wn * wn, -2.0 * zeta * wn]]),
+        rmat(&[&[0.0], &[k]]),
+        rmat(&[&[1.0, 0.0]]),
+        rmat(&[&[0.0]]),
+    )
+    .unwrap()
+}
+
+const HINF_TOL: f64 = 1e-8;
+
+#[test]
+fn hinf_of_a_first_order_lag_is_one_at_dc() {
+    let sys = StateSpace::new(
+        rmat(&[&[-1.0]]),
+        rmat(&[&[1.0]]),
+        rmat(&[&[1.0]]),
+        rmat(&[&[0.0]]),
+    )
+    .unwrap();
+    let h = hinf_norm(&sys, HINF_TOL).unwrap();
+    assert!(h.lower <= 1.0 + 1e-15 && h.upper >= 1.0, "{h:?}");
+    assert!(
+        (h.lower - 1.0).abs() < 1e-6 && (h.upper - 1.0).abs() < 1e-6,
+        "{h:?}"
+    );
+    assert!((hinf_bisection(&sys, 1e-10) - 1.0).abs() < 1e-6);
+}
+
+#[test]
+fn hinf_of_a_resonance_is_the_closed_form_peak() {
+    for (k, zeta, wn) in [(1.0, 0.05, 1.0), (3.0, 0.01, 20.0), (0.5, 0.3, 0.2)] {
+        let sys = second_order(k, zeta, wn);
+        let peak = k / (wn * wn * 2.0 * zeta * (1.0 - zeta * zeta).sqrt());
+        let w_peak = wn * (1.0 - 2.0 * zeta * zeta).sqrt();
+        let h = hinf_norm(&sys, HINF_TOL).unwrap();
+        assert!(h.upper >= peak * (1.0 - 1e-12), "{h:?} vs {peak}");
+        assert!((h.lower - peak).abs() <= 1e-6 * peak, "{h:?} vs {peak}");
+        assert!((h.upper - peak).abs() <= 1e-6 * peak, "{h:?} vs {peak}");
+        let w = h.omega_rad_s.unwrap();
+        assert!((w - w_peak).abs() <= 1e-2 * w_peak, "{w} vs {w_peak}");
+        let b = hinf_bisection(&sys, 1e-10);
+        assert!((b - peak).abs() <= 1e-6 * peak, "bisection {b} vs {peak}");
+    }
+}
+
+/// A stable 2×2 random system with a lightly damped mode.
+fn mimo(seed: u64) -> StateSpace {
+    let mut rng = common::rng(seed);
+    let n = 5;
+    // a modal A: a pair −0.02 ± 3j, a pair −0.5 ± 0.7j and a real pole, then rotated
+    let mut A = RMat::zeros(n, n);
+    A[(0, 0)] = -0.02;
+    A[(0, 1)] = 3.0;
+    A[(1, 0)] = -3.0;
+    A[(1, 1)] = -0.02;
+    A[(2, 2)] = -0.5;
+    A[(2, 3)] = 0.7;
+    A[(3, 2)] = -0.7;
+    A[(3, 3)] = -0.5;
+    A[(4, 4)] = -2.0;
+    let T: RMat = Mat::from_fn(n, n, |i, j| {
+        (if i == j { 2.0 } else { 0.0 }) + rng.gen_range(-0.5..0.5)
+    });
+    let Ti = T.partial_piv_lu().solve(Mat::<f64>::identity(n, n));
+    let A = &T * &A * &Ti;
+    let B: RMat = Mat::from_fn(n, 2, |_, _| rng.gen_range(-1.0..1.0));
+    let C: RMat = Mat::from_fn(2, n, |_, _| rng.gen_range(-1.0..1.0));
+    let D: RMat = Mat::from_fn(2, 2, |_, _| rng.gen_range(-0.2..0.2));
+    StateSpace::new(A, B, C, D).unwrap()
+}
+
+#[test]
+fn hinf_of_a_mimo_system_agrees_with_dense_sampling_and_the_textbook_bisection() {
+    for seed in [1, 2, 3] {
+        let sys = mimo(seed);
+        let h = hinf_norm(&sys, HINF_TOL).unwrap();
+        let (sampled, _) = sampled_peak(&sys, 1e-2, 1e2, 4000);
+        // sampled ≤ norm ≤ sampled·(1 + small), the sampled peak refined
+        assert!(
+            sampled <= h.upper * (1.0 + 1e-12),
+            "{seed}: {sampled} vs {h:?}"
+        );
+        assert!(
+            h.upper <= sampled * (1.0 + 1e-6),
+            "{seed}: {sampled} vs {h:?}"
+        );
+        let b = hinf_bisection(&sys, 1e-10);
+        assert!(
+            (b - h.upper).abs() <= 1e-6 * b,
+            "{seed}: bisection {b} vs {h:?}"
+        );
+    }
+}
+
+/// Φ(ω) = Mᴴ X_L M + j(G M − Mᴴ Gᴴ) − β² X_R from the scalings' blocks, by the test's own
+/// code (D_L = D_R here: every block is square), and its eigenvalues.
+fn phi_eigenvalues(
+    sys: &StateSpace,
+    s: &BlockStructure,
+    d: &Scalings,
+    g: Option<&GScalings>,
+    beta: f64,
+    omega: Option<f64>,
+) -> Vec<f64> {
+    let m = match omega {
+        Some(w) => response(sys, w),
+        None => hsv_synth::linalg::to_complex(sys.d().as_ref()),
+    };
+    let k = m.ncols();
+    let mut x = CMat::zeros(k, k);
+    let mut gm = CMat::zeros(k, k);
+    let mut real = 0;
+    for (i, b) in s.blocks().iter().enumerate() {
+        let r = s.q_rows(i);
+        let xi = d.blocks[i].adjoint() * &d.blocks[i];
+        for (a, ra) in r.clone().enumerate() {
+            for (bb, rb) in r.clone().enumerate() {
+                x[(ra, rb)] = if b.is_scalar() {
+                    xi[(a, bb)]
+                } else if a == bb {
+                    xi[(0, 0)]
+                } else {
+                    c64::new(0.0, 0.0)
+                };
+                if b.is_real() {
+                    if let Some(g) = g {
+                        gm[(ra, rb)] = g.blocks[real][(a, bb)];
+                    }
+                }
+            }
+        }
+        if b.is_real() {
+            real += 1;
+        }
+    }
+    let j = c64::new(0.0, 1.0);
+    let gq = &gm * &m;
+    let phi = m.adjoint() * &x * &m
+        + CMat::from_fn(k, k, |a, b| j * (gq[(a, b)] - gq[(b, a)].conj()))
+        - &x * faer::Scale(c64::new(beta * beta, 0.0));
+    let h = CMat::from_fn(k, k, |a, b| (phi[(a, b)] + phi[(b, a)].conj()) * 0.5);
+    let mut v: Vec<f64> = h.self_adjoint_eigenvalues(faer::Side::Lower).unwrap();
+    v.sort_by(f64::total_cmp);
+    v
+}
+
+/// A structure of one real scalar and one complex scalar, and scalings with G ≠ 0.
+fn mixed_two() -> (BlockStructure, Scalings, GScalings) {
+    let s = BlockStructure::new(vec![
+        Block::RealScalar { repeat: 1 },
+        Block::ComplexScalar { repeat: 1 },
+    ])
+    .unwrap();
+    let one = |x: f64| Mat::from_fn(1, 1, |_, _| c64::new(x, 0.0));
+    let d = Scalings {
+        blocks: vec![one(1.7), one(1.0)],
+    };
+    let g = GScalings {
+        blocks: vec![one(0.4)],
+    };
+    (s, d, g)
+}
+
+#[test]
+fn crossings_are_where_phi_is_singular() {
+    let (s, d, g) = mixed_two();
+    for seed in [4, 5, 6] {
+        let sys = mimo(seed);
+        let system = AxisSystem::new(&sys, &s).unwrap();
+        let sc = FixedScalings::new(&s, &d, Some(&g)).unwrap();
+        let lp = ScaledLoop::new(&system, &sc);
+        // a level inside the range of the bound so that crossings exist
+        let (peak, _) = sampled_peak(&sys, 1e-2, 1e2, 2000);
+        let beta = 0.5 * peak;
+        let set = crossings(&lp, beta).unwrap().unwrap();
+        let finite: Vec<&Crossing> = set
+            .crossings
+            .iter()
+            .filter(|c| c.omega_rad_s > 0.0 && !c.clustered)
+            .collect();
+        assert!(!finite.is_empty(), "{seed}: no crossing at β = {beta}");
+        for c in finite {
+            let ev = phi_eigenvalues(&sys, &s, &d, Some(&g), beta, Some(c.omega_rad_s));
+            let scale = ev.iter().fold(0.0_f64, |a, v| a.max(v.abs()));
+            let nearest = ev.iter().fold(f64::INFINITY, |a, v| a.min(v.abs()));
+            assert!(
+                nearest <= 1e-8 * scale,
+                "{seed}: ω = {}: eigenvalues {ev:?}",
+                c.omega_rad_s
+            );
+            assert!(c.radius_rad_s < 1e-6 * c.omega_rad_s.max(1.0), "{c:?}");
+        }
+    }
+}
+
+/// The roots ω ≥ 0 of |k/(ω_n² − ω² + 2jζω_nω)| = β: (ω_n² − x)² + 4ζ²ω_n² x = k²/β²
+/// with x = ω².
+fn resonance_crossings(k: f64, zeta: f64, wn: f64, beta: f64) -> Vec<f64> {
+    let (b, c) = (
+        4.0 * zeta * zeta * wn * wn - 2.0 * wn * wn,
+        wn.powi(4) - (k / beta).powi(2),
+    );
+    let disc = b * b - 4.0 * c;
+    let mut out: Vec<f64> = [-1.0, 1.0]
+        .iter()
+        .map(|sg| 0.5 * (-b + sg * disc.sqrt()))
+        .filter(|x| *x >= 0.0)
+        .map(f64::sqrt)
+        .collect();
+    out.sort_by(f64::total_cmp);
+    out
+}
+
+#[test]
+fn h_infinity_intervals_end_where_the_gain_meets_the_level() {
+    let (k, zeta, wn) = (2.0, 0.02, 5.0);
+    let sys = second_order(k, zeta, wn);
+    let s = full_block(&sys);
+    let system = AxisSystem::new(&sys, &s).unwrap();
+    let unit = FixedScalings::identity(&s).unwrap();
+    let lp = ScaledLoop::new(&system, &unit);
+    let peak = k / (wn * wn * 2.0 * zeta * (1.0 - zeta * zeta).sqrt());
+    let beta = 0.3 * peak;
+    let w = resonance_crossings(k, zeta, wn, beta);
+    assert_eq!(w.len(), 2);
+    // from ω = 0 up to the first crossing; from beyond the second to ∞ (ω = ∞ included)
+    let t0 = interval_around(&lp, beta, Centre::Finite(0.0)).unwrap();
+    let Verdict::Proved(i0) = t0.verdict else {
+        panic!("{t0:?}")
+    };
+    assert_eq!(i0.lo_rad_s, 0.0);
+    let hi = i0.hi_rad_s.unwrap();
+    assert!(hi < w[0] && hi > w[0] * (1.0 - 1e-8), "{hi} vs {}", w[0]);
+    let t1 = interval_around(&lp, beta, Centre::Infinity).unwrap();
+    let Verdict::Proved(i1) = t1.verdict else {
+        panic!("{t1:?}")
+    };
+    assert!(i1.hi_rad_s.is_none());
+    assert!(
+        i1.lo_rad_s > w[1] && i1.lo_rad_s < w[1] * (1.0 + 1e-8),
+        "{i1:?} vs {w:?}"
+    );
+    // a centre between the crossings: σ̄ > β there, no interval
+    let t2 = interval_around(&lp, beta, Centre::Finite(wn)).unwrap();
+    assert_eq!(t2.verdict, Verdict::NotNegative);
+}
+
+#[test]
+fn a_proved_interval_holds_at_ten_thousand_samples() {
+    let (s, _, _) = mixed_two();
+    for seed in [7, 8] {
+        let sys = mimo(seed);
+        let system = AxisSystem::new(&sys, &s).unwrap();
+        for w_c in [0.3, 3.0, 10.0] {
+            let q = system.response(w_c);
+            let b = hsv_synth::mu::mu_bounds(q.as_ref(), &s, &MuSettings::default(), None).unwrap();
+            let sc = FixedScalings::new(&s, &b.d, b.g.as_ref()).unwrap();
+            let beta = 1.01 * b.upper;
+            let t =
+                interval_around(&ScaledLoop::new(&system, &sc), beta, Centre::Finite(w_c)).unwrap();
+            let Verdict::Proved(iv) = t.verdict else {
+                panic!("{seed} at {w_c}: {t:?} {b:?}")
+            };
+            assert!(iv.contains(w_c));
+            // 10⁴ samples, log-spaced, over the interval (up to 10⁴·ω_c for an open end)
+            let lo = iv.lo_rad_s.max(1e-4 * w_c);
+            let hi = iv.hi_rad_s.unwrap_or(1e4 * w_c);
+            for w in log_grid(lo, hi, 10_000) {
+                let ev = phi_eigenvalues(&sys, &s, &sc.d, sc.g.as_ref(), beta, Some(w));
+                assert!(
+                    *ev.last().unwrap() < 0.0,
+                    "{seed}, {w_c}: at ω = {w}: {ev:?}"
+                );
+            }
+            if iv.hi_rad_s.is_none() {
+                let ev = phi_eigenvalues(&sys, &s, &sc.d, sc.g.as_ref(), beta, None);
+                assert!(*ev.last().unwrap() < 0.0);
+            }
+        }
+    }
+}
