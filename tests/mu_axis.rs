@@ -399,3 +399,229 @@ fn a_proved_interval_holds_at_ten_thousand_samples() {
         }
     }
 }
+
+/// Every piece of a certificate, rebuilt from its reported (D, G, β) and checked at
+/// `per_piece` log-spaced samples by the test's own Φ (up to 10⁴·ω_lo on the last piece,
+/// and at ω = ∞).
+fn check_by_sampling(
+    sys: &StateSpace,
+    s: &BlockStructure,
+    cert: &AxisCertificate,
+    per_piece: usize,
+) {
+    let mut at = 0.0;
+    for piece in &cert.intervals {
+        assert_eq!(piece.omega_lo_rad_s, at, "the pieces are contiguous");
+        let lo = piece.omega_lo_rad_s.max(1e-6);
+        let hi = piece
+            .omega_hi_rad_s
+            .unwrap_or(1e4 * piece.omega_lo_rad_s.max(1.0));
+        let mut ws = log_grid(lo, hi.max(lo * (1.0 + 1e-12)), per_piece);
+        if piece.omega_lo_rad_s == 0.0 {
+            ws.push(0.0);
+        }
+        for w in ws {
+            let ev = phi_eigenvalues(sys, s, &piece.d, piece.g.as_ref(), piece.beta, Some(w));
+            assert!(*ev.last().unwrap() < 0.0, "at ω = {w} in {piece:?}: {ev:?}");
+        }
+        match piece.omega_hi_rad_s {
+            Some(h) => at = h,
+            None => {
+                let ev = phi_eigenvalues(sys, s, &piece.d, piece.g.as_ref(), piece.beta, None);
+                assert!(*ev.last().unwrap() < 0.0, "at ω = ∞: {ev:?}");
+                at = f64::INFINITY;
+            }
+        }
+        assert!(piece.beta <= cert.upper);
+    }
+    assert_eq!(at, f64::INFINITY, "the cover reaches ∞");
+}
+
+/// ẍ + 2ζω_n(1 + δ)ẋ + ω_n² x = 0 with |δ| ≤ range: M(s) = −2ζω_n·range·s/(s² +
+/// 2ζω_n s + ω_n²) is seen by one real scalar δ̃ = δ/range. M(jω_n) = −range exactly, and M is
+/// real nowhere else but at 0 and ∞, where it vanishes: real μ is `range` at ω_n and 0 at
+/// every other frequency. The exact plant loses its damping at δ = −1.
+fn damping_loop(zeta: f64, wn: f64, range: f64) -> StateSpace {
+    StateSpace::new(
+        rmat(&[&[0.0, 1.0], &[-wn * wn, -2.0 * zeta * wn]]),
+        rmat(&[&[0.0], &[-2.0 * zeta * wn * range]]),
+        rmat(&[&[0.0, 1.0]]),
+        rmat(&[&[0.0]]),
+    )
+    .unwrap()
+}
+
+fn damping_plant_max_real_pole(zeta: f64, wn: f64, delta: f64) -> f64 {
+    let a = rmat(&[&[0.0, 1.0], &[-wn * wn, -2.0 * zeta * wn * (1.0 + delta)]]);
+    eigenvalues_real(a.as_ref())
+        .unwrap()
+        .iter()
+        .map(|z| z.re)
+        .fold(f64::NEG_INFINITY, f64::max)
+}
+
+#[test]
+fn the_cover_finds_a_real_mu_peak_that_a_grid_steps_over() {
+    let (zeta, wn, range) = (0.02, 3.3, 1.5);
+    let sys = damping_loop(zeta, wn, range);
+    let s = BlockStructure::new(vec![Block::RealScalar { repeat: 1 }]).unwrap();
+    let grid = log_grid(0.1, 100.0, 40);
+    let system = AxisSystem::new(&sys, &s).unwrap();
+    let q: Vec<CMat> = grid.iter().map(|&w| system.response(w)).collect();
+    let mu = MuSettings::default();
+    let sw = hsv_synth::mu::sweep(&grid, &q, &s, &mu, None).unwrap();
+    // the grid's peak is far below the true one: its margin 1/peak is visibly wrong
+    let grid_peak = sw.peak.bounds.upper;
+    assert!(grid_peak < 0.5 * range, "grid peak {grid_peak}");
+    let cert = axis_certificate(&system, &sw, &AxisSettings::default()).unwrap();
+    eprintln!(
+        "grid peak {grid_peak:.4}, axis upper {:.6}, lower {:.6} at {:?}; {} intervals, {} fallbacks {:?}, {} μ solves, {} tests, {:.3} s; raises {:?}",
+        cert.upper,
+        cert.lower.value,
+        cert.lower.omega_rad_s,
+        cert.intervals.len(),
+        cert.fallbacks.count,
+        cert.fallbacks.at,
+        cert.mu_solves,
+        cert.interval_tests,
+        cert.solve_time_s,
+        cert.level_raises
+    );
+    assert!(cert.upper >= range, "{} < {range}", cert.upper);
+    assert!(cert.upper <= range * 1.01, "{} ≫ {range}", cert.upper);
+    assert!(cert.lower.value <= cert.upper);
+    // the level rose where the grid missed: at ω_n
+    assert!(cert
+        .level_raises
+        .iter()
+        .any(|r| r.omega_rad_s.is_some_and(|w| (w - wn).abs() < 1e-2 * wn)));
+    check_by_sampling(&sys, &s, &cert, 10_000 / cert.intervals.len().max(1));
+    // the exact plant: stable for every |δ̃| ≤ 1/upper (δ = range·δ̃), destabilized just
+    // beyond the true margin 1/range
+    let margin = 1.0 / cert.upper;
+    for k in 0..=200 {
+        let dt = -margin + 2.0 * margin * k as f64 / 200.0;
+        assert!(
+            damping_plant_max_real_pole(zeta, wn, range * dt) < 0.0,
+            "δ̃ = {dt}"
+        );
+    }
+    assert!(damping_plant_max_real_pole(zeta, wn, -range * (1.0 + 1e-3) / range) > 0.0);
+}
+
+#[test]
+fn the_cover_of_a_mixed_structure_holds_and_brackets_dense_sampling() {
+    let (s, _, _) = mixed_two();
+    let mu = MuSettings::default();
+    for seed in [7, 8, 9] {
+        let sys = mimo(seed);
+        let system = AxisSystem::new(&sys, &s).unwrap();
+        let grid = log_grid(0.05, 50.0, 40);
+        let q: Vec<CMat> = grid.iter().map(|&w| system.response(w)).collect();
+        let sw = hsv_synth::mu::sweep(&grid, &q, &s, &mu, None).unwrap();
+        let cert = axis_certificate(&system, &sw, &AxisSettings::default()).unwrap();
+        // a dense sweep: its lower bounds are μ at points, below the certificate
+        let dense = log_grid(0.01, 100.0, 2000);
+        let qd: Vec<CMat> = dense.iter().map(|&w| system.response(w)).collect();
+        let swd = hsv_synth::mu::sweep(&dense, &qd, &s, &mu, None).unwrap();
+        let dense_lower = swd.bounds.iter().map(|b| b.lower).fold(0.0, f64::max);
+        let dense_upper = swd.peak.bounds.upper;
+        eprintln!(
+            "seed {seed}: grid peak {:.6}, dense upper {dense_upper:.6} lower {dense_lower:.6}, axis upper {:.6} lower {:.6}; {} intervals, {} fallbacks, {} μ solves, {} tests, {:.3} s",
+            sw.peak.bounds.upper,
+            cert.upper,
+            cert.lower.value,
+            cert.intervals.len(),
+            cert.fallbacks.count,
+            cert.mu_solves,
+            cert.interval_tests,
+            cert.solve_time_s
+        );
+        assert!(cert.upper >= dense_lower, "{seed}");
+        assert!(cert.upper >= sw.peak.bounds.upper, "{seed}");
+        assert!(cert.lower.value <= cert.upper, "{seed}");
+        check_by_sampling(&sys, &s, &cert, 10_000 / cert.intervals.len().max(1));
+    }
+}
+
+#[test]
+fn a_dg_bound_below_mu_by_round_off_is_not_proved() {
+    // the generated-input case of tests/mu_range.rs: triangular Q with σ̄ = 1e8 and a
+    // repeated real block; warm-started from the first Q, the D–G search at the second
+    // returns G̃ ≈ 1e7 whose λ_max reads a bound below μ = 0.6983 (the largest real
+    // diagonal entry). The certificate's check must not accept any β below μ.
+    let s = BlockStructure::new(vec![Block::RealScalar { repeat: 2 }]).unwrap();
+    let tri = |a: f64, b: f64| rmat(&[&[a, 1e8], &[0.0, b]]);
+    let st = MuSettings::default();
+    let q0 = hsv_synth::linalg::to_complex(tri(-0.6673515805065955, -0.9920615366839068).as_ref());
+    let b0 = hsv_synth::mu::mu_bounds(q0.as_ref(), &s, &st, None).unwrap();
+    let mu = 0.6983070611552309;
+    let d1 = tri(mu, -0.11226870707058358);
+    let q1 = hsv_synth::linalg::to_complex(d1.as_ref());
+    let warm = hsv_synth::mu::WarmStart::from(&b0);
+    let dg = hsv_synth::mu::mixed::upper_mixed(q1.as_ref(), &s, &st, Some(&warm)).unwrap();
+    // a static M(s) = Q (no states): the point check alone decides
+    let sys = StateSpace::new(RMat::zeros(0, 0), RMat::zeros(0, 2), RMat::zeros(2, 0), d1).unwrap();
+    let system = AxisSystem::new(&sys, &s).unwrap();
+    let sc = FixedScalings::new(&s, &dg.d, dg.g.as_ref()).unwrap();
+    let point = ScaledLoop::new(&system, &sc).point(Some(10.0)).unwrap();
+    eprintln!(
+        "D–G bound {:.10} (μ = {mu}), computed λ_max bound {:.10}, proved bound {:.10}",
+        dg.bound,
+        point.bound(),
+        point.proved_bound().unwrap()
+    );
+    assert!(point.proved_bound().unwrap() >= mu * (1.0 - 1e-12));
+    assert!(!point.proves(mu * (1.0 - 1e-9)).unwrap());
+}
+
+#[test]
+fn a_level_within_round_off_of_the_peak_gives_a_clustered_crossing_and_a_split() {
+    // |M| meets the level tangentially at the resonance: the crossing pair merges, first
+    // order fails, and the interval test treats the cluster as a crossing
+    let (k, zeta, wn) = (1.0, 0.05, 2.0);
+    let sys = second_order(k, zeta, wn);
+    let s = full_block(&sys);
+    let system = AxisSystem::new(&sys, &s).unwrap();
+    let unit = FixedScalings::identity(&s).unwrap();
+    let lp = ScaledLoop::new(&system, &unit);
+    let peak = k / (wn * wn * 2.0 * zeta * (1.0 - zeta * zeta).sqrt());
+    let w_peak = wn * (1.0 - 2.0 * zeta * zeta).sqrt();
+    let beta = peak * (1.0 + 1e-14);
+    let set = crossings(&lp, beta).unwrap().unwrap();
+    let c = set
+        .crossings
+        .iter()
+        .find(|c| (c.omega_rad_s - w_peak).abs() < 1e-3 * w_peak)
+        .unwrap_or_else(|| panic!("no crossing near the peak: {set:?}"));
+    assert!(c.clustered, "{c:?}");
+    let t = interval_around(&lp, beta, Centre::Finite(0.0)).unwrap();
+    let Verdict::Proved(iv) = t.verdict else {
+        panic!("{t:?}")
+    };
+    assert!(
+        iv.ill_conditioned_end && iv.hi_rad_s.unwrap() < w_peak,
+        "{iv:?}"
+    );
+    // the cover at that tolerance meets the cluster, leaves its plain path there (counted
+    // as a fallback), ends within 1e-7 of the peak and still holds
+    let grid = log_grid(0.1, 20.0, 40);
+    let q: Vec<CMat> = grid.iter().map(|&w| system.response(w)).collect();
+    let mu = MuSettings::default();
+    let mut sw = hsv_synth::mu::sweep(&grid, &q, &s, &mu, None).unwrap();
+    hsv_synth::mu::refine_peak(&mut sw, |w| system.response(w), &s, &mu).unwrap();
+    let settings = AxisSettings {
+        level_tol: 1e-14,
+        ..AxisSettings::default()
+    };
+    let cert = axis_certificate(&system, &sw, &settings).unwrap();
+    eprintln!(
+        "tol 1e-14: upper {:.15} (peak {peak:.15}), {} intervals, fallbacks {:?}",
+        cert.upper,
+        cert.intervals.len(),
+        cert.fallbacks.at
+    );
+    assert!(cert.upper >= peak && cert.upper <= peak * (1.0 + 1e-7));
+    assert!(cert.fallbacks.count >= 1);
+    check_by_sampling(&sys, &s, &cert, 2000);
+}

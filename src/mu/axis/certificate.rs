@@ -90,16 +90,19 @@ pub struct Fallback {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
 #[serde(rename_all = "snake_case")]
 pub enum FallbackKind {
-    /// The D–G scalings did not prove their level beyond round-off (‖G̃‖ near its cap, or
-    /// ‖N‖ ≫ β): the optimal complex-D scalings (G = 0) were used there.
+    /// The D–G scalings read a lower bound than the optimal complex-D ones but did not
+    /// prove it beyond round-off (‖G̃‖ near its cap, or ‖N‖ ≫ β): the complex-D scalings
+    /// (G = 0) were used there.
     DgRoundOff,
     /// An interval ended at a clustered crossing (a bound nearly flat at β, where the
     /// crossing is ill conditioned) and the cover split there.
     ClusteredCrossing,
-    /// New scalings at the frontier made no headway: the bound's local peak beyond the
-    /// frontier was searched and the level raised to it.
+    /// New scalings at the frontier would lift the level, or made no headway: the
+    /// bound's local peak beyond the frontier was searched, the level raised to it and an
+    /// interval proved there (`omega_rad_s` is the peak's frequency).
     PeakSearch,
-    /// The level was raised above every point bound to make headway.
+    /// The level at a stalled frontier was raised above every point bound to make
+    /// headway.
     StallRaise,
 }
 

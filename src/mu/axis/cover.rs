@@ -8,17 +8,21 @@
 //! 1. the sweep's scalings nearest f (the grid point at or below it and the next
 //!    [`AxisSettings::grid_candidates`] above) are tested at the level with f as the
 //!    centre, and the one that reaches farthest is kept;
-//! 2. if none makes headway, new scalings are computed at f ([`mu_bounds`]) and tested at
-//!    β = max(level, (1 + tol)·b), b the bound they prove at f beyond round-off
-//!    ([`super::system::PointCheck::proved_bound`]: every β is verified with the margin, so
-//!    a D–G bound that falls below μ by round-off, G̃ near its cap, does not pass); if the
-//!    D–G scalings fail, the optimal complex-D ones (G = 0) are tried — the level rises to
-//!    β where β exceeds it (robstab's rule: max(peak, (1 + tol)·point bound));
+//! 2. if none makes headway, new scalings are computed at f ([`mu_bounds`]). Where their
+//!    bound b would lift the level ((1 + tol)·b above it: the frontier is climbing a peak
+//!    the grid missed), the bound's peak between f and the next grid point is searched
+//!    first (golden section), the level raised to (1 + tol)·(the peak) and an interval
+//!    proved there — one raise instead of a creep up the flank in steps of (1 + tol).
+//!    The scalings at f are then tested at β = max(level, (1 + tol)·b̄), b̄ the bound they
+//!    prove at f beyond round-off ([`super::system::PointCheck::proved_bound`]: every β is
+//!    verified with the margin, so a D–G bound that falls below μ by round-off, G̃ near
+//!    its cap, does not pass), and so are the optimal complex-D ones (G = 0), the lower β
+//!    first; the level rises to β where β exceeds it (robstab's rule:
+//!    max(peak, (1 + tol)·point bound));
 //! 3. if that makes no headway either (a real-μ peak, sharp between grid points, where
-//!    each fixed G holds on a sliver), the bound's peak between f and the next grid point
-//!    is searched (golden section), the level raised to it and an interval proved there;
-//!    if the frontier still stalls, the level at f is raised by (1 + tol)^(2^k) until it
-//!    moves.
+//!    each fixed G holds on a sliver), the local peak is searched if it was not yet, and
+//!    then the level at f is raised by (1 + max(tol, 10⁻⁹))^(2^(k−1)) at the k-th stall
+//!    until the frontier moves.
 //!
 //! The frontier then jumps to the farthest end of the proved intervals that contain it.
 //! Headway means an end at least [`AxisSettings::min_step_rel`]·max(f, ω_min) beyond f.
@@ -55,7 +59,8 @@ pub struct AxisSettings {
     /// μ solves of one peak search (default 60: a golden section narrows the bracket to
     /// 0.618⁶⁰ ≈ 3e-13 of its width, enough for a real-μ spike between grid points).
     pub peak_search_evaluations: usize,
-    /// Level raises at one stalled frontier at most (default 12: (1 + tol)^(2^12)).
+    /// Level raises at one stalled frontier (and at a peak) at most (default 12: the last
+    /// by (1 + tol)^(2^11), a factor 7.7 at the default tol).
     pub max_stall_raises: usize,
     /// Settings of the μ solves of new scalings.
     pub mu: MuSettings,
@@ -127,6 +132,8 @@ struct Cover<'a> {
     at_frontier: Option<(f64, MuBounds)>,
     /// The frontier that stalled last and how often.
     stalled: Option<(f64, usize)>,
+    /// The frontier whose local peak was searched last.
+    searched: Option<f64>,
 }
 
 /// Sup over [0, ∞] of μ(M(jω)) bounded by a cover of fixed-scaling intervals, started from
@@ -179,9 +186,10 @@ pub fn axis_certificate(
         omega_floor,
         at_frontier: None,
         stalled: None,
+        searched: None,
     };
     if c.level == 0.0 {
-        c.level = zero_level_floor(system, settings.level_tol);
+        c.level = zero_level_floor(system, &c.grid, settings.level_tol);
     }
     c.prove_infinity()?;
     let chain = c.walk()?;
@@ -221,16 +229,21 @@ pub fn axis_certificate(
     })
 }
 
-/// A level for an M whose sweep bounds are all 0: tol·σ̄ of M at ω = 0 and ∞, or the
-/// smallest positive normal number squared-safe when M vanishes there too.
-fn zero_level_floor(system: &AxisSystem, tol: f64) -> f64 {
+/// A level for an M whose sweep bounds are all 0 (μ = 0 proved at every grid point): tol
+/// times the largest σ̄ of M met on the grid, at ω = 0 and at ∞, or tol itself for an M
+/// that vanishes there. A positive level keeps the Hamiltonian finite; the cover raises it
+/// where μ is not 0.
+fn zero_level_floor(system: &AxisSystem, grid: &[(f64, &MuBounds)], tol: f64) -> f64 {
     let s0 = crate::linalg::sigma_max(system.response(0.0).as_ref()).unwrap_or(0.0);
     let s_inf = crate::linalg::sigma_max(system.feedthrough().as_ref()).unwrap_or(0.0);
-    let v = tol * s0.max(s_inf);
-    if v > 0.0 {
-        v
+    let top = grid
+        .iter()
+        .map(|g| g.1.sigma_max)
+        .fold(s0.max(s_inf), f64::max);
+    if top > 0.0 {
+        tol * top
     } else {
-        f64::MIN_POSITIVE.sqrt()
+        tol
     }
 }
 
@@ -301,7 +314,8 @@ impl Cover<'_> {
     }
 
     /// An interval around `c` from the bounds `b` computed there, at β = max(`floor`,
-    /// (1 + tol)·proved bound): the D–G scalings, else the optimal complex-D ones.
+    /// (1 + tol)·proved bound) for the D–G scalings and for the optimal complex-D ones,
+    /// the lower β first (the D–G bound can lose to round-off: [`FallbackKind::DgRoundOff`]).
     fn prove_from_bounds(
         &mut self,
         b: &MuBounds,
@@ -313,15 +327,26 @@ impl Cover<'_> {
         if b.g.is_some() {
             options.push((&b.d_complex, None));
         }
-        for (k, (d, g)) in options.into_iter().enumerate() {
+        // (β, scalings, whether a D–G bound that read lower lost to round-off)
+        let mut tries: Vec<(f64, FixedScalings, bool)> = Vec::new();
+        let mut dg_read = f64::INFINITY;
+        for (d, g) in options {
             let Ok(sc) = FixedScalings::new(s, d, g) else {
                 continue;
             };
             let point = ScaledLoop::new(self.system, &sc).point(omega_of(c))?;
             let beta = floor.max((1.0 + self.st.level_tol) * point.proved_bound()?);
+            let lost = g.is_none() && point.bound() > dg_read;
+            if g.is_some() {
+                dg_read = point.bound();
+            }
+            tries.push((beta, sc, lost));
+        }
+        tries.sort_by(|a, b| a.0.total_cmp(&b.0));
+        for (beta, sc, lost) in tries {
             let t = self.test(&sc, beta, c)?;
             if let Verdict::Proved(interval) = t.verdict {
-                if k > 0 {
+                if lost {
                     self.fallbacks.push(Fallback {
                         omega_rad_s: omega_of(c),
                         kind: FallbackKind::DgRoundOff,
@@ -473,7 +498,7 @@ impl Cover<'_> {
             self.accept(p);
             return Ok(());
         }
-        // 2. new scalings at f
+        // 2. new scalings at f; where their bound exceeds the level, the local peak first
         let b = match self.at_frontier.take() {
             Some((w, b)) if w == f => b,
             _ => self.solve(c)?,
@@ -482,22 +507,26 @@ impl Cover<'_> {
             Some((w, k)) if w == f => k,
             _ => 0,
         };
+        let searched = self.searched == Some(f);
+        if !searched && (1.0 + self.st.level_tol) * b.upper > self.level {
+            self.searched = Some(f);
+            self.peak_search(f, &b)?;
+        }
         let floor = self.level * raise_factor(self.st.level_tol, stalls.saturating_sub(1));
         let found = self.prove_from_bounds(&b, c, floor)?;
-        self.at_frontier = Some((f, b));
         if let Some(p) = found.filter(|p| self.headway(f, &p.interval)) {
             if stalls > 1 {
                 self.stall_raise(Some(f), p.beta);
             }
             self.raise_to(p.beta, c);
             self.accept(p);
-            self.at_frontier = None;
             return Ok(());
         }
-        // 3. a stall
+        // 3. a stall: the local peak, then raises
         self.stalled = Some((f, stalls + 1));
-        if stalls == 0 {
-            self.peak_search(f)?;
+        if self.searched != Some(f) {
+            self.searched = Some(f);
+            self.peak_search(f, &b)?;
         } else if stalls > self.st.max_stall_raises {
             return Err(AxisError::Incomplete {
                 frontier_rad_s: f,
@@ -506,12 +535,13 @@ impl Cover<'_> {
                 setting: "max_stall_raises",
             });
         }
+        self.at_frontier = Some((f, b));
         Ok(())
     }
 
-    /// The bound's peak between f and the next grid point beyond it (golden section, in
-    /// ln ω where f > 0), the level raised to it and an interval proved there.
-    fn peak_search(&mut self, f: f64) -> Result<(), AxisError> {
+    /// The bound's peak between f (bounds `at_f`) and the next grid point beyond it (golden
+    /// section, in ln ω where f > 0), the level raised to it and an interval proved there.
+    fn peak_search(&mut self, f: f64, at_f: &MuBounds) -> Result<(), AxisError> {
         let next = self
             .grid
             .iter()
@@ -526,7 +556,7 @@ impl Cover<'_> {
         };
         let (mut a, mut b) = (to(f), to(b_end));
         let ratio = 0.5 * (5.0_f64.sqrt() - 1.0);
-        let mut best: Option<(f64, MuBounds)> = None;
+        let mut best: Option<(f64, MuBounds)> = Some((f, at_f.clone()));
         let mut eval = |me: &mut Self, x: f64| -> Result<f64, AxisError> {
             let w = from(x);
             let bw = me.solve(Centre::Finite(w))?;
@@ -555,15 +585,18 @@ impl Cover<'_> {
         }
         let Some((w, bw)) = best else { return Ok(()) };
         let c = Centre::Finite(w);
-        let level = self.level;
-        if let Some(p) = self.prove_from_bounds(&bw, c, level)? {
-            self.fallbacks.push(Fallback {
-                omega_rad_s: Some(w),
-                kind: FallbackKind::PeakSearch,
-                beta: p.beta,
-            });
-            self.raise_to(p.beta, c);
-            self.accept(p);
+        for k in 0..=self.st.max_stall_raises {
+            let floor = self.level * raise_factor(self.st.level_tol, k);
+            if let Some(p) = self.prove_from_bounds(&bw, c, floor)? {
+                self.fallbacks.push(Fallback {
+                    omega_rad_s: Some(w),
+                    kind: FallbackKind::PeakSearch,
+                    beta: p.beta,
+                });
+                self.raise_to(p.beta, c);
+                self.accept(p);
+                break;
+            }
         }
         Ok(())
     }
@@ -579,12 +612,18 @@ fn omega_of(c: Centre) -> Option<f64> {
     }
 }
 
-/// (1 + tol)^(2^k): the level factor of the k-th raise at a stalled frontier (1 for k = 0).
+/// The relative step of the level raises is at least this, also for a tiny `level_tol`:
+/// a level within round-off of a peak needs a gap of about √u relative before the
+/// crossing pair there separates from its cluster ([`super::rounding`]).
+const RAISE_STEP_FLOOR: f64 = 1e-9;
+
+/// (1 + max(tol, [`RAISE_STEP_FLOOR`]))^(2^(k − 1)): the level factor of the k-th raise
+/// (1 for k = 0).
 fn raise_factor(tol: f64, k: usize) -> f64 {
     if k == 0 {
         1.0
     } else {
-        (1.0 + tol).powf(2f64.powi(k as i32))
+        (1.0 + tol.max(RAISE_STEP_FLOOR)).powf(2f64.powi(k as i32 - 1))
     }
 }
 

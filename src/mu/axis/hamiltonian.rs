@@ -100,6 +100,10 @@ pub fn crossings(lp: &ScaledLoop<'_>, beta: f64) -> Result<Option<CrossingSet>, 
     });
     let H = balanced(H);
     let h_norm = H.norm_l2();
+    if !h_norm.is_finite() {
+        // β so small against M that H overflows: no test at this level
+        return Ok(None);
+    }
     let eig = kernels::eig_lr(H.as_ref())?;
     let vals = &eig.values;
     let mut out = Vec::new();
