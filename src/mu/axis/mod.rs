@@ -49,7 +49,7 @@
 //! bounds every test carries. [`cover`]: the intervals that cover [0, ∞]. [`certificate`]:
 //! what a cover reports. [`hinf`]: the H∞ special case.
 
-mod certificate;
+pub mod certificate;
 pub mod cover;
 mod error;
 pub mod hamiltonian;

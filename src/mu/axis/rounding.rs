@@ -49,11 +49,11 @@ use faer::{c64, MatRef};
 use super::AxisError;
 
 /// The unit round-off u of f64.
-pub(super) const UNIT_ROUNDOFF: f64 = f64::EPSILON / 2.0;
+pub const UNIT_ROUNDOFF: f64 = f64::EPSILON / 2.0;
 
 /// c of the module doc: the dimension-independent constants of the LU, the products and
 /// the eigensolvers that the first-order bounds leave out, with room to spare.
-pub(super) const SAFETY: f64 = 16.0;
+pub const SAFETY: f64 = 16.0;
 
 /// A first-order eigenvalue radius is trusted only below this share of the distance to the
 /// nearest other eigenvalue.
