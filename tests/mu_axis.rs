@@ -625,3 +625,102 @@ fn a_level_within_round_off_of_the_peak_gives_a_clustered_crossing_and_a_split()
     assert!(cert.fallbacks.count >= 1);
     check_by_sampling(&sys, &s, &cert, 2000);
 }
+
+fn mach8() -> hsv_synth::problem::Problem {
+    hsv_synth::problem::Problem::load(std::path::Path::new(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/problems/mach8_flex.toml"
+    )))
+    .unwrap()
+}
+
+/// A stable random feedback law u = K_u(s) y for Mach 8 (8 outputs, 3 inputs), with a
+/// feedthrough and two states.
+fn random_feedback(seed: u64) -> StateSpace {
+    let mut rng = common::rng(seed);
+    let mut r = |rows: usize, cols: usize, s: f64| -> RMat {
+        Mat::from_fn(rows, cols, |_, _| rng.gen_range(-s..s))
+    };
+    let Ak = rmat(&[&[-5.0, 1.0], &[-1.0, -20.0]]);
+    StateSpace::new(Ak, r(2, 8, 0.5), r(3, 2, 0.2), r(3, 8, 0.05)).unwrap()
+}
+
+#[test]
+fn the_state_space_q22_matches_the_frequency_response_q22() {
+    use hsv_synth::uncertainty::q22_realization::q22_realization;
+    use hsv_synth::uncertainty::{
+        ControllerResponse, Factorization, LftModel, Q22Structured, SignalScaling,
+    };
+    let pr = mach8();
+    let sc = SignalScaling::scaled(&pr);
+    let om = log_grid(0.05, 500.0, 60);
+    for how in [Factorization::Joint, Factorization::Exact] {
+        let t0 = std::time::Instant::now();
+        let lft = LftModel::build(&pr.plant, &sc, how).unwrap();
+        let built = t0.elapsed().as_secs_f64();
+        // the exact LFT carries a feedthrough D22 from d to z, the first-order one none
+        assert_eq!(lft.D22.norm_max() > 0.0, how == Factorization::Exact);
+        for seed in [1, 2] {
+            let k = random_feedback(seed);
+            let kr = k.freq_response(&om).unwrap();
+            // u = K_u y is u = −K y with K1 = −K_u, K2 = 0
+            let kresp = ControllerResponse::from_fn(&om, |w| {
+                let i = om.iter().position(|&x| x == w).unwrap();
+                let neg = CMat::from_fn(3, 8, |a, b| -kr.values[i][(a, b)]);
+                (neg, CMat::zeros(3, 8))
+            });
+            let q = Q22Structured::new(lft.response(&om).unwrap())
+                .q22(&kresp)
+                .unwrap();
+            let ss = q22_realization(&lft, &k).unwrap();
+            assert_eq!(ss.n_states(), lft.nominal.n_states() + 2);
+            let direct = ss.freq_response(&om).unwrap();
+            let mut worst: f64 = 0.0;
+            for (a, b) in q.iter().zip(&direct.values) {
+                let diff = CMat::from_fn(a.nrows(), a.ncols(), |i, j| a[(i, j)] - b[(i, j)]);
+                let e = sigma_max(diff.as_ref()).unwrap() / sigma_max(a.as_ref()).unwrap();
+                worst = worst.max(e);
+            }
+            eprintln!("{how:?} (built in {built:.2} s), seed {seed}: worst relative difference {worst:.2e}");
+            assert!(worst <= 1e-10, "{how:?}, seed {seed}: {worst:e}");
+        }
+    }
+}
+
+#[test]
+fn the_state_space_q22_rejects_a_wrong_size_or_ill_posed_controller() {
+    use hsv_synth::uncertainty::q22_realization::q22_realization;
+    use hsv_synth::uncertainty::{Factorization, LftModel, SignalScaling, UncertaintyError};
+    let pr = mach8();
+    let lft =
+        LftModel::build(&pr.plant, &SignalScaling::scaled(&pr), Factorization::Joint).unwrap();
+    let wrong = StateSpace::new(
+        RMat::zeros(0, 0),
+        RMat::zeros(0, 3),
+        RMat::zeros(8, 0),
+        RMat::zeros(8, 3),
+    )
+    .unwrap();
+    assert!(matches!(
+        q22_realization(&lft, &wrong),
+        Err(UncertaintyError::GainDimension { .. })
+    ));
+    // a static law with I − D D_k singular: D_k = D⁺-like on one direction
+    let d = lft.nominal.d();
+    assert!(d.norm_max() > 0.0, "Mach 8 has a feedthrough");
+    {
+        // pick (i, l) with D[i, l] ≠ 0 and set D_k[l, i] = 1/D[i, l]: (D D_k)[i, i] = 1
+        let (i, l) = (0..8)
+            .flat_map(|i| (0..3).map(move |l| (i, l)))
+            .max_by(|a, b| d[*a].abs().total_cmp(&d[*b].abs()))
+            .unwrap();
+        let mut dk = RMat::zeros(3, 8);
+        dk[(l, i)] = 1.0 / d[(i, l)];
+        let k =
+            StateSpace::new(RMat::zeros(0, 0), RMat::zeros(0, 8), RMat::zeros(3, 0), dk).unwrap();
+        assert_eq!(
+            q22_realization(&lft, &k).unwrap_err(),
+            UncertaintyError::IllPosedLoop
+        );
+    }
+}

@@ -30,6 +30,7 @@ pub mod factor;
 pub mod lft;
 pub mod nonsquare;
 pub mod q22;
+pub mod q22_realization;
 pub mod rigid;
 mod scaling;
 /// The small dense kernels of the sweeps, kept with the others in [`crate::linalg`].
