@@ -33,6 +33,7 @@ pub mod lft;
 mod lft_choice;
 pub mod nonsquare;
 pub mod q22;
+pub mod q22_realization;
 pub mod rigid;
 mod scaling;
 /// The small dense kernels of the sweeps, kept with the others in [`crate::linalg`].
