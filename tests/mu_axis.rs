@@ -724,3 +724,104 @@ fn the_state_space_q22_rejects_a_wrong_size_or_ill_posed_controller() {
         );
     }
 }
+
+/// The closed loop `analyze` certifies for Mach 8's `[controller]` (exact LFT, Q = Q22·R),
+/// as a state space, with its structure and the analyze sweep (grid and refined peaks).
+fn mach8_controller_loop() -> (StateSpace, BlockStructure, hsv_synth::mu::SweepResult, f64) {
+    use hsv_synth::uncertainty::q22_realization::q22_realization;
+    use hsv_synth::uncertainty::{lft_for_problem, SignalScaling};
+    let pr = mach8();
+    let sc = SignalScaling::scaled(&pr);
+    let lft = lft_for_problem(&pr, &sc).unwrap();
+    let ks = pr
+        .controller
+        .as_ref()
+        .unwrap()
+        .scaled(&sc.input, &sc.output);
+    let k = ks.feedback();
+    let law = StateSpace::new(
+        RMat::zeros(0, 0),
+        RMat::zeros(0, k.ncols()),
+        RMat::zeros(k.nrows(), 0),
+        -&k,
+    )
+    .unwrap();
+    let q22 = q22_realization(&lft, &law).unwrap();
+    let used: Vec<_> = lft.blocks.iter().filter(|b| b.size > 0).collect();
+    let s = BlockStructure::new(
+        used.iter()
+            .map(|b| Block::RealScalar { repeat: b.size })
+            .collect(),
+    )
+    .unwrap();
+    let range: Vec<f64> = used
+        .iter()
+        .flat_map(|b| std::iter::repeat_n(pr.plant.parameters()[b.parameter].range, b.size))
+        .collect();
+    let q = q22.scaled(&range, &vec![1.0; range.len()]).unwrap();
+    let a = &pr.analysis;
+    let grid = log_grid(a.omega_min_rad_s, a.omega_max_rad_s, a.mu_points);
+    let system = AxisSystem::new(&q, &s).unwrap();
+    let settings = MuSettings {
+        sweep_chunk: a.mu_points.div_ceil(6),
+        ..MuSettings::default()
+    };
+    let t0 = std::time::Instant::now();
+    let qs: Vec<CMat> = grid.iter().map(|&w| system.response(w)).collect();
+    let mut sw = hsv_synth::mu::sweep(&grid, &qs, &s, &settings, None).unwrap();
+    hsv_synth::mu::refine_peaks(
+        &mut sw,
+        |w| system.response(w),
+        &s,
+        &settings,
+        hsv_synth::mu::LOCAL_PEAK_SHARE,
+        hsv_synth::mu::MAX_LOCAL_PEAKS,
+    )
+    .unwrap();
+    (q, s, sw, t0.elapsed().as_secs_f64())
+}
+
+/// Figures for docs/axis-certificate.md (about a minute on two cores):
+/// `cargo test --release --test mu_axis mach8 -- --ignored --nocapture`.
+#[test]
+#[ignore]
+fn mach8_controller_axis_certificate() {
+    let (q, s, sw, t_grid) = mach8_controller_loop();
+    let system = AxisSystem::new(&q, &s).unwrap();
+    let cert = axis_certificate(&system, &sw, &AxisSettings::default()).unwrap();
+    eprintln!(
+        "Mach 8 [controller]: {} states, structure {:?}; grid ({} points + refined) peak {:.6} at {:.4} rad/s in {t_grid:.2} s",
+        q.n_states(),
+        s.blocks(),
+        sw.omega_rad_s.len(),
+        sw.peak.bounds.upper,
+        sw.peak.omega_rad_s
+    );
+    eprintln!(
+        "axis: upper {:.6}, lower {:.6} at {:?}; {} intervals, {} fallbacks {:?}; {} μ solves, {} interval tests, {} joint LMIs, {:.2} s; raises {:?}",
+        cert.upper,
+        cert.lower.value,
+        cert.lower.omega_rad_s,
+        cert.intervals.len(),
+        cert.fallbacks.count,
+        cert.fallbacks.at,
+        cert.mu_solves,
+        cert.interval_tests,
+        cert.joint_solves,
+        cert.solve_time_s,
+        cert.level_raises
+    );
+    for i in &cert.intervals {
+        eprintln!(
+            "  [{:.6}, {:?}] β {:.6} centre {:?} g {}",
+            i.omega_lo_rad_s,
+            i.omega_hi_rad_s,
+            i.beta,
+            i.centre_rad_s,
+            i.g.is_some()
+        );
+    }
+    assert!(cert.upper >= sw.peak.bounds.upper);
+    assert!(cert.lower.value <= cert.upper);
+    check_by_sampling(&q, &s, &cert, 10_000 / cert.intervals.len().max(1));
+}

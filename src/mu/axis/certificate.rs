@@ -27,6 +27,8 @@ pub struct AxisCertificate {
     pub mu_solves: usize,
     /// Interval tests (Hamiltonian eigenproblems) run.
     pub interval_tests: usize,
+    /// Joint-scaling LMIs solved ([`super::joint`]).
+    pub joint_solves: usize,
     pub solve_time_s: f64,
 }
 
@@ -101,8 +103,9 @@ pub enum FallbackKind {
     /// bound's local peak beyond the frontier was searched, the level raised to it and an
     /// interval proved there (`omega_rad_s` is the peak's frequency).
     PeakSearch,
-    /// The level at a stalled frontier was raised above every point bound to make
-    /// headway.
+    /// The level at a stalled frontier was raised to make headway: by (1 + tol)^(2^k)
+    /// steps, and after half the allowed raises to the least level that scalings computed
+    /// there prove (robstab's rule).
     StallRaise,
 }
 

@@ -6,23 +6,27 @@
 //! walks up from 0; at each frontier
 //!
 //! 1. the sweep's scalings nearest f (the grid point at or below it and the next
-//!    [`AxisSettings::grid_candidates`] above) are tested at the level with f as the
-//!    centre, and the one that reaches farthest is kept;
-//! 2. if none makes headway, new scalings are computed at f ([`mu_bounds`]). Where their
-//!    bound b would lift the level ((1 + tol)·b above it: the frontier is climbing a peak
-//!    the grid missed), the bound's peak between f and the next grid point is searched
-//!    first (golden section), the level raised to (1 + tol)·(the peak) and an interval
-//!    proved there — one raise instead of a creep up the flank in steps of (1 + tol).
-//!    The scalings at f are then tested at β = max(level, (1 + tol)·b̄), b̄ the bound they
-//!    prove at f beyond round-off ([`super::system::PointCheck::proved_bound`]: every β is
-//!    verified with the margin, so a D–G bound that falls below μ by round-off, G̃ near
-//!    its cap, does not pass), and so are the optimal complex-D ones (G = 0), the lower β
-//!    first; the level rises to β where β exceeds it (robstab's rule:
-//!    max(peak, (1 + tol)·point bound));
-//! 3. if that makes no headway either (a real-μ peak, sharp between grid points, where
-//!    each fixed G holds on a sliver), the local peak is searched if it was not yet, and
-//!    then the level at f is raised by (1 + max(tol, 10⁻⁹))^(2^(k−1)) at the k-th stall
-//!    until the frontier moves.
+//!    [`AxisSettings::grid_candidates`] above, each as the segment from its complex-D to
+//!    its D–G scalings, [`FixedScalings::blend`]) are tested at the level with f as the
+//!    centre; one that reaches [`AxisSettings::joint_below_rel`]·f beyond f is taken;
+//! 2. otherwise new scalings are computed at f ([`mu_bounds`]). Where their bound b would
+//!    lift the level ((1 + tol)·b above it: the frontier is climbing a peak the grid
+//!    missed), the bound's peak between f and the next grid point is searched first
+//!    (golden section), the level raised to the least β that scalings there prove and an
+//!    interval proved there — one raise instead of a creep up the flank in steps of
+//!    (1 + tol). The new scalings' segment is tested at the level: each needs
+//!    β = (1 + tol)·b̄, b̄ the bound it proves at f beyond round-off
+//!    ([`super::system::PointCheck::proved_bound`]: every β is verified with the margin,
+//!    so a D–G bound that falls below μ by round-off, G̃ near its cap, does not pass);
+//! 3. if the farthest so far is still narrow, one (D, G) is searched that holds the level
+//!    at several frequencies from f on at once ([`super::joint`]): the D–G scalings
+//!    optimal at one frequency lean on a large G and hold on a sliver where real μ lies far
+//!    below the complex bound;
+//! 4. if nothing makes headway (a real-μ peak, sharp between grid points, where each
+//!    fixed G holds on a sliver), the local peak is searched if it was not yet, and then
+//!    the level at f is raised by (1 + max(tol, 10⁻⁹))^(2^(k−1)) at the k-th stall, and
+//!    after half the allowed raises to the least β any scalings at f prove (robstab's
+//!    rule: max(peak, (1 + tol)·point bound)).
 //!
 //! The frontier then jumps to the farthest end of the proved intervals that contain it.
 //! Headway means an end at least [`AxisSettings::min_step_rel`]·max(f, ω_min) beyond f.
@@ -40,12 +44,13 @@ use super::certificate::{
     LevelRaise,
 };
 use super::interval::{interval_around, Centre, Interval, IntervalTest, Verdict};
+use super::joint::{joint_scalings, JointSettings};
 use super::scalings::FixedScalings;
 use super::system::{AxisSystem, ScaledLoop};
 use super::AxisError;
 
 /// Settings of the cover, with documented defaults.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, PartialEq)]
 pub struct AxisSettings {
     /// Each level lies this much (relative) above the bound it must exceed (default 1e-3):
     /// the gap that keeps Φ ≺ 0 a margin away from singular, so that intervals are wide.
@@ -62,6 +67,11 @@ pub struct AxisSettings {
     /// Level raises at one stalled frontier (and at a peak) at most (default 12: the last
     /// by (1 + tol)^(2^11), a factor 7.7 at the default tol).
     pub max_stall_raises: usize,
+    /// An interval reaching less than this times max(f, ω_min) beyond the frontier is
+    /// narrow: the cover then tries joint scalings (default 0.02).
+    pub joint_below_rel: f64,
+    /// Settings of the joint scalings ([`super::joint`]).
+    pub joint: JointSettings,
     /// Settings of the μ solves of new scalings.
     pub mu: MuSettings,
 }
@@ -75,6 +85,8 @@ impl Default for AxisSettings {
             min_step_rel: 1e-6,
             peak_search_evaluations: 60,
             max_stall_raises: 12,
+            joint_below_rel: 0.02,
+            joint: JointSettings::default(),
             mu: MuSettings::default(),
         }
     }
@@ -97,6 +109,10 @@ impl AxisSettings {
         if !(self.min_step_rel.is_finite() && self.min_step_rel > 0.0 && self.min_step_rel < 1.0) {
             return bad("min_step_rel", "must lie in (0, 1)");
         }
+        if !(self.joint_below_rel.is_finite() && self.joint_below_rel >= 0.0) {
+            return bad("joint_below_rel", "must be finite and ≥ 0");
+        }
+        self.joint.validate()?;
         if self.peak_search_evaluations < 2 {
             return bad("peak_search_evaluations", "must be at least 2");
         }
@@ -111,6 +127,9 @@ struct Proved {
     centre: Centre,
     beta: f64,
     scalings: FixedScalings,
+    /// The D–G scalings computed at the centre read a bound they could not prove beyond
+    /// round-off ([`FallbackKind::DgRoundOff`]).
+    dg_lost: bool,
 }
 
 struct Cover<'a> {
@@ -118,8 +137,8 @@ struct Cover<'a> {
     st: &'a AxisSettings,
     /// The sweep's frequencies and bounds (grid and refined peak), increasing ω.
     grid: Vec<(f64, &'a MuBounds)>,
-    /// Their scalings, built on first use (None when they do not fit).
-    grid_scalings: Vec<Option<Option<FixedScalings>>>,
+    /// Their scalings to try ([`Cover::family`]), built on first use.
+    grid_scalings: Vec<Option<Vec<FixedScalings>>>,
     level: f64,
     proved: Vec<Proved>,
     fallbacks: Fallbacks,
@@ -127,6 +146,7 @@ struct Cover<'a> {
     lower: (f64, Option<f64>, Option<CMat>),
     mu_solves: usize,
     tests: usize,
+    joint_solves: usize,
     omega_floor: f64,
     /// The bounds last computed at a frontier, kept while it stalls.
     at_frontier: Option<(f64, MuBounds)>,
@@ -183,6 +203,7 @@ pub fn axis_certificate(
         lower: (lower, lower_at, lower_delta),
         mu_solves: 0,
         tests: 0,
+        joint_solves: 0,
         omega_floor,
         at_frontier: None,
         stalled: None,
@@ -225,6 +246,7 @@ pub fn axis_certificate(
         level_raises: c.level_raises,
         mu_solves: c.mu_solves,
         interval_tests: c.tests,
+        joint_solves: c.joint_solves,
         solve_time_s: t0.elapsed().as_secs_f64(),
     })
 }
@@ -313,52 +335,73 @@ impl Cover<'_> {
         }
     }
 
-    /// An interval around `c` from the bounds `b` computed there, at β = max(`floor`,
-    /// (1 + tol)·proved bound) for the D–G scalings and for the optimal complex-D ones,
-    /// the lower β first (the D–G bound can lose to round-off: [`FallbackKind::DgRoundOff`]).
+    /// The scalings of `b` to try: on the segment from its optimal complex-D scalings to
+    /// its D–G ones ([`FixedScalings::blend`]) at the points [`BLEND`], or its D alone
+    /// where it has no G.
+    fn family(&self, b: &MuBounds) -> Vec<FixedScalings> {
+        let s = self.system.structure();
+        match &b.g {
+            Some(g) => BLEND
+                .iter()
+                .filter_map(|&t| FixedScalings::blend(s, &b.d_complex, &b.d, g, t).ok())
+                .collect(),
+            None => FixedScalings::new(s, &b.d, None).into_iter().collect(),
+        }
+    }
+
+    /// An interval around `c` from the bounds `b` computed there. Each scaling of
+    /// [`Self::family`] needs β = max(`floor`, (1 + tol)·the bound it proves at `c` beyond
+    /// round-off); at the least such β, those that need no more are tested and the one
+    /// that reaches farthest is kept, else the next β is tried, up to `cap`.
     fn prove_from_bounds(
         &mut self,
         b: &MuBounds,
         c: Centre,
         floor: f64,
+        cap: Option<f64>,
     ) -> Result<Option<Proved>, AxisError> {
-        let s = self.system.structure();
-        let mut options = vec![(&b.d, b.g.as_ref())];
-        if b.g.is_some() {
-            options.push((&b.d_complex, None));
-        }
-        // (β, scalings, whether a D–G bound that read lower lost to round-off)
-        let mut tries: Vec<(f64, FixedScalings, bool)> = Vec::new();
-        let mut dg_read = f64::INFINITY;
-        for (d, g) in options {
-            let Ok(sc) = FixedScalings::new(s, d, g) else {
-                continue;
-            };
+        let tol = self.st.level_tol;
+        let mut tries: Vec<(f64, FixedScalings)> = Vec::new();
+        let mut dg_lost = false;
+        for (k, sc) in self.family(b).into_iter().enumerate() {
             let point = ScaledLoop::new(self.system, &sc).point(omega_of(c))?;
-            let beta = floor.max((1.0 + self.st.level_tol) * point.proved_bound()?);
-            let lost = g.is_none() && point.bound() > dg_read;
-            if g.is_some() {
-                dg_read = point.bound();
+            let proved = point.proved_bound()?;
+            if k == 0 && b.g.is_some() && proved > (1.0 + tol) * point.bound() {
+                dg_lost = true;
             }
-            tries.push((beta, sc, lost));
+            tries.push((floor.max((1.0 + tol) * proved), sc));
         }
-        tries.sort_by(|a, b| a.0.total_cmp(&b.0));
-        for (beta, sc, lost) in tries {
-            let t = self.test(&sc, beta, c)?;
-            if let Verdict::Proved(interval) = t.verdict {
-                if lost {
-                    self.fallbacks.push(Fallback {
-                        omega_rad_s: omega_of(c),
-                        kind: FallbackKind::DgRoundOff,
-                        beta,
-                    });
+        let mut betas: Vec<f64> = tries
+            .iter()
+            .map(|t| t.0)
+            .filter(|&b| cap.is_none_or(|c| b <= c))
+            .collect();
+        betas.sort_by(f64::total_cmp);
+        betas.dedup();
+        for beta in betas {
+            let mut best: Option<Proved> = None;
+            for (need, sc) in &tries {
+                if *need > beta {
+                    continue;
                 }
-                return Ok(Some(Proved {
-                    interval,
-                    centre: c,
-                    beta,
-                    scalings: sc,
-                }));
+                if let Verdict::Proved(iv) = self.test(sc, beta, c)?.verdict {
+                    if best
+                        .as_ref()
+                        .is_none_or(|p| reaches_beyond(&iv, &p.interval))
+                    {
+                        best = Some(Proved {
+                            interval: iv,
+                            centre: c,
+                            beta,
+                            scalings: sc.clone(),
+                            dg_lost: false,
+                        });
+                    }
+                }
+            }
+            if let Some(mut p) = best {
+                p.dg_lost = dg_lost;
+                return Ok(Some(p));
             }
         }
         Ok(None)
@@ -369,7 +412,7 @@ impl Cover<'_> {
         let b = self.solve(Centre::Infinity)?;
         for k in 0..=self.st.max_stall_raises {
             let floor = self.level * raise_factor(self.st.level_tol, k);
-            if let Some(p) = self.prove_from_bounds(&b, Centre::Infinity, floor)? {
+            if let Some(p) = self.prove_from_bounds(&b, Centre::Infinity, floor, None)? {
                 if k > 0 {
                     self.stall_raise(None, p.beta);
                 }
@@ -445,6 +488,13 @@ impl Cover<'_> {
     }
 
     fn accept(&mut self, p: Proved) {
+        if p.dg_lost {
+            self.fallbacks.push(Fallback {
+                omega_rad_s: omega_of(p.centre),
+                kind: FallbackKind::DgRoundOff,
+                beta: p.beta,
+            });
+        }
         if p.interval.ill_conditioned_end {
             self.fallbacks.push(Fallback {
                 omega_rad_s: p.interval.hi_rad_s,
@@ -461,44 +511,44 @@ impl Cover<'_> {
         above.saturating_sub(1)..(above + self.st.grid_candidates).min(self.grid.len())
     }
 
-    fn grid_scaling(&mut self, j: usize) -> Option<FixedScalings> {
+    /// The family of the sweep's scalings at grid index `j`, built on first use.
+    fn grid_family(&mut self, j: usize) -> Vec<FixedScalings> {
         if self.grid_scalings[j].is_none() {
-            let b = self.grid[j].1;
-            let sc = FixedScalings::new(self.system.structure(), &b.d, b.g.as_ref()).ok();
-            self.grid_scalings[j] = Some(sc);
+            let fam = self.family(self.grid[j].1);
+            self.grid_scalings[j] = Some(fam);
         }
-        self.grid_scalings[j].clone().flatten()
+        self.grid_scalings[j].clone().unwrap_or_default()
     }
 
     /// One step at frontier f (see the module doc).
     fn step(&mut self, f: f64) -> Result<(), AxisError> {
         let c = Centre::Finite(f);
         // 1. the sweep's scalings
-        let mut best: Option<Proved> = None;
+        let mut grid_best: Option<Proved> = None;
         for j in self.candidates(f) {
-            let Some(sc) = self.grid_scaling(j) else {
-                continue;
-            };
             let level = self.level;
-            if let Verdict::Proved(iv) = self.test(&sc, level, c)?.verdict {
-                let better = best
-                    .as_ref()
-                    .is_none_or(|b| reaches_beyond(&iv, &b.interval));
-                if better {
-                    best = Some(Proved {
-                        interval: iv,
-                        centre: c,
-                        beta: level,
-                        scalings: sc,
-                    });
+            for sc in self.grid_family(j) {
+                if let Verdict::Proved(iv) = self.test(&sc, level, c)?.verdict {
+                    let better = grid_best
+                        .as_ref()
+                        .is_none_or(|b| reaches_beyond(&iv, &b.interval));
+                    if better {
+                        grid_best = Some(Proved {
+                            interval: iv,
+                            centre: c,
+                            beta: level,
+                            scalings: sc,
+                            dg_lost: false,
+                        });
+                    }
                 }
             }
         }
-        if let Some(p) = best.filter(|p| self.headway(f, &p.interval)) {
+        if let Some(p) = grid_best.take_if(|p| self.wide(f, &p.interval)) {
             self.accept(p);
             return Ok(());
         }
-        // 2. new scalings at f; where their bound exceeds the level, the local peak first
+        // 2. new scalings at f; where their bound would lift the level, the local peak first
         let b = match self.at_frontier.take() {
             Some((w, b)) if w == f => b,
             _ => self.solve(c)?,
@@ -507,14 +557,36 @@ impl Cover<'_> {
             Some((w, k)) if w == f => k,
             _ => 0,
         };
-        let searched = self.searched == Some(f);
-        if !searched && (1.0 + self.st.level_tol) * b.upper > self.level {
+        if self.searched != Some(f) && (1.0 + self.st.level_tol) * b.upper > self.level {
             self.searched = Some(f);
             self.peak_search(f, &b)?;
+            self.at_frontier = Some((f, b));
+            return Ok(());
         }
         let floor = self.level * raise_factor(self.st.level_tol, stalls.saturating_sub(1));
-        let found = self.prove_from_bounds(&b, c, floor)?;
-        if let Some(p) = found.filter(|p| self.headway(f, &p.interval)) {
+        // at this level only, until the frontier has stalled through half the raises: then
+        // at the least β any of these scalings proves (robstab's rule)
+        let cap = (stalls <= self.st.max_stall_raises / 2).then_some(floor);
+        let found = self.prove_from_bounds(&b, c, floor, cap)?;
+        let mut pick = match (grid_best, found) {
+            (Some(g), Some(p)) if !reaches_beyond(&p.interval, &g.interval) => Some(g),
+            (g, None) => g,
+            (_, p) => p,
+        };
+        // 3. narrow: scalings that hold the level at several frequencies at once
+        if pick.as_ref().is_none_or(|p| !self.wide(f, &p.interval)) {
+            let mut starts = self.family(&b);
+            starts.extend(pick.as_ref().map(|p| p.scalings.clone()));
+            if let Some(p) = self.prove_jointly(f, floor, &starts)? {
+                if pick
+                    .as_ref()
+                    .is_none_or(|q| reaches_beyond(&p.interval, &q.interval))
+                {
+                    pick = Some(p);
+                }
+            }
+        }
+        if let Some(p) = pick.filter(|p| self.headway(f, &p.interval)) {
             if stalls > 1 {
                 self.stall_raise(Some(f), p.beta);
             }
@@ -522,7 +594,7 @@ impl Cover<'_> {
             self.accept(p);
             return Ok(());
         }
-        // 3. a stall: the local peak, then raises
+        // 4. a stall: the local peak, then raises
         self.stalled = Some((f, stalls + 1));
         if self.searched != Some(f) {
             self.searched = Some(f);
@@ -537,6 +609,86 @@ impl Cover<'_> {
         }
         self.at_frontier = Some((f, b));
         Ok(())
+    }
+
+    /// Whether an interval from f reaches at least [`AxisSettings::joint_below_rel`]·
+    /// max(f, ω_min) beyond it (or to ∞).
+    fn wide(&self, f: f64, iv: &Interval) -> bool {
+        let step = self.st.joint_below_rel * f.max(self.omega_floor);
+        iv.hi_rad_s.is_none_or(|h| h - f >= step)
+    }
+
+    /// An interval from f proved at `beta` by joint scalings ([`super::joint`]) at
+    /// frequencies spread from f to the next grid point (at most a factor [`JOINT_SPAN`]
+    /// above f), started from whichever of `starts` bounds them lowest; the span is halved
+    /// (in ln ω) while the search finds none or their interval does not reach the span's
+    /// first point beyond f.
+    fn prove_jointly(
+        &mut self,
+        f: f64,
+        beta: f64,
+        starts: &[FixedScalings],
+    ) -> Result<Option<Proved>, AxisError> {
+        let s = self.system.structure();
+        let next = self
+            .grid
+            .iter()
+            .map(|g| g.0)
+            .find(|&w| w > f * (1.0 + self.st.min_step_rel) && w > f);
+        let top = f.max(self.omega_floor) * JOINT_SPAN;
+        let mut hi = next.map_or(top, |w| w.min(top));
+        let k = self.st.joint.points;
+        for _ in 0..JOINT_HALVINGS {
+            let ws: Vec<f64> = (0..k)
+                .map(|i| {
+                    let t = i as f64 / (k - 1) as f64;
+                    if f > 0.0 {
+                        f * (hi / f).powf(t)
+                    } else {
+                        hi * t
+                    }
+                })
+                .collect();
+            let qs: Vec<CMat> = ws.iter().map(|&w| self.system.response(w)).collect();
+            self.joint_solves += 1;
+            // from the candidate whose bound is lowest over these frequencies
+            let mut start: Option<(f64, &FixedScalings)> = None;
+            for sc in starts {
+                let worst = qs
+                    .iter()
+                    .map(|q| {
+                        let n = sc.scale(q.as_ref());
+                        let l = super::system::dg_matrix(n.as_ref(), &sc.g_tilde);
+                        crate::linalg::kernels::herm_max(l.as_ref()).map(|v| v.0)
+                    })
+                    .try_fold(f64::NEG_INFINITY, |a, v| v.map(|v| a.max(v)))?;
+                if start.is_none_or(|(w, _)| worst < w) {
+                    start = Some((worst, sc));
+                }
+            }
+            let Some((_, start)) = start else {
+                return Ok(None);
+            };
+            let js = joint_scalings(&qs, s, beta, &start.d, start.g.as_ref(), &self.st.joint)?;
+            if let Some((d, g)) = js {
+                if let Ok(sc) = FixedScalings::new(s, &d, g.as_ref()) {
+                    let c = Centre::Finite(f);
+                    if let Verdict::Proved(iv) = self.test(&sc, beta, c)?.verdict {
+                        if iv.hi_rad_s.is_none_or(|h| h >= ws[1]) {
+                            return Ok(Some(Proved {
+                                interval: iv,
+                                centre: c,
+                                beta,
+                                scalings: sc,
+                                dg_lost: false,
+                            }));
+                        }
+                    }
+                }
+            }
+            hi = if f > 0.0 { (f * hi).sqrt() } else { 0.5 * hi };
+        }
+        Ok(None)
     }
 
     /// The bound's peak between f (bounds `at_f`) and the next grid point beyond it (golden
@@ -585,9 +737,15 @@ impl Cover<'_> {
         }
         let Some((w, bw)) = best else { return Ok(()) };
         let c = Centre::Finite(w);
+        // a peak below the level asks for nothing (the frontier stalled for another
+        // reason); above it, the level rises to the least β that scalings at the peak prove
+        // beyond round-off (robstab's rule: max(peak, (1 + tol)·point bound))
+        if (1.0 + self.st.level_tol) * bw.upper <= self.level {
+            return Ok(());
+        }
         for k in 0..=self.st.max_stall_raises {
             let floor = self.level * raise_factor(self.st.level_tol, k);
-            if let Some(p) = self.prove_from_bounds(&bw, c, floor)? {
+            if let Some(p) = self.prove_from_bounds(&bw, c, floor, None)? {
                 self.fallbacks.push(Fallback {
                     omega_rad_s: Some(w),
                     kind: FallbackKind::PeakSearch,
@@ -601,6 +759,18 @@ impl Cover<'_> {
         Ok(())
     }
 }
+
+/// Where on the segment from the optimal complex-D scalings (t = 0) to the D–G ones
+/// (t = 1) scalings are tried: the D–G optimum first, then halving towards G = 0. Where
+/// the complex bound exceeds the level only a little, the scalings that hold widest lie
+/// just above the least t that proves it, often a few per cent of the way.
+const BLEND: [f64; 8] = [1.0, 0.5, 0.25, 0.125, 0.0625, 0.03125, 0.015625, 0.0];
+
+/// The joint scalings aim at most this factor above the frontier.
+const JOINT_SPAN: f64 = 1.5;
+
+/// Halvings of the joint scalings' span before the cover gives up on them at a frontier.
+const JOINT_HALVINGS: usize = 4;
 
 /// A change of the frequency variable.
 type Map = fn(f64) -> f64;

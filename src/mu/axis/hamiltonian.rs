@@ -18,7 +18,10 @@ use faer::linalg::solvers::DenseSolveCore;
 
 use crate::linalg::{kernels, CMat};
 
-use super::rounding::{eigenvalue_radius, hamiltonian_error, SAFETY, UNIT_ROUNDOFF};
+use super::rounding::{
+    abs, eigensolver_error, eigenvalue_radius, hamiltonian_forming_error, EigenvalueData, SAFETY,
+    UNIT_ROUNDOFF,
+};
 use super::system::ScaledLoop;
 use super::AxisError;
 
@@ -42,7 +45,7 @@ pub struct CrossingSet {
     pub h_norm: f64,
     /// κ₂(R) after scaling R to unit diagonal.
     pub kappa_r: f64,
-    /// ε_H of [`super::rounding`].
+    /// ε_F of [`super::rounding`] (the relative error of H's entries).
     pub eps_h: f64,
 }
 
@@ -73,7 +76,8 @@ pub fn crossings(lp: &ScaledLoop<'_>, beta: f64) -> Result<Option<CrossingSet>, 
     if m > 0 && (lost.is_nan() || lost >= R_SINGULAR) {
         return Ok(None);
     }
-    let eps_h = hamiltonian_error(n, kappa_r, lp.scalings.kappa_d);
+    let eps_h = hamiltonian_forming_error(n, kappa_r, lp.scalings.kappa_d);
+    let eps_q = eigensolver_error(n);
     if n == 0 {
         return Ok(Some(CrossingSet {
             crossings: Vec::new(),
@@ -106,19 +110,30 @@ pub fn crossings(lp: &ScaledLoop<'_>, beta: f64) -> Result<Option<CrossingSet>, 
     }
     let eig = kernels::eig_lr(H.as_ref())?;
     let vals = &eig.values;
+    let h_abs = abs(&H);
     let mut out = Vec::new();
     for (k, &lam) in vals.iter().enumerate() {
         let x = eig.right.col(k);
         let y = eig.left.col(k);
         let yx: c64 = (0..2 * n).map(|i| y[i].conj() * x[i]).sum();
         let kappa = x.norm_l2() * y.norm_l2() / yx.norm();
+        let xa: Vec<f64> = (0..2 * n).map(|i| x[i].norm()).collect();
+        let hx: Vec<f64> = (0..2 * n)
+            .map(|i| (0..2 * n).map(|l| h_abs[(i, l)] * xa[l]).sum())
+            .collect();
+        let componentwise = (0..2 * n).map(|i| y[i].norm() * hx[i]).sum::<f64>() / yx.norm();
         let separation = vals
             .iter()
             .enumerate()
             .filter(|&(l, _)| l != k)
             .map(|(_, &mu)| (mu - lam).norm())
             .fold(f64::INFINITY, f64::min);
-        let (radius, clustered) = eigenvalue_radius(eps_h, h_norm, kappa, separation);
+        let data = EigenvalueData {
+            kappa,
+            componentwise,
+            separation,
+        };
+        let (radius, clustered) = eigenvalue_radius(eps_h, eps_q, h_norm, &data);
         if lam.re.abs() <= radius {
             out.push(Crossing {
                 omega_rad_s: lam.im,

@@ -46,8 +46,9 @@
 //! **Files.** [`scalings`]: (D, G) as dense D_L, D_R⁻¹, G̃. [`system`]: M(s), its scaled
 //! realization and the check at one frequency. [`hamiltonian`]: H and its axis eigenvalues.
 //! [`interval`]: the interval around a centre. [`rounding`]: the floating-point error
-//! bounds every test carries. [`cover`]: the intervals that cover [0, ∞]. [`certificate`]:
-//! what a cover reports. [`hinf`]: the H∞ special case.
+//! bounds every test carries. [`joint`]: scalings that hold a level at several
+//! frequencies at once. [`cover`]: the intervals that cover [0, ∞]. [`certificate`]: what
+//! a cover reports. [`hinf`]: the H∞ special case.
 
 pub mod certificate;
 pub mod cover;
@@ -55,6 +56,7 @@ mod error;
 pub mod hamiltonian;
 pub mod hinf;
 pub mod interval;
+pub mod joint;
 pub mod rounding;
 pub mod scalings;
 pub mod system;

@@ -1,67 +1,78 @@
 //! Floating-point error bounds of the interval test, so that an interval true only to
-//! round-off is not reported as proved. u is the unit round-off, k the size of Φ (M's
-//! columns), n the number of states, c = [`SAFETY`] the constant the first-order bounds
-//! leave out, κ_D = max_i κ₂(D_i) over the blocks of D (all matrices here are block
-//! diagonal, so the round-off of applying D or D⁻¹ grows with the blocks' conditioning,
-//! not with the spread between blocks), T = jωI − A.
+//! round-off is not reported as proved. u is the unit round-off, c = [`SAFETY`] the
+//! constant the first-order bounds leave out, γ = c·u·d for dimension d, |·| taken entry by
+//! entry, κ_D = max_i κ₂(D_i) over the blocks of D. The bounds are componentwise: D is
+//! block diagonal and often spans many orders of magnitude between blocks (a real block
+//! whose D the optimizer drove towards 0), and a norm-wise bound would mix the scales of
+//! different blocks and read errors far above the true ones.
+//!
+//! **The response.** For N = C T⁻¹ B + D, T = jωI − A, solved by a partial-pivoting LU
+//! (PT = LU, componentwise backward error |ΔT| ≤ γ P⁻¹|L||U|, Higham Thm. 9.3), with C, B,
+//! D formed within |ΔC|, |ΔB|, |ΔD| (the scaled realization D_L C, B D_R⁻¹, D_L D_M D_R⁻¹
+//! within γ|D_L||C|, γ|B||D_R⁻¹|, γ|D_L||D_M||D_R⁻¹|; the unscaled one exactly),
+//!
+//! |N̂ − N| ≤ γ·|CT⁻¹|·P⁻¹|L||U|·|X| + γ|C||X| + |ΔC||X| + |CT⁻¹||ΔB| + |ΔD| + γ|N|,
+//!
+//! X = T⁻¹B (first order: the computed CT⁻¹ and X in place of the exact ones).
 //!
 //! **Negativity at a point**, checked in two coordinates, either of which proves it:
 //!
-//! - *Scaled*: N = D_L M D_R⁻¹ from the realization (D_L C, B D_R⁻¹, D_L D_M D_R⁻¹) and
-//!   L = NᴴN + j(G̃N − NᴴG̃ᴴ); the scalings prove β iff λ_max(L) < β². A partial-pivoting
-//!   LU solve has a backward error c·u·n·‖T‖ (Higham Thm. 9.4), so
-//!   ‖N̂ − N‖ ≤ c·u·(n‖ĈT⁻¹‖‖T‖‖X‖ + k·κ_D(‖Ĉ‖‖X‖ + ‖D̂‖)), X = T⁻¹B̂, and the computed
-//!   L̂ has ‖L̂ − L‖ ≤ c·u·k·(‖N‖² + 2(1 + κ_D)‖G̃‖‖N‖ + ‖L̂‖) + 2(‖N‖ + ‖G̃‖)‖N̂ − N‖
-//!   (products, Higham Thm. 3.5; G̃ formed through D⁻¹; Weyl for the eigenvalues of the
-//!   Hermitian L̂). The congruence with the computed D_R⁻¹ moves the β² I term by a
-//!   relative c·u·k·κ_D. Proved iff λ̂_max(L̂) + τ < β²(1 − c·u·k·κ_D).
-//! - *Unscaled*: Φ_β = P − β²X_R with P = Mᴴ X_L M + j(GM − MᴴGᴴ), M from (A, B, C, D_M),
-//!   ‖M̂ − M‖ ≤ c·u·(n‖CT⁻¹‖‖T‖‖X‖ + ‖C‖‖X‖ + ‖D_M‖), X = T⁻¹B, and
-//!   ‖Φ̂ − Φ‖ ≤ c·u·k·(‖X_L‖‖M‖² + 2‖G‖‖M‖ + ‖P̂‖ + β²‖X_R‖) + 2(‖X_L‖‖M‖ + ‖G‖)‖M̂ − M‖
-//!   (X = DᴴD formed from the reported D within c·u·k·‖X‖). Proved iff
-//!   λ̂_max(Φ̂_β) + τ_β < 0.
+//! - *Scaled*: L = NᴴN + j(G̃N − NᴴG̃ᴴ) with N = D_L M D_R⁻¹, G̃ = D_R⁻ᴴ G D_L⁻¹ (formed
+//!   within γ·κ_D·|D_R⁻¹|ᴴ|G||D_L⁻¹|); the scalings prove β iff λ_max(L) < β². The
+//!   congruence with the computed D_R⁻¹ moves the β² I term by a relative γ·κ_D.
+//! - *Unscaled*: Φ_β = P − β² X_R with P = Mᴴ X_L M + j(GM − MᴴGᴴ) and X = DᴴD formed from
+//!   the reported D within γ|D|ᴴ|D|.
 //!
-//! The scaled form is the better one where D balances M; the unscaled one where D is
-//! ill conditioned (a real block whose D the optimizer drove towards 0: ‖G̃‖ large,
-//! near its cap, while G itself is moderate).
+//! For Nᴴ W N + j(G N − Nᴴ Gᴴ) (W = I or X_L) the entrywise error is at most
+//! E = γ(|N|ᴴ|W||N| + |G||N| + (|G||N|)ᵀ) + |ΔN|ᴴ|W||N| + |N|ᴴ|W||ΔN| + |G||ΔN| +
+//! (|G||ΔN|)ᵀ + |ΔG||N| + (|ΔG||N|)ᵀ + |N|ᴴ|ΔW||N| (products, Higham Thm. 3.5), and by Weyl's
+//! inequality the computed eigenvalues of the Hermitian matrix lie within ‖E‖_F plus the
+//! eigensolver's backward error γ‖·‖₂ of the true ones. A point is proved only when the
+//! computed λ_max plus this bound is below the level.
 //!
 //! **Crossings.** The Hamiltonian H of [`super::hamiltonian`] does not depend on the
 //! coordinates (the scaled and unscaled ones are similar through diag(I, β²I)); it is
 //! balanced by an exact similarity with powers of two (Parlett & Reinsch) before its
-//! eigenvalues are computed, and its entries carry a relative error
-//! ε_H = c·u·(2n + κ_s(R) + κ_D) from their forming, κ_s(R) the condition of R after a
-//! symmetric diagonal scaling to unit diagonal (van der Sluis: the LU of R is accurate to
-//! that). A simple eigenvalue λ of the balanced H with right and left eigenvectors x, y
-//! moves by at most about ε_H‖H‖·κ_λ, κ_λ = ‖x‖‖y‖/|yᴴx| (first order; Wilkinson). That
-//! bound is used where it is below a quarter of the distance to the nearest other
-//! eigenvalue; inside a closer cluster (a crossing pair about to merge, where first order
-//! fails) the radius is the distance to its nearest neighbour plus √ε_H·‖H‖, the
-//! perturbation of a double (Jordan) eigenvalue (or the first-order bound if larger). An
-//! eigenvalue within its radius of the imaginary axis is a crossing candidate, its
-//! frequency known to ± the radius, and the interval ends that far before it.
+//! eigenvalues are computed. Its entries carry a relative error ε_F = c·u·(2n + κ_s(R) +
+//! κ_D) from their forming (κ_s(R) the condition of R scaled to unit diagonal: van der
+//! Sluis, the LU of R is accurate to that), and the QR algorithm adds a norm-wise backward
+//! error ε_Q‖H‖, ε_Q = c·u·2n. A simple eigenvalue λ with right and left eigenvectors x, y
+//! then moves by at most about
+//!
+//! r = ε_Q‖H‖·κ_λ + ε_F·|y|ᴴ|H||x| / |yᴴx|,  κ_λ = ‖x‖‖y‖/|yᴴx|
+//!
+//! (first order; Wilkinson, and its componentwise form). That is used where it is below a
+//! quarter of the distance s to the nearest other eigenvalue; inside a closer cluster (a
+//! crossing pair about to merge, where first order fails) the pair behaves as a 2×2 block
+//! [λ ν; 0 λ+s] with ν ≈ κ_λ·s, whose eigenvalues a perturbation of norm e moves by at most
+//! about s + 2√(e(ν + e)), e = (ε_Q + ε_F)‖H‖. An eigenvalue within its radius of the
+//! imaginary axis is a crossing candidate, its frequency known to ± the radius, and the
+//! interval ends that far before it.
 //!
 //! These are a-priori first-order bounds with a safety factor, not interval arithmetic;
 //! a cluster of three or more eigenvalues merging on the axis (a perturbation of order
-//! ε^{1/3}) is outside them.
+//! e^{1/3}) is outside them.
 
 use faer::{c64, MatRef};
+
+use crate::linalg::{CMat, RMat};
 
 use super::AxisError;
 
 /// The unit round-off u of f64.
 pub const UNIT_ROUNDOFF: f64 = f64::EPSILON / 2.0;
 
-/// c of the module doc: the dimension-independent constants of the LU, the products and
-/// the eigensolvers that the first-order bounds leave out, with room to spare.
+/// c of the module doc: the constants of the LU, the products and the eigensolvers that
+/// the first-order bounds leave out, with room to spare.
 pub const SAFETY: f64 = 16.0;
 
 /// A first-order eigenvalue radius is trusted only below this share of the distance to the
 /// nearest other eigenvalue.
 const FIRST_ORDER_SHARE: f64 = 0.25;
 
-/// c·u.
-fn cu() -> f64 {
-    SAFETY * UNIT_ROUNDOFF
+/// γ = c·u·d for dimension d.
+pub(super) fn gamma(d: usize) -> f64 {
+    SAFETY * UNIT_ROUNDOFF * d.max(1) as f64
 }
 
 /// κ₂(M) = σ_max/σ_min (∞ for a singular M, 1 for an empty one).
@@ -73,93 +84,78 @@ pub(super) fn condition_number(m: MatRef<'_, c64>) -> Result<f64, AxisError> {
     Ok(if lo > 0.0 { hi / lo } else { f64::INFINITY })
 }
 
-/// The Frobenius norms of one solve M = C T⁻¹ B + D (in either coordinates).
-pub(super) struct SolveNorms {
-    pub n_states: usize,
-    /// k
-    pub k: usize,
-    /// ‖C T⁻¹‖
-    pub c_tinv: f64,
-    /// ‖T‖
-    pub t: f64,
-    /// ‖T⁻¹ B‖
-    pub x: f64,
-    /// ‖C‖
-    pub c: f64,
-    /// ‖D‖
-    pub d: f64,
+/// |M| entry by entry.
+pub(super) fn abs(m: &CMat) -> RMat {
+    RMat::from_fn(m.nrows(), m.ncols(), |i, j| m[(i, j)].norm())
 }
 
-impl SolveNorms {
-    /// The bound on the error of the computed response; `kappa_d` multiplies the forming
-    /// of the scaled realization (1 for the unscaled one).
-    pub(super) fn response_error(&self, kappa_d: f64) -> f64 {
-        cu() * (self.n_states as f64 * self.c_tinv * self.t * self.x
-            + self.k as f64 * kappa_d * (self.c * self.x + self.d))
+/// The entrywise bound of the module doc on the error of W-weighted
+/// NᴴWN + j(GN − NᴴGᴴ): `n`, `dn` = |ΔN| bound, `w` = |W|, `dw` = |ΔW| bound (None: W
+/// exact), `g` = |G|, `dg` = |ΔG| bound (None: G exact).
+pub(super) fn dg_error(
+    n: &RMat,
+    dn: &RMat,
+    w: &RMat,
+    dw: Option<&RMat>,
+    g: &RMat,
+    dg: Option<&RMat>,
+) -> RMat {
+    let k = n.ncols();
+    let wn = w * n;
+    let gn = g * n;
+    let mut e = (n.transpose() * &wn + &gn + gn.transpose()) * faer::Scale(gamma(n.nrows().max(k)));
+    let wdn = w * dn;
+    let cross = n.transpose() * &wdn;
+    let gdn = g * dn;
+    e += &cross + cross.transpose() + &gdn + gdn.transpose();
+    if let Some(dg) = dg {
+        let dgn = dg * n;
+        e += &dgn + dgn.transpose();
     }
+    if let Some(dw) = dw {
+        e += n.transpose() * (dw * n);
+    }
+    e
 }
 
-/// τ of the scaled check: the bound on |λ̂_max(L̂) − λ_max(L)|.
-pub(super) fn scaled_tau(
-    k: usize,
-    n_norm: f64,
-    g_norm: f64,
-    l_norm: f64,
-    n_error: f64,
-    kappa_d: f64,
-) -> f64 {
-    cu() * k as f64 * (n_norm * n_norm + 2.0 * (1.0 + kappa_d) * g_norm * n_norm + l_norm)
-        + 2.0 * (n_norm + g_norm) * n_error
+/// ε_F of the module doc.
+pub(super) fn hamiltonian_forming_error(n_states: usize, kappa_r: f64, kappa_d: f64) -> f64 {
+    SAFETY * UNIT_ROUNDOFF * (2.0 * n_states as f64 + kappa_r + kappa_d)
 }
 
-/// The relative error c·u·k·κ_D of the β² I term after the congruence.
-pub(super) fn congruence_error(k: usize, kappa_d: f64) -> f64 {
-    cu() * k as f64 * kappa_d
+/// ε_Q of the module doc.
+pub(super) fn eigensolver_error(n_states: usize) -> f64 {
+    gamma(2 * n_states)
 }
 
-/// τ_β of the unscaled check as (part without β, coefficient of β²).
-pub(super) fn unscaled_tau(
-    k: usize,
-    xl_norm: f64,
-    m_norm: f64,
-    g_norm: f64,
-    p_norm: f64,
-    m_error: f64,
-    xr_norm: f64,
-) -> (f64, f64) {
-    let kf = k as f64;
-    (
-        cu() * kf * (2.0 * xl_norm * m_norm * m_norm + 2.0 * g_norm * m_norm + p_norm)
-            + 2.0 * (xl_norm * m_norm + g_norm) * m_error,
-        2.0 * cu() * kf * xr_norm,
-    )
-}
-
-/// ε_H of the module doc.
-pub(super) fn hamiltonian_error(n_states: usize, kappa_r: f64, kappa_d: f64) -> f64 {
-    cu() * (2.0 * n_states as f64 + kappa_r + kappa_d)
+/// One computed eigenvalue of H with what its radius needs.
+pub(super) struct EigenvalueData {
+    /// κ_λ = ‖x‖‖y‖/|yᴴx|.
+    pub kappa: f64,
+    /// |y|ᴴ|H||x| / |yᴴx|.
+    pub componentwise: f64,
+    /// Distance to the nearest other eigenvalue.
+    pub separation: f64,
 }
 
 /// The radius within which the true eigenvalue lies, and whether first order failed (a
-/// cluster), for an eigenvalue of condition `kappa` at distance `separation` from the
-/// nearest other one.
+/// cluster), for forming error `eps_f` and eigensolver error `eps_q` on H of norm `h_norm`.
 pub(super) fn eigenvalue_radius(
-    eps_h: f64,
+    eps_f: f64,
+    eps_q: f64,
     h_norm: f64,
-    kappa: f64,
-    separation: f64,
+    e: &EigenvalueData,
 ) -> (f64, bool) {
-    let first = eps_h * h_norm * kappa;
-    if first.is_finite() && first <= FIRST_ORDER_SHARE * separation {
+    let first = eps_q * h_norm * e.kappa + eps_f * e.componentwise;
+    if first.is_finite() && first <= FIRST_ORDER_SHARE * e.separation {
         return (first, false);
     }
-    let jordan = separation + eps_h.sqrt() * h_norm;
-    (
-        if first.is_finite() {
-            first.max(jordan)
-        } else {
-            jordan
-        },
-        true,
-    )
+    let pert = (eps_f + eps_q) * h_norm;
+    let nu = e.kappa * e.separation;
+    let jordan = if nu.is_finite() {
+        e.separation + 2.0 * (pert * (nu + pert)).sqrt()
+    } else {
+        e.separation + (eps_f + eps_q).sqrt() * h_norm
+    };
+    (jordan, true)
 }

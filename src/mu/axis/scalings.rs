@@ -31,6 +31,10 @@ pub struct FixedScalings {
     pub(super) dl: CMat,
     /// D_R⁻¹ on M's columns, m×m.
     pub(super) dr_inv: CMat,
+    /// D_R, m×m.
+    pub(super) dr: CMat,
+    /// D_L⁻¹, p×p.
+    pub(super) dl_inv: CMat,
     /// G̃ = D_R⁻ᴴ G D_L⁻¹, m×p (zero without G).
     pub(super) g_tilde: CMat,
     /// X_L = D_LᴴD_L, p×p.
@@ -97,12 +101,56 @@ impl FixedScalings {
             g,
             dl,
             dr_inv,
+            dr,
+            dl_inv,
             g_tilde,
             xl,
             xr,
             g_full,
             kappa_d,
         })
+    }
+
+    /// The point t of the segment from the complex-D scalings (D_c, G = 0) to the D–G ones
+    /// (D, G): X_t = (1 − t)·D_cᴴD_c + t·DᴴD per block, G_t = t·G, D_t the upper Cholesky
+    /// factor of X_t. The inequality is linear in (X, G) at a fixed β, so every point of
+    /// the segment proves a level both ends prove; the point-optimal D–G scalings (t = 1)
+    /// often lean on a large G̃ and hold on a sliver of frequency, a point inside holds
+    /// wider.
+    pub fn blend(
+        s: &BlockStructure,
+        d_complex: &Scalings,
+        d: &Scalings,
+        g: &GScalings,
+        t: f64,
+    ) -> Result<Self, AxisError> {
+        d_complex.check(s).map_err(|e| AxisError::Scalings {
+            reason: e.to_string(),
+        })?;
+        d.check(s).map_err(|e| AxisError::Scalings {
+            reason: e.to_string(),
+        })?;
+        let mut blocks = Vec::with_capacity(d.blocks.len());
+        for (dc, dd) in d_complex.blocks.iter().zip(&d.blocks) {
+            let xc = dc.adjoint() * dc;
+            let xd = dd.adjoint() * dd;
+            let x = CMat::from_fn(xc.nrows(), xc.ncols(), |a, b| {
+                xc[(a, b)] * (1.0 - t) + xd[(a, b)] * t
+            });
+            blocks.push(crate::mu::centers::factor_of_gram(&x).ok_or_else(|| {
+                AxisError::Scalings {
+                    reason: format!("the blend at t = {t} is not positive definite"),
+                }
+            })?);
+        }
+        let g_t = GScalings {
+            blocks: g
+                .blocks
+                .iter()
+                .map(|gb| gb * faer::Scale(c64::new(t, 0.0)))
+                .collect(),
+        };
+        Self::new(s, &Scalings { blocks }, Some(&g_t))
     }
 
     /// D = I, G = 0: the scalings under which the test is the H∞ test σ̄(M) < β.
@@ -113,11 +161,6 @@ impl FixedScalings {
     /// N = D_L Q D_R⁻¹ of a matrix Q of M's shape.
     pub(super) fn scale(&self, q: MatRef<'_, c64>) -> CMat {
         &self.dl * q * &self.dr_inv
-    }
-
-    /// ‖G̃‖_F.
-    pub(super) fn g_tilde_norm(&self) -> f64 {
-        self.g_tilde.norm_l2()
     }
 }
 

@@ -8,11 +8,11 @@
 use faer::linalg::solvers::{DenseSolveCore, Solve};
 use faer::{c64, MatRef};
 
-use crate::linalg::{kernels, to_complex, CMat};
+use crate::linalg::{kernels, to_complex, CMat, RMat};
 use crate::model::{Pole, Stability, StateSpace};
 use crate::mu::BlockStructure;
 
-use super::rounding::{congruence_error, scaled_tau, unscaled_tau, SolveNorms};
+use super::rounding::{abs, dg_error, gamma};
 use super::scalings::FixedScalings;
 use super::AxisError;
 
@@ -194,48 +194,44 @@ impl<'a> ScaledLoop<'a> {
     pub fn point(&self, omega_rad_s: Option<f64>) -> Result<PointCheck, AxisError> {
         let sys = self.system;
         let sc = self.scalings;
-        let n = sys.n_states();
         let k = self.D.ncols();
+        let p_rows = self.D.nrows();
         let kappa_d = sc.kappa_d;
-        // the response and its solve's norms in both coordinates
-        let solve = |c: &CMat, b: &CMat, d: &CMat| -> (CMat, SolveNorms) {
-            let norms = |c_tinv: f64, t: f64, x: f64| SolveNorms {
-                n_states: n,
-                k,
-                c_tinv,
-                t,
-                x,
-                c: c.norm_l2(),
-                d: d.norm_l2(),
-            };
-            match omega_rad_s {
-                Some(w) if n > 0 => {
-                    let t = shifted(&sys.A, w);
-                    let lu = t.partial_piv_lu();
-                    let x = lu.solve(b);
-                    let c_tinv = (c * lu.inverse()).norm_l2();
-                    (c * &x + d, norms(c_tinv, t.norm_l2(), x.norm_l2()))
-                }
-                _ => (d.clone(), norms(0.0, 0.0, 0.0)),
-            }
-        };
-        let (N, scaled) = solve(&self.C, &self.B, &self.D);
-        let (M, unscaled) = solve(&sys.C, &sys.B, &sys.D);
+        let g_form = gamma(k.max(p_rows));
+        // the scaled realization's forming errors
+        let (adl, adr_inv) = (abs(&sc.dl), abs(&sc.dr_inv));
+        let form_c = &adl * abs(&sys.C) * faer::Scale(g_form);
+        let form_b = abs(&sys.B) * &adr_inv * faer::Scale(g_form);
+        let form_d = &adl * abs(&sys.D) * &adr_inv * faer::Scale(g_form);
+        let t = omega_rad_s.map(|w| shifted(&sys.A, w));
+        let (N, dN) = response(
+            t.as_ref(),
+            &self.C,
+            &self.B,
+            &self.D,
+            Some((&form_c, &form_b, &form_d)),
+        );
+        let (M, dM) = response(t.as_ref(), &sys.C, &sys.B, &sys.D, None);
         // scaled
-        let n_norm = N.norm_l2();
-        let g_norm = sc.g_tilde_norm();
         let l = dg_matrix(N.as_ref(), &sc.g_tilde);
         let (vals, _) = kernels::herm_eig(l.as_ref())?;
         let lambda_max = vals.last().copied().unwrap_or(0.0);
         let l_norm = vals.iter().fold(0.0_f64, |a, v| a.max(v.abs()));
-        let tau_scaled = scaled_tau(
-            k,
-            n_norm,
-            g_norm,
-            l_norm,
-            scaled.response_error(kappa_d),
-            kappa_d,
+        let ag = abs(&sc.g_full);
+        let dg_tilde = abs(&sc.dr_inv.adjoint().to_owned())
+            * &ag
+            * abs(&sc.dl_inv)
+            * faer::Scale(g_form * kappa_d);
+        let eye = RMat::identity(p_rows, p_rows);
+        let e_scaled = dg_error(
+            &abs(&N),
+            &dN,
+            &eye,
+            None,
+            &abs(&sc.g_tilde),
+            Some(&dg_tilde),
         );
+        let tau_scaled = e_scaled.norm_l2() + gamma(k) * l_norm;
         // unscaled
         let xm = &sc.xl * &M;
         let gm = &sc.g_full * &M;
@@ -243,25 +239,57 @@ impl<'a> ScaledLoop<'a> {
         let raw =
             M.adjoint() * &xm + CMat::from_fn(k, k, |a, b| j * (gm[(a, b)] - gm[(b, a)].conj()));
         let p = CMat::from_fn(k, k, |a, b| (raw[(a, b)] + raw[(b, a)].conj()) * 0.5);
-        let (tau_fixed, tau_per_beta2) = unscaled_tau(
-            k,
-            sc.xl.norm_l2(),
-            M.norm_l2(),
-            sc.g_full.norm_l2(),
-            p.norm_l2(),
-            unscaled.response_error(1.0),
-            sc.xr.norm_l2(),
-        );
+        let adl_t = abs(&sc.dl.adjoint().to_owned());
+        let dxl = &adl_t * &adl * faer::Scale(g_form);
+        let e_unscaled = dg_error(&abs(&M), &dM, &abs(&sc.xl), Some(&dxl), &ag, None);
+        let adr = abs(&sc.dr);
+        let dxr = abs(&sc.dr.adjoint().to_owned()) * &adr * faer::Scale(g_form);
         Ok(PointCheck {
             lambda_max,
             tau_scaled,
-            beta_rel: congruence_error(k, kappa_d),
+            beta_rel: gamma(k) * kappa_d,
+            tau_fixed: e_unscaled.norm_l2() + gamma(k) * p.norm_l2(),
+            tau_per_beta2: dxr.norm_l2() + gamma(k) * sc.xr.norm_l2(),
             p,
             xr: sc.xr.clone(),
-            tau_fixed,
-            tau_per_beta2,
         })
     }
+}
+
+/// C T⁻¹ B + D (D alone without T: at ω = ∞) with the entrywise bound of
+/// [`super::rounding`] on its error; `forming` bounds the errors of C, B, D themselves.
+fn response(
+    t: Option<&CMat>,
+    c: &CMat,
+    b: &CMat,
+    d: &CMat,
+    forming: Option<(&RMat, &RMat, &RMat)>,
+) -> (CMat, RMat) {
+    let (p, m) = (d.nrows(), d.ncols());
+    let n = c.ncols();
+    let form_d = forming.map(|f| f.2.clone());
+    let Some(t) = t.filter(|_| n > 0) else {
+        let v = d.clone();
+        let mut e = abs(&v) * faer::Scale(gamma(1));
+        if let Some(fd) = form_d {
+            e += fd;
+        }
+        return (v, e);
+    };
+    let lu = t.partial_piv_lu();
+    let x = lu.solve(b);
+    let ct = c * lu.inverse();
+    let value = c * &x + d;
+    // P⁻¹|L||U|, P T = L U
+    let lu_abs = lu.P().inverse() * (abs(&lu.L().to_owned()) * abs(&lu.U().to_owned()));
+    let act = abs(&ct);
+    let ax = abs(&x);
+    let g = gamma(n.max(p).max(m));
+    let mut e = (&act * &lu_abs * &ax + abs(c) * &ax + abs(&value)) * faer::Scale(g);
+    if let Some((fc, fb, fd)) = forming {
+        e += fc * &ax + &act * fb + fd;
+    }
+    (value, e)
 }
 
 /// NᴴN + j(G̃N − NᴴG̃ᴴ), Hermitian by construction (each entry from its mirror).
@@ -274,4 +302,22 @@ pub(super) fn dg_matrix(n: MatRef<'_, c64>, g_tilde: &CMat) -> CMat {
         nn[(a, b)] + j * (gn[(a, b)] - gn[(b, a)].conj())
     });
     CMat::from_fn(k, k, |a, b| (raw[(a, b)] + raw[(b, a)].conj()) * 0.5)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_lu_factors_rebuild_t_through_the_inverse_permutation() {
+        // the componentwise backward error is placed as P⁻¹|L||U|: check faer's convention
+        let n = 6;
+        let a = CMat::from_fn(n, n, |i, j| {
+            c64::new(((i * 7 + j * 3) % 5) as f64 - 2.0, ((i + 2 * j) % 3) as f64)
+        });
+        let t = shifted(&a, 1.3);
+        let lu = t.partial_piv_lu();
+        let rebuilt = lu.P().inverse() * (lu.L() * lu.U());
+        assert!((&rebuilt - &t).norm_l2() <= 1e-12 * t.norm_l2());
+    }
 }
