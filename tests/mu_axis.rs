@@ -825,3 +825,87 @@ fn mach8_controller_axis_certificate() {
     assert!(cert.lower.value <= cert.upper);
     check_by_sampling(&q, &s, &cert, 10_000 / cert.intervals.len().max(1));
 }
+
+/// Scalings from the flat layout of the JSON (`mu::scaling`): block after block, entries
+/// row-major as (re, im); G over the real blocks only.
+fn scalings_from_flat(
+    s: &BlockStructure,
+    d: &[f64],
+    g: Option<&[f64]>,
+) -> (Scalings, Option<GScalings>) {
+    let blocks_of = |flat: &[f64], dims: &[usize]| -> Vec<CMat> {
+        let mut at = 0;
+        dims.iter()
+            .map(|&r| {
+                let m = CMat::from_fn(r, r, |i, j| {
+                    let k = at + 2 * (i * r + j);
+                    c64::new(flat[k], flat[k + 1])
+                });
+                at += 2 * r * r;
+                m
+            })
+            .collect()
+    };
+    let all: Vec<usize> = s.blocks().iter().map(|b| b.scaling_dim()).collect();
+    let real: Vec<usize> = s
+        .blocks()
+        .iter()
+        .filter(|b| b.is_real())
+        .map(|b| b.scaling_dim())
+        .collect();
+    (
+        Scalings {
+            blocks: blocks_of(d, &all),
+        },
+        g.map(|g| GScalings {
+            blocks: blocks_of(g, &real),
+        }),
+    )
+}
+
+#[test]
+fn a_certificate_rebuilt_from_its_json_holds() {
+    // the JSON report.json will carry: upper, intervals [{omega_lo_rad_s, omega_hi_rad_s
+    // (null = ∞), beta, d, g}], fallbacks; each interval rebuilt from it and checked by
+    // the test's own Φ at 2000 points
+    let (s, _, _) = mixed_two();
+    let sys = mimo(8);
+    let system = AxisSystem::new(&sys, &s).unwrap();
+    let grid = log_grid(0.05, 50.0, 40);
+    let q: Vec<CMat> = grid.iter().map(|&w| system.response(w)).collect();
+    let sw = hsv_synth::mu::sweep(&grid, &q, &s, &MuSettings::default(), None).unwrap();
+    let cert = axis_certificate(&system, &sw, &AxisSettings::default()).unwrap();
+    let json = serde_json::to_value(&cert).unwrap();
+    for key in ["upper", "intervals", "fallbacks", "lower"] {
+        assert!(json.get(key).is_some(), "no `{key}` in {json}");
+    }
+    assert!(json["fallbacks"]["count"].as_u64().is_some());
+    let pieces = json["intervals"].as_array().unwrap();
+    assert!(pieces.last().unwrap()["omega_hi_rad_s"].is_null());
+    let mut rebuilt = Vec::new();
+    for p in pieces {
+        let num = |k: &str| p[k].as_f64();
+        let flat = |k: &str| -> Option<Vec<f64>> {
+            p[k].as_array()
+                .map(|v| v.iter().map(|x| x.as_f64().unwrap()).collect())
+        };
+        let (d, g) = scalings_from_flat(&s, &flat("d").unwrap(), flat("g").as_deref());
+        let piece = AxisInterval {
+            omega_lo_rad_s: num("omega_lo_rad_s").unwrap(),
+            omega_hi_rad_s: num("omega_hi_rad_s"),
+            beta: num("beta").unwrap(),
+            d,
+            g,
+            centre_rad_s: num("centre_rad_s"),
+            proved_lo_rad_s: num("proved_lo_rad_s").unwrap(),
+            proved_hi_rad_s: num("proved_hi_rad_s"),
+        };
+        assert!(piece.beta <= json["upper"].as_f64().unwrap());
+        rebuilt.push(piece);
+    }
+    let from_json = AxisCertificate {
+        intervals: rebuilt,
+        ..cert.clone()
+    };
+    check_by_sampling(&sys, &s, &from_json, 2000);
+}
