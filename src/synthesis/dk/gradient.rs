@@ -106,15 +106,7 @@ pub fn dual_gradient(
     let residual = |W: &CMat| -> f64 {
         conditions
             .iter()
-            .map(|C| {
-                let mut t = 0.0;
-                for a in 0..m {
-                    for b in 0..m {
-                        t += (W[(a, b)] * C[(b, a)]).re;
-                    }
-                }
-                (t / C.norm_l2().max(NEGLIGIBLE_NORM)).powi(2)
-            })
+            .map(|C| (re_trace_product(W, C) / C.norm_l2().max(NEGLIGIBLE_NORM)).powi(2))
             .sum::<f64>()
             .sqrt()
     };
@@ -239,15 +231,7 @@ fn spectraplex_least_squares(conditions: &[CMat], m: usize) -> CMat {
             (norm > NEGLIGIBLE_NORM).then(|| {
                 basis
                     .iter()
-                    .map(|B| {
-                        let mut t = 0.0;
-                        for a in 0..m {
-                            for b in 0..m {
-                                t += (B[(a, b)] * C[(b, a)]).re;
-                            }
-                        }
-                        t / norm
-                    })
+                    .map(|B| re_trace_product(B, C) / norm)
                     .collect()
             })
         })
@@ -337,4 +321,16 @@ fn project_spectraplex(W: &CMat) -> CMat {
         }
     }
     out
+}
+
+/// Re tr(A B) of two m×m matrices, summed row by row of A.
+fn re_trace_product(A: &CMat, B: &CMat) -> f64 {
+    let m = A.nrows();
+    let mut t = 0.0;
+    for a in 0..m {
+        for b in 0..m {
+            t += (A[(a, b)] * B[(b, a)]).re;
+        }
+    }
+    t
 }
