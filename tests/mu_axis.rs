@@ -8,6 +8,8 @@
 
 mod common;
 
+use common::axis::*;
+
 use faer::linalg::solvers::Solve;
 use faer::Mat;
 use hsv_synth::linalg::{c64, eigenvalues_real, sigma_max, CMat, RMat};
@@ -18,19 +20,6 @@ use rand::Rng;
 
 fn rmat(rows: &[&[f64]]) -> RMat {
     Mat::from_fn(rows.len(), rows[0].len(), |i, j| rows[i][j])
-}
-
-/// M(jω) by its own dense solve (not the library's).
-fn response(sys: &StateSpace, omega: f64) -> CMat {
-    let n = sys.n_states();
-    let t = Mat::from_fn(n, n, |i, j| {
-        c64::new(-sys.a()[(i, j)], if i == j { omega } else { 0.0 })
-    });
-    let b = Mat::from_fn(n, sys.n_inputs(), |i, j| c64::new(sys.b()[(i, j)], 0.0));
-    let x = t.partial_piv_lu().solve(b);
-    Mat::from_fn(sys.n_outputs(), sys.n_inputs(), |i, j| {
-        c64::new(sys.d()[(i, j)], 0.0) + (0..n).map(|k| x[(k, j)] * sys.c()[(i, k)]).sum::<c64>()
-    })
 }
 
 fn full_block(sys: &StateSpace) -> BlockStructure {
@@ -212,58 +201,6 @@ fn hinf_of_a_mimo_system_agrees_with_dense_sampling_and_the_textbook_bisection()
     }
 }
 
-/// Φ(ω) = Mᴴ X_L M + j(G M − Mᴴ Gᴴ) − β² X_R from the scalings' blocks, by the test's own
-/// code (D_L = D_R here: every block is square), and its eigenvalues.
-fn phi_eigenvalues(
-    sys: &StateSpace,
-    s: &BlockStructure,
-    d: &Scalings,
-    g: Option<&GScalings>,
-    beta: f64,
-    omega: Option<f64>,
-) -> Vec<f64> {
-    let m = match omega {
-        Some(w) => response(sys, w),
-        None => hsv_synth::linalg::to_complex(sys.d().as_ref()),
-    };
-    let k = m.ncols();
-    let mut x = CMat::zeros(k, k);
-    let mut gm = CMat::zeros(k, k);
-    let mut real = 0;
-    for (i, b) in s.blocks().iter().enumerate() {
-        let r = s.q_rows(i);
-        let xi = d.blocks[i].adjoint() * &d.blocks[i];
-        for (a, ra) in r.clone().enumerate() {
-            for (bb, rb) in r.clone().enumerate() {
-                x[(ra, rb)] = if b.is_scalar() {
-                    xi[(a, bb)]
-                } else if a == bb {
-                    xi[(0, 0)]
-                } else {
-                    c64::new(0.0, 0.0)
-                };
-                if b.is_real() {
-                    if let Some(g) = g {
-                        gm[(ra, rb)] = g.blocks[real][(a, bb)];
-                    }
-                }
-            }
-        }
-        if b.is_real() {
-            real += 1;
-        }
-    }
-    let j = c64::new(0.0, 1.0);
-    let gq = &gm * &m;
-    let phi = m.adjoint() * &x * &m
-        + CMat::from_fn(k, k, |a, b| j * (gq[(a, b)] - gq[(b, a)].conj()))
-        - &x * faer::Scale(c64::new(beta * beta, 0.0));
-    let h = CMat::from_fn(k, k, |a, b| (phi[(a, b)] + phi[(b, a)].conj()) * 0.5);
-    let mut v: Vec<f64> = h.self_adjoint_eigenvalues(faer::Side::Lower).unwrap();
-    v.sort_by(f64::total_cmp);
-    v
-}
-
 /// A structure of one real scalar and one complex scalar, and scalings with G ≠ 0.
 fn mixed_two() -> (BlockStructure, Scalings, GScalings) {
     let s = BlockStructure::new(vec![
@@ -398,43 +335,6 @@ fn a_proved_interval_holds_at_ten_thousand_samples() {
             }
         }
     }
-}
-
-/// Every piece of a certificate, rebuilt from its reported (D, G, β) and checked at
-/// `per_piece` log-spaced samples by the test's own Φ (up to 10⁴·ω_lo on the last piece,
-/// and at ω = ∞).
-fn check_by_sampling(
-    sys: &StateSpace,
-    s: &BlockStructure,
-    cert: &AxisCertificate,
-    per_piece: usize,
-) {
-    let mut at = 0.0;
-    for piece in &cert.intervals {
-        assert_eq!(piece.omega_lo_rad_s, at, "the pieces are contiguous");
-        let lo = piece.omega_lo_rad_s.max(1e-6);
-        let hi = piece
-            .omega_hi_rad_s
-            .unwrap_or(1e4 * piece.omega_lo_rad_s.max(1.0));
-        let mut ws = log_grid(lo, hi.max(lo * (1.0 + 1e-12)), per_piece);
-        if piece.omega_lo_rad_s == 0.0 {
-            ws.push(0.0);
-        }
-        for w in ws {
-            let ev = phi_eigenvalues(sys, s, &piece.d, piece.g.as_ref(), piece.beta, Some(w));
-            assert!(*ev.last().unwrap() < 0.0, "at ω = {w} in {piece:?}: {ev:?}");
-        }
-        match piece.omega_hi_rad_s {
-            Some(h) => at = h,
-            None => {
-                let ev = phi_eigenvalues(sys, s, &piece.d, piece.g.as_ref(), piece.beta, None);
-                assert!(*ev.last().unwrap() < 0.0, "at ω = ∞: {ev:?}");
-                at = f64::INFINITY;
-            }
-        }
-        assert!(piece.beta <= cert.upper);
-    }
-    assert_eq!(at, f64::INFINITY, "the cover reaches ∞");
 }
 
 /// ẍ + 2ζω_n(1 + δ)ẋ + ω_n² x = 0 with |δ| ≤ range: M(s) = −2ζω_n·range·s/(s² +
@@ -624,14 +524,6 @@ fn a_level_within_round_off_of_the_peak_gives_a_clustered_crossing_and_a_split()
     assert!(cert.upper >= peak && cert.upper <= peak * (1.0 + 1e-7));
     assert!(cert.fallbacks.count >= 1);
     check_by_sampling(&sys, &s, &cert, 2000);
-}
-
-fn mach8() -> hsv_synth::problem::Problem {
-    hsv_synth::problem::Problem::load(std::path::Path::new(concat!(
-        env!("CARGO_MANIFEST_DIR"),
-        "/problems/mach8_flex.toml"
-    )))
-    .unwrap()
 }
 
 /// A stable random feedback law u = K_u(s) y for Mach 8 (8 outputs, 3 inputs), with a
@@ -826,43 +718,6 @@ fn mach8_controller_axis_certificate() {
     check_by_sampling(&q, &s, &cert, 10_000 / cert.intervals.len().max(1));
 }
 
-/// Scalings from the flat layout of the JSON (`mu::scaling`): block after block, entries
-/// row-major as (re, im); G over the real blocks only.
-fn scalings_from_flat(
-    s: &BlockStructure,
-    d: &[f64],
-    g: Option<&[f64]>,
-) -> (Scalings, Option<GScalings>) {
-    let blocks_of = |flat: &[f64], dims: &[usize]| -> Vec<CMat> {
-        let mut at = 0;
-        dims.iter()
-            .map(|&r| {
-                let m = CMat::from_fn(r, r, |i, j| {
-                    let k = at + 2 * (i * r + j);
-                    c64::new(flat[k], flat[k + 1])
-                });
-                at += 2 * r * r;
-                m
-            })
-            .collect()
-    };
-    let all: Vec<usize> = s.blocks().iter().map(|b| b.scaling_dim()).collect();
-    let real: Vec<usize> = s
-        .blocks()
-        .iter()
-        .filter(|b| b.is_real())
-        .map(|b| b.scaling_dim())
-        .collect();
-    (
-        Scalings {
-            blocks: blocks_of(d, &all),
-        },
-        g.map(|g| GScalings {
-            blocks: blocks_of(g, &real),
-        }),
-    )
-}
-
 #[test]
 fn a_certificate_rebuilt_from_its_json_holds() {
     // the JSON report.json will carry: upper, intervals [{omega_lo_rad_s, omega_hi_rad_s
@@ -882,30 +737,140 @@ fn a_certificate_rebuilt_from_its_json_holds() {
     assert!(json["fallbacks"]["count"].as_u64().is_some());
     let pieces = json["intervals"].as_array().unwrap();
     assert!(pieces.last().unwrap()["omega_hi_rad_s"].is_null());
-    let mut rebuilt = Vec::new();
-    for p in pieces {
-        let num = |k: &str| p[k].as_f64();
-        let flat = |k: &str| -> Option<Vec<f64>> {
-            p[k].as_array()
-                .map(|v| v.iter().map(|x| x.as_f64().unwrap()).collect())
-        };
-        let (d, g) = scalings_from_flat(&s, &flat("d").unwrap(), flat("g").as_deref());
-        let piece = AxisInterval {
-            omega_lo_rad_s: num("omega_lo_rad_s").unwrap(),
-            omega_hi_rad_s: num("omega_hi_rad_s"),
-            beta: num("beta").unwrap(),
-            d,
-            g,
-            centre_rad_s: num("centre_rad_s"),
-            proved_lo_rad_s: num("proved_lo_rad_s").unwrap(),
-            proved_hi_rad_s: num("proved_hi_rad_s"),
-        };
-        assert!(piece.beta <= json["upper"].as_f64().unwrap());
-        rebuilt.push(piece);
-    }
-    let from_json = AxisCertificate {
-        intervals: rebuilt,
-        ..cert.clone()
-    };
+    let from_json = certificate_from_json(&s, &json);
+    assert!(from_json
+        .intervals
+        .iter()
+        .all(|p| p.beta <= from_json.upper));
     check_by_sampling(&sys, &s, &from_json, 2000);
+}
+
+/// μ bounds of a design's loop below and inside the design grid, read from a report.json
+/// (`HSV_REPORT=path cargo test --release --test mu_axis design_loop_low -- --ignored
+/// --nocapture`): where the axis certificate raised its level.
+#[test]
+#[ignore]
+fn design_loop_low_frequency_bounds() {
+    let path = std::env::var("HSV_REPORT").expect("HSV_REPORT=path/to/report.json");
+    let report: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap();
+    let (q, s) = mach8_design_loop(&report["design"]["flexible"]);
+    let system = AxisSystem::new(&q, &s).unwrap();
+    let mut poles: Vec<c64> = hsv_synth::linalg::eigenvalues_real(q.a().as_ref()).unwrap();
+    poles.sort_by(|a, b| a.norm().total_cmp(&b.norm()));
+    eprintln!("slowest closed-loop poles: {:?}", &poles[..4]);
+    for w in [
+        0.0, 1e-5, 1e-4, 3e-4, 1e-3, 3e-3, 0.01, 0.03, 0.1035, 0.1168, 0.3, 1.0, 2.797,
+    ] {
+        let b = hsv_synth::mu::mu_bounds(
+            system.response(w).as_ref(),
+            &s,
+            &MuSettings::default(),
+            None,
+        )
+        .unwrap();
+        eprintln!(
+            "ω {w:>8.5}: upper {:.5} complex {:.5} lower {:.5}",
+            b.upper, b.upper_complex, b.lower
+        );
+    }
+}
+
+/// The cover of a design's loop from report.json (`HSV_REPORT=… HSV_POINTS=400 cargo test
+/// --release --test mu_axis design_loop_cover -- --ignored --nocapture`).
+#[test]
+#[ignore]
+fn design_loop_cover() {
+    let path = std::env::var("HSV_REPORT").expect("HSV_REPORT=path/to/report.json");
+    let points: usize = std::env::var("HSV_POINTS").map_or(41, |v| v.parse().unwrap());
+    let which = std::env::var("HSV_DESIGN").unwrap_or_else(|_| "flexible".into());
+    let report: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap();
+    let (q, s) = mach8_design_loop(&report["design"][which.as_str()]);
+    let system = AxisSystem::new(&q, &s).unwrap();
+    let grid = log_grid(0.01, 1000.0, points);
+    let settings = MuSettings {
+        sweep_chunk: points.div_ceil(4),
+        ..MuSettings::default()
+    };
+    let t0 = std::time::Instant::now();
+    let qs: Vec<CMat> = grid.iter().map(|&w| system.response(w)).collect();
+    let mut sw = hsv_synth::mu::sweep(&grid, &qs, &s, &settings, None).unwrap();
+    hsv_synth::mu::refine_peaks(
+        &mut sw,
+        |w| system.response(w),
+        &s,
+        &settings,
+        hsv_synth::mu::LOCAL_PEAK_SHARE,
+        hsv_synth::mu::MAX_LOCAL_PEAKS,
+    )
+    .unwrap();
+    let t_grid = t0.elapsed().as_secs_f64();
+    let cert = axis_certificate(&system, &sw, &AxisSettings::default()).unwrap();
+    eprintln!(
+        "{which}: {} states; grid {points} peak {:.5} at {:.4} in {t_grid:.2} s; axis upper {:.5}, lower {:.5} at {:?}; {} intervals, {} fallbacks, {} μ solves, {} tests, {} joint, {:.2} s\nraises {:?}\nfallbacks {:?}",
+        q.n_states(),
+        sw.peak.bounds.upper,
+        sw.peak.omega_rad_s,
+        cert.upper,
+        cert.lower.value,
+        cert.lower.omega_rad_s,
+        cert.intervals.len(),
+        cert.fallbacks.count,
+        cert.mu_solves,
+        cert.interval_tests,
+        cert.joint_solves,
+        cert.solve_time_s,
+        cert.level_raises,
+        cert.fallbacks.at,
+    );
+    for i in cert.intervals.iter().take(12) {
+        eprintln!(
+            "  [{:.6}, {:?}] β {:.5} centre {:?}",
+            i.omega_lo_rad_s, i.omega_hi_rad_s, i.beta, i.centre_rad_s
+        );
+    }
+}
+
+/// The interval test at ω = 0 of a design's loop (`HSV_REPORT=… cargo test --release
+/// --test mu_axis design_loop_dc -- --ignored --nocapture`).
+#[test]
+#[ignore]
+fn design_loop_dc() {
+    let path = std::env::var("HSV_REPORT").expect("HSV_REPORT=path/to/report.json");
+    let report: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap();
+    let (q, s) = mach8_design_loop(&report["design"]["flexible"]);
+    let system = AxisSystem::new(&q, &s).unwrap();
+    for w in [0.0, 1e-4, 1e-3] {
+        let b = hsv_synth::mu::mu_bounds(
+            system.response(w).as_ref(),
+            &s,
+            &MuSettings::default(),
+            None,
+        )
+        .unwrap();
+        for (name, g) in [("D–G", b.g.as_ref()), ("D", None)] {
+            let fs = FixedScalings::new(&s, &b.d, g).unwrap();
+            let lp = ScaledLoop::new(&system, &fs);
+            let pc = lp.point(Some(w)).unwrap();
+            eprintln!(
+                "ω {w}: {name} bound read {:.5}, proved {:?}",
+                pc.bound(),
+                pc.proved_bound()
+            );
+            for beta in [0.45, 0.6, 0.77] {
+                let t = interval_around(&lp, beta, Centre::Finite(w)).unwrap();
+                let near: Vec<_> = t
+                    .crossings
+                    .iter()
+                    .filter(|c| c.omega_rad_s.abs() < 0.05)
+                    .collect();
+                eprintln!(
+                    "   β {beta}: {:?}; crossings below 0.05: {near:?}",
+                    t.verdict
+                );
+            }
+        }
+    }
 }

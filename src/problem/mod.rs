@@ -46,6 +46,32 @@ pub struct AnalysisSettings {
     pub control_power_uncertainty: f64,
     /// which structured LFT μ(Q22) is computed on (default exact, see [`LftChoice`])
     pub lft: LftChoice,
+    /// how μ's certificates cover frequency (default the whole axis, see [`CertifyOn`])
+    pub certify: CertifyOn,
+}
+
+/// `[analysis] certify`: what a μ certificate covers.
+///
+/// `Axis` (the default) proves sup over ω ∈ [0, ∞] of μ with D–G scalings held over
+/// frequency intervals ([`crate::mu::axis`]): no frequency is left unchecked, so the
+/// margin 1/upper holds between grid points too. `Grid` bounds μ at the grid's
+/// frequencies and refined peaks only: a sharp real-μ peak between them is missed, and
+/// the margin printed is then larger than the truth.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum CertifyOn {
+    #[default]
+    Axis,
+    Grid,
+}
+
+impl CertifyOn {
+    pub fn as_str(self) -> &'static str {
+        match self {
+            CertifyOn::Axis => "axis",
+            CertifyOn::Grid => "grid",
+        }
+    }
 }
 
 /// `[analysis] lft`: the structured model μ(Q22) is computed on.
@@ -84,6 +110,7 @@ impl Default for AnalysisSettings {
             samples: 200,
             control_power_uncertainty: 0.2,
             lft: LftChoice::Exact,
+            certify: CertifyOn::Axis,
         }
     }
 }

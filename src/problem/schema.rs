@@ -91,6 +91,7 @@ pub struct RawAnalysis {
     pub samples: Option<Spanned<i64>>,
     pub control_power_uncertainty: Option<Spanned<f64>>,
     pub lft: Option<Spanned<String>>,
+    pub certify: Option<Spanned<String>>,
 }
 
 #[derive(Debug, Deserialize)]

@@ -6,7 +6,7 @@
 use super::fields::{check_identifier, list, matrix, span, R};
 use super::location::{InputError, Source};
 use super::schema::{RawProblem, RawSignal, SpannedMatrix};
-use super::{AnalysisSettings, Controller, LftChoice, Problem, Signal};
+use super::{AnalysisSettings, CertifyOn, Controller, LftChoice, Problem, Signal};
 use crate::model::expr::{ExprError, SymbolTable};
 use crate::model::expr_lft::{expr_lft, LftVariable};
 use crate::model::{EntryDependence, MatrixName, Parameter, ParametricPlant, StateSpace};
@@ -509,6 +509,19 @@ fn analysis_settings(src: &Source<'_>, raw: &RawProblem) -> R<AnalysisSettings> 
                     span(v),
                     "analysis.lft",
                     format!("lft must be \"exact\" (the default: the LFT equals the plant over the whole box) or \"first_order\" (the seed's linearization, Eqs. (6)–(8)), got \"{other}\""),
+                ))
+            }
+        };
+    }
+    if let Some(v) = &r.certify {
+        a.certify = match v.get_ref().as_str() {
+            "axis" => CertifyOn::Axis,
+            "grid" => CertifyOn::Grid,
+            other => {
+                return Err(src.error(
+                    span(v),
+                    "analysis.certify",
+                    format!("certify must be \"axis\" (the default: μ bounded over the whole frequency axis by D–G scalings held over intervals) or \"grid\" (μ at the grid's frequencies and refined peaks only), got \"{other}\""),
                 ))
             }
         };

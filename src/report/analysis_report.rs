@@ -7,7 +7,7 @@ use super::{
     additive_table, to_db, Align, Border, LinePlot, Marker, OutputDir, ReportError, Series, Table,
 };
 use crate::model::{Pole, Stability};
-use crate::problem::Problem;
+use crate::problem::{CertifyOn, Problem};
 use crate::uncertainty::{Analysis, CheckStatus, Factorization, LftModel};
 use serde_json::{json, Value};
 use std::fmt::Write as _;
@@ -137,6 +137,11 @@ fn closed_loop_json(c: &crate::uncertainty::ClosedLoopAnalysis) -> Value {
             "caveat": c.nonsquare.caveat,
         },
         "lft_used": c.lft_used.as_str(),
+        "certified_on": c.certified_upper().1.as_str(),
+        "axis_certificate": match &c.axis { Some(Ok(cert)) => json!(cert), _ => Value::Null },
+        "axis_unavailable": match &c.axis { Some(Err(why)) => json!(why), _ => Value::Null },
+        "stability_margin": c.stability_margin(),
+        "contradiction": c.contradiction,
         "mu_q22_first_order": lft_mu_json(&c.first_order),
         "mu_q22_exact": c.exact.as_ref().map(lft_mu_json),
         "mu_q22": {
@@ -185,6 +190,14 @@ pub fn mu_figure(a: &Analysis) -> Option<LinePlot> {
             pick(|b| b.lower),
         ),
     ];
+    if let Some(Ok(cert)) = &c.axis {
+        p.series.push(super::cover_series::cover_series(
+            "",
+            cert,
+            (w[0], w[w.len() - 1]),
+            super::cover_series::COVER_STYLE,
+        ));
+    }
     p.vertical_markers = markers(&a.poles);
     p.x_range = Some((w[0], w[w.len() - 1]));
     Some(p)
@@ -504,7 +517,7 @@ fn closed_loop_text(c: &crate::uncertainty::ClosedLoopAnalysis) -> String {
     };
     format!(
         "Nominal closed loop {}. Non-square criteria (seed Eqs. (3a)/(3b), {} frequencies): input peak {:.4} at {:.3} rad/s, output peak {:.4} at {:.3} rad/s, verdict {:?}. \
-         μ(Q22) on the {} LFT with real blocks [{}]: peak upper {:.4} (D–G), {:.4} (as complex), lower {:.4}, at {:.3} rad/s{}.",
+         μ(Q22) on the {} LFT with real blocks [{}]: peak upper {:.4} (D–G), {:.4} (as complex), lower {:.4}, at {:.3} rad/s{}",
         if c.poles.stable { "stable" } else { "UNSTABLE" },
         c.nonsquare.omega_rad_s.len(),
         c.nonsquare.input.peak,
@@ -518,7 +531,7 @@ fn closed_loop_text(c: &crate::uncertainty::ClosedLoopAnalysis) -> String {
         b.upper_complex,
         b.lower,
         c.mu.peak.omega_rad_s,
-        if b.upper < 1.0 { format!(": {model} is robustly stable on the parameter box (upper < 1)") } else if b.lower >= 1.0 { format!(": {model} has a destabilizing parameter combination inside the box (lower ≥ 1)") } else { String::new() },
+        verdict_clause(c, model),
     ) + &match (&c.worst_delta, &c.worst_exact) {
         (Some(d), Some(p)) => format!(
             " The exact plant at the lower bound's δ ({}) has closed-loop spectral abscissa {:.4} ({}).",
@@ -529,6 +542,51 @@ fn closed_loop_text(c: &crate::uncertainty::ClosedLoopAnalysis) -> String {
         _ => String::new(),
     } + &unconverged_text(&c.mu)
         + &side_by_side_text(c)
+}
+
+/// What μ says of the box: robust stability only from a bound that holds (the axis
+/// certificate's, or the grid's named as such), instability from the lower bound.
+fn verdict_clause(c: &crate::uncertainty::ClosedLoopAnalysis, model: &str) -> String {
+    let (upper, on) = c.certified_upper();
+    let cover = match &c.axis {
+        Some(Ok(cert)) => format!(
+            " Over the whole frequency axis: sup_ω μ ≤ {:.4} ({} intervals of held D–G scalings, {} fallbacks; lower bound {:.4}{}).",
+            cert.upper,
+            cert.intervals.len(),
+            cert.fallbacks.count,
+            cert.lower.value,
+            cert.lower.omega_rad_s.map_or(String::new(), |w| format!(" at {w:.4} rad/s")),
+        ),
+        Some(Err(why)) => format!(" No certificate over the whole axis ({why}): the bound holds at the grid's frequencies and refined peaks only."),
+        None => " (`certify = \"grid\"`: the bound holds at the grid's frequencies and refined peaks only.)".to_string(),
+    };
+    if let Some(x) = &c.contradiction {
+        return format!(
+            ". CONTRADICTION: μ's upper bound {:.4} ({}) calls the loop robustly stable on {:.4} of the ranges, but {} of the {} sampled exact plants inside that box have an unstable closed loop, the first at δ = ({}) (scale {:.4}); along that δ the exact loop loses stability at scale {:.4}, its pole crossing the axis at {:.4} rad/s, where μ lies in [{:.4}, {:.4}]. No margin holds.",
+            x.claimed_upper,
+            if x.claimed_on == CertifyOn::Axis { "over the whole axis" } else { "on the grid only" },
+            if x.claimed_upper > 0.0 { 1.0 / x.claimed_upper } else { f64::INFINITY },
+            x.unstable,
+            x.of,
+            x.delta.iter().map(|d| format!("{d:.4}")).collect::<Vec<_>>().join(", "),
+            x.scale,
+            x.crossing_scale,
+            x.crossing_omega_rad_s,
+            x.mu_lower_at_crossing,
+            x.mu_upper_at_crossing,
+        ) + &cover;
+    }
+    let verdict = if c.mu.peak.bounds.lower >= 1.0 {
+        format!(": {model} has a destabilizing parameter combination inside the box (lower ≥ 1)")
+    } else if upper < 1.0 {
+        match on {
+            CertifyOn::Axis => format!(": {model} is robustly stable on the parameter box (certified upper {upper:.4} < 1 over [0, ∞]; margin {:.4})", 1.0 / upper),
+            CertifyOn::Grid => format!(": upper < 1 on the grid ({model} robustly stable on the parameter box if no peak lies between grid points)"),
+        }
+    } else {
+        String::new()
+    };
+    verdict + "." + &cover
 }
 
 fn lft_name(f: Factorization) -> &'static str {

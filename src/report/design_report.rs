@@ -4,8 +4,9 @@
 //! for each design and the baseline, the D–K history).
 
 use super::analysis_report::{report_json, report_markdown, write_analysis_figures};
+use super::cover_series::cover_series;
 use super::markdown::{Border, Table};
-use super::svg::{LinePlot, Series};
+use super::svg::{Dash, LinePlot, LineStyle, Series};
 use super::{OutputDir, ReportError};
 use crate::problem::Problem;
 use crate::synthesis::pipeline::Design;
@@ -85,6 +86,17 @@ fn finite(x: f64) -> Value {
 
 /// One `Design` of the contract, plus the full record of how it was reached.
 pub fn design_json(d: &Design) -> Value {
+    let c = d.certificate.as_ref();
+    let mut v = design_record(d);
+    v["certified_on"] = json!(c.map(|c| c.certified_on.as_str()));
+    v["axis_certificate"] = json!(c.and_then(|c| c.axis_certificate.as_ref()));
+    v["axis_unavailable"] = json!(c.and_then(|c| c.axis_unavailable.as_ref()));
+    v["contradiction"] = json!(c.and_then(|c| c.contradiction.as_ref()));
+    v
+}
+
+/// [`design_json`] but for the certificate's frequency cover.
+fn design_record(d: &Design) -> Value {
     let c = d.certificate.as_ref();
     json!({
         "model": d.model.as_str(),
@@ -199,7 +211,8 @@ pub fn comparison_table(structures: &[StructureDesigns], baseline: Option<&Desig
         "design",
         "model",
         "nominal (flexible)",
-        "μ upper",
+        "μ upper (grid)",
+        "μ upper (axis)",
         "μ lower",
         "ω peak (rad/s)",
         "margin",
@@ -217,6 +230,14 @@ pub fn comparison_table(structures: &[StructureDesigns], baseline: Option<&Desig
                 "UNSTABLE".into()
             },
             opt(c.map(|c| c.mu_peak_upper), 4),
+            match c {
+                Some(c) => match (&c.axis_certificate, &c.axis_unavailable) {
+                    (Some(a), _) => format!("{:.4} ({} intervals)", a.upper, a.intervals.len()),
+                    (None, Some(_)) => "not obtained".into(),
+                    (None, None) => "not asked".into(),
+                },
+                None => "—".into(),
+            },
             opt(c.map(|c| c.mu_peak_lower), 4),
             opt(c.map(|c| c.omega_peak), 3),
             opt(c.and_then(|c| c.stability_margin), 3),
@@ -320,9 +341,18 @@ pub fn mu_figure(structures: &[StructureDesigns], baseline: Option<&Design>) -> 
             ));
             p.series.push(Series::new(
                 format!("{name}: lower"),
-                w,
+                w.clone(),
                 pts.iter().map(|t| t.2).collect(),
             ));
+            // the cover in the upper bound's colour, dotted
+            if let (Some(a), Some((lo, hi))) = (&c.axis_certificate, w.first().zip(w.last())) {
+                let style = LineStyle {
+                    dash: Dash::Dotted,
+                    ..LineStyle::nth(p.series.len() - 2)
+                };
+                p.series
+                    .push(cover_series(&format!("{name}: "), a, (*lo, *hi), style));
+            }
         }
     };
     for s in structures {

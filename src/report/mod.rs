@@ -12,9 +12,11 @@
 //! - [`csv`]: [`CsvTable`], numeric tables with a header, shortest round-trip floats.
 //! - [`json`]: [`write_atomic`], [`write_json_pretty`] and [`OutputDir`].
 //! - [`markdown`]: [`Table`], as a Markdown table or an aligned terminal table.
+//! - [`cover_series`]: an axis certificate's interval levels as a stepped series.
 
 pub mod additive_csv;
 pub mod analysis_report;
+pub mod cover_series;
 pub mod csv;
 pub mod design_report;
 pub mod json;

@@ -19,7 +19,7 @@ use crate::model::StateSpace;
 use crate::problem::design::{
     ElementKindSpec, ElementSpec, LoopKind, ParamSpec, StructureSpec, DEFAULT_START_DAMPING_RAD_S,
 };
-use crate::problem::{Controller, LftChoice, Problem};
+use crate::problem::{CertifyOn, Controller, LftChoice, Problem};
 use crate::synthesis::certify::certificate::Failure;
 use crate::synthesis::certify::exact_plant::{
     uniform_in_box, ExactClosedLoop, ExactLoop, STREAM_SAMPLES,
@@ -61,8 +61,15 @@ impl DesignSettings {
         ds.dk.omega_max_rad_s = a.omega_max_rad_s;
         ds.certify.omega_min_rad_s = a.omega_min_rad_s;
         ds.certify.omega_max_rad_s = a.omega_max_rad_s;
-        ds.certify.points = ds.dk.grid_points * ds.dk.dense_factor;
+        // a grid certificate is as good as its grid: ten times the design grid; the axis
+        // certificate covers every frequency and only starts from a sweep's scalings, so
+        // the design grid's density is enough (and the dense sweep's cost is saved)
+        ds.certify.points = match a.certify {
+            CertifyOn::Grid => ds.dk.grid_points * ds.dk.dense_factor,
+            CertifyOn::Axis => ds.dk.grid_points,
+        };
         ds.certify.exact.seed = seed;
+        ds.certify.over = a.certify;
         ds.validate()?;
         Ok(ds)
     }

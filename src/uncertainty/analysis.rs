@@ -8,6 +8,7 @@
 //! structured Q22 = P22 − P21[I + (K1+K2)P11]⁻¹(K1+K2)P12 with the Eq. (8) structure
 //! (Eq. (2b)). `hsv-synth analyze` writes this out; tests read it directly.
 
+use super::q22_realization::q22_realization;
 use super::{
     additive_bounds_with_progress, check_assumptions, rigid_bounds, AdditiveBounds,
     AdditiveSettings, AssumptionCheck, AssumptionInputs, Factorization, LftModel,
@@ -22,12 +23,13 @@ use super::{
     closed_loop_poles, linearization_errors, nonsquare_criteria_sampled, ClosedLoopPoles,
     ControllerResponse,
 };
-use crate::model::{log_grid, Pole};
+use crate::model::{log_grid, Pole, StateSpace};
+use crate::mu::axis::{axis_certificate, AxisCertificate, AxisSettings, AxisSystem};
 use crate::mu::{
     refine_peaks, sweep, Block, BlockStructure, MuSettings, SweepResult, LOCAL_PEAK_SHARE,
     MAX_LOCAL_PEAKS,
 };
-use crate::problem::{LftChoice, Problem};
+use crate::problem::{CertifyOn, LftChoice, Problem};
 use serde::Serialize;
 
 /// Largest acceptable relative linearization error of the LFT before the assumption
@@ -96,6 +98,10 @@ pub struct LftMu {
     pub worst_exact: Option<ClosedLoopPoles>,
     /// the exact plant's closed-loop eigenvalue nearest jω_peak at `worst_delta`
     pub crossing: Option<Crossing>,
+    /// the μ certificate over the whole axis ([`crate::mu::axis`]) from `mu`'s scalings,
+    /// on the LFT the analysis uses under `[analysis] certify = "axis"` (None otherwise),
+    /// or why it could not be given
+    pub axis: Option<Result<AxisCertificate, String>>,
 }
 
 /// The closed-loop eigenvalue nearest jω_peak of the exact plant at the lower bound's δ.
@@ -131,10 +137,36 @@ pub struct ClosedLoopAnalysis {
     pub worst_delta: Option<Vec<f64>>,
     /// the EXACT plant's nominal-controller closed loop at `worst_delta`
     pub worst_exact: Option<ClosedLoopPoles>,
+    /// the μ certificate over the whole axis on the LFT used (`[analysis] certify =
+    /// "axis"`; None under "grid"), or why it could not be given: sup_ω μ(Q22·R) ≤ its
+    /// `upper`, so that 1/upper is robust stability's margin with no frequency unchecked
+    pub axis: Option<Result<AxisCertificate, String>>,
+    /// a sampled exact plant inside the box μ certifies whose closed loop is unstable
+    /// (None: the samples agree with μ); when there is one, no margin holds
+    pub contradiction: Option<Contradiction>,
     /// μ on the first-order (joint) LFT
     pub first_order: LftMu,
     /// μ on the exact LFT, when there is one
     pub exact: Option<LftMu>,
+}
+
+impl ClosedLoopAnalysis {
+    /// Robust stability's margin, the fraction of the stated ranges certified: 1/upper of
+    /// [`Self::certified_upper`]; None when the bound is 0 or the samples contradict it.
+    pub fn stability_margin(&self) -> Option<f64> {
+        let upper = self.certified_upper().0;
+        (self.contradiction.is_none() && upper > 0.0).then(|| 1.0 / upper)
+    }
+
+    /// The upper bound on sup_ω μ(Q22·R) that holds, and what it covers: the axis
+    /// certificate's where there is one, else the grid's peak (grid frequencies and refined
+    /// peaks only).
+    pub fn certified_upper(&self) -> (f64, CertifyOn) {
+        match &self.axis {
+            Some(Ok(c)) => (c.upper, CertifyOn::Axis),
+            _ => (self.mu.peak.bounds.upper, CertifyOn::Grid),
+        }
+    }
 }
 
 /// Runs the analysis; `progress(n)` is called as n more parameter samples are done.
@@ -248,12 +280,15 @@ pub fn analyze(
                 .controller
                 .as_ref()
                 .map(|k| {
+                    // the axis certificate is for the LFT whose μ the analysis reports
+                    let axis = a.certify == CertifyOn::Axis;
+                    let exact_used = lft_exact.is_some() && a.lft == LftChoice::Exact;
                     let (first, exact) = rayon::join(
-                        || structured_mu(problem, &scaling, k, &lft_joint),
+                        || structured_mu(problem, &scaling, k, &lft_joint, axis && !exact_used),
                         || {
                             lft_exact
                                 .as_ref()
-                                .map(|(m, _)| structured_mu(problem, &scaling, k, m))
+                                .map(|(m, _)| structured_mu(problem, &scaling, k, m, axis))
                                 .transpose()
                         },
                     );
@@ -279,10 +314,29 @@ pub fn analyze(
                 mu: used.mu,
                 worst_delta: used.worst_delta,
                 worst_exact: used.worst_exact,
+                axis: used.axis,
+                contradiction: None,
                 first_order: first.lft_mu,
                 exact: exact.map(|e| e.lft_mu),
             }
         });
+    let mut closed_loop = closed_loop;
+    if let (Some(c), Some(k)) = (closed_loop.as_mut(), problem.controller.as_ref()) {
+        let lft = match c.lft_used {
+            Factorization::Exact => lft_exact.as_ref().map(|(m, _)| m).unwrap_or(&lft_joint),
+            _ => &lft_joint,
+        };
+        let deltas: Vec<Vec<f64>> = additive.all_samples().map(|s| s.delta.clone()).collect();
+        c.contradiction = sampled_contradiction(
+            problem,
+            &scaling,
+            k,
+            lft,
+            &c.structure,
+            c.certified_upper(),
+            &deltas,
+        )?;
+    }
     let samples: Vec<(Vec<f64>, usize)> = additive
         .all_samples()
         .map(|s| (s.delta.clone(), s.unstable_poles))
@@ -338,6 +392,7 @@ fn structured_mu(
     scaling: &SignalScaling,
     k: &crate::problem::Controller,
     lft: &LftModel,
+    certify_axis: bool,
 ) -> Result<StructuredMu, UncertaintyError> {
     let a = &problem.analysis;
     let plant = &problem.plant;
@@ -355,18 +410,7 @@ fn structured_mu(
         .iter()
         .flat_map(|b| std::iter::repeat_n(plant.parameters()[b.parameter].range, b.size))
         .collect();
-    let q22_at = |grid: &[f64]| -> Result<Vec<crate::linalg::CMat>, UncertaintyError> {
-        let mut q22 = Q22Structured::new(lft.response(grid)?)
-            .q22(&ControllerResponse::constant(&ks.K1, &ks.K2, grid))?;
-        for q in q22.iter_mut() {
-            for (j, r) in column_range.iter().enumerate() {
-                for i in 0..q.nrows() {
-                    q[(i, j)] *= *r;
-                }
-            }
-        }
-        Ok(q22)
-    };
+    let q22_at = |grid: &[f64]| q22_scaled(lft, &ks, &column_range, grid);
     let mu_grid = log_grid(a.omega_min_rad_s, a.omega_max_rad_s, a.mu_points);
     let settings = MuSettings {
         sweep_chunk: a.mu_points.div_ceil(MU_CHAINS),
@@ -423,6 +467,24 @@ fn structured_mu(
         }
         _ => None,
     };
+    // over the whole axis, from the sweep's scalings, on Q22(s) as a state space under
+    // the static law u = −K y (a nominal loop that is not stable gets no certificate)
+    let axis = certify_axis.then(|| -> Result<AxisCertificate, String> {
+        let (rows, cols) = (ks.feedback().nrows(), ks.feedback().ncols());
+        let law = StateSpace::new(
+            crate::linalg::RMat::zeros(0, 0),
+            crate::linalg::RMat::zeros(0, cols),
+            crate::linalg::RMat::zeros(rows, 0),
+            -ks.feedback(),
+        )
+        .map_err(|e| e.to_string())?;
+        let q = q22_realization(lft, &law)
+            .and_then(|q| Ok(q.scaled(&column_range, &vec![1.0; column_range.len()])?))
+            .map_err(|e| format!("Q22(s) has no state space: {e}"))?;
+        AxisSystem::new(&q, &structure)
+            .and_then(|system| axis_certificate(&system, &mu, &AxisSettings::default()))
+            .map_err(|e| e.to_string())
+    });
     Ok(StructuredMu {
         poles,
         lft_mu: LftMu {
@@ -432,8 +494,139 @@ fn structured_mu(
             worst_delta: worst,
             worst_exact,
             crossing,
+            axis,
         },
     })
+}
+
+/// Q22·R of `lft` under the static law u = −(K1 + K2) y of the scaled controller `ks` on
+/// `grid` (R = diag(range_i I_{k_i}) on the columns, `column_range`).
+fn q22_scaled(
+    lft: &LftModel,
+    ks: &crate::problem::Controller,
+    column_range: &[f64],
+    grid: &[f64],
+) -> Result<Vec<crate::linalg::CMat>, UncertaintyError> {
+    let mut q22 = Q22Structured::new(lft.response(grid)?)
+        .q22(&ControllerResponse::constant(&ks.K1, &ks.K2, grid))?;
+    for q in q22.iter_mut() {
+        for (j, r) in column_range.iter().enumerate() {
+            for i in 0..q.nrows() {
+                q[(i, j)] *= *r;
+            }
+        }
+    }
+    Ok(q22)
+}
+
+/// Bisection steps on the scale t of a sample's δ where its exact closed loop loses
+/// stability (the bracket narrows to 2⁻⁴⁰ of the sample's scale).
+const CROSSING_BISECTIONS: usize = 40;
+
+/// An exact plant drawn inside the box that μ calls robustly stable, B(1/upper), whose
+/// closed loop with the problem's controller is not stable: μ's certificate and the
+/// samples contradict each other, so no margin is printed.
+#[derive(Debug, Clone, Serialize)]
+pub struct Contradiction {
+    /// the upper bound that claimed robust stability, and what it covered
+    pub claimed_upper: f64,
+    pub claimed_on: CertifyOn,
+    /// samples inside B(1/claimed_upper) whose exact closed loop is not stable, of `of`
+    pub unstable: usize,
+    pub of: usize,
+    /// the first of them: its δ (relative variations, parameter order) and its scale
+    /// max_i |δ_i| / range_i
+    pub delta: Vec<f64>,
+    pub scale: f64,
+    /// along t·δ, the smallest t found not stable (bisection from the stable nominal loop)
+    pub crossing_scale: f64,
+    /// |Im λ| of the rightmost closed-loop pole there: where it crosses the imaginary axis
+    pub crossing_omega_rad_s: f64,
+    /// μ of Q22·R at that frequency (on the LFT used; on the exact LFT at least
+    /// 1/crossing_scale)
+    pub mu_lower_at_crossing: f64,
+    pub mu_upper_at_crossing: f64,
+}
+
+/// The samples' exact closed loops under the problem's controller against the box μ
+/// certifies: the first contradiction, if any (None also when μ certifies no box, upper
+/// ≥ 1/smallest sample scale, or the nominal loop is unstable).
+#[allow(clippy::too_many_arguments)]
+fn sampled_contradiction(
+    problem: &Problem,
+    scaling: &SignalScaling,
+    k: &crate::problem::Controller,
+    lft: &LftModel,
+    structure: &BlockStructure,
+    claimed: (f64, CertifyOn),
+    deltas: &[Vec<f64>],
+) -> Result<Option<Contradiction>, UncertaintyError> {
+    use rayon::prelude::*;
+    let plant = &problem.plant;
+    let ks = k.scaled(&scaling.input, &scaling.output);
+    let feedback = ks.feedback();
+    let params = plant.parameters();
+    let stable_at = |d: &[f64]| -> Result<(bool, Vec<crate::model::Pole>), UncertaintyError> {
+        let cl = closed_loop_poles(&scaling.apply(&plant.at(d)?)?, &feedback)?;
+        Ok((cl.stable, cl.poles))
+    };
+    if !stable_at(&vec![0.0; params.len()])?.0 {
+        return Ok(None);
+    }
+    let scale_of = |d: &[f64]| {
+        d.iter()
+            .zip(params)
+            .map(|(x, p)| x.abs() / p.range)
+            .fold(0.0, f64::max)
+    };
+    // inside B(1/upper): scale·upper < 1 (every sample when the upper bound is 0)
+    let inside: Vec<&Vec<f64>> = deltas
+        .iter()
+        .filter(|d| scale_of(d) * claimed.0 < 1.0)
+        .collect();
+    let unstable: Vec<bool> = inside
+        .par_iter()
+        .map(|d| stable_at(d).map(|(s, _)| !s))
+        .collect::<Result<_, _>>()?;
+    let count = unstable.iter().filter(|&&u| u).count();
+    let Some(first) = unstable.iter().position(|&u| u).map(|i| inside[i].clone()) else {
+        return Ok(None);
+    };
+    let at = |t: f64| first.iter().map(|x| t * x).collect::<Vec<f64>>();
+    let (mut lo, mut hi) = (0.0, 1.0);
+    for _ in 0..CROSSING_BISECTIONS {
+        let mid = 0.5 * (lo + hi);
+        if stable_at(&at(mid))?.0 {
+            lo = mid;
+        } else {
+            hi = mid;
+        }
+    }
+    let (_, poles) = stable_at(&at(hi))?;
+    let crossing_omega_rad_s = poles
+        .iter()
+        .max_by(|a, b| a.re.total_cmp(&b.re))
+        .map_or(0.0, |p| p.im.abs());
+    let used: Vec<_> = lft.blocks.iter().filter(|b| b.size > 0).collect();
+    let column_range: Vec<f64> = used
+        .iter()
+        .flat_map(|b| std::iter::repeat_n(params[b.parameter].range, b.size))
+        .collect();
+    let q = q22_scaled(lft, &ks, &column_range, &[crossing_omega_rad_s])?;
+    let bounds = crate::mu::mu_bounds(q[0].as_ref(), structure, &MuSettings::default(), None)?;
+    let scale = scale_of(&first);
+    Ok(Some(Contradiction {
+        claimed_upper: claimed.0,
+        claimed_on: claimed.1,
+        unstable: count,
+        of: inside.len(),
+        delta: first,
+        scale,
+        crossing_scale: hi * scale,
+        crossing_omega_rad_s,
+        mu_lower_at_crossing: bounds.lower,
+        mu_upper_at_crossing: bounds.upper,
+    }))
 }
 
 /// A μ lower bound's destabilizing Δ̃ (σ̄ = 1/lower) in parameter order: its direction

@@ -2,6 +2,8 @@
 //! every result must pass.
 #![allow(dead_code)]
 
+pub mod axis;
+
 use hsv_synth::linalg::{self, c64, CMat, Tolerance};
 use hsv_synth::mu::{Block, BlockStructure, MuBounds};
 use rand::{Rng, SeedableRng};

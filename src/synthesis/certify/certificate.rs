@@ -3,6 +3,8 @@
 //! findings and the rules it broke. [`Certificate::verdict`] collects the broken rules:
 //! it is the one verdict that the CLI's exit code and the report both read.
 
+use crate::mu::axis::AxisCertificate;
+use crate::problem::CertifyOn;
 use crate::synthesis::certify::exact_plant::{
     DestabilizingScale, ExactLoop, ExactSettings, SampledPlants,
 };
@@ -13,13 +15,18 @@ use std::ops::Deref;
 /// Settings of the certification.
 #[derive(Debug, Clone)]
 pub struct CertifySettings {
-    /// frequencies of the dense grid (default 400: ten times the default design grid)
+    /// frequencies of the certification sweep (default 400: ten times the default design
+    /// grid; a problem under `[analysis] certify = "axis"` takes the design grid's, from
+    /// which the axis cover starts)
     pub points: usize,
     pub omega_min_rad_s: f64,
     pub omega_max_rad_s: f64,
     /// add ω = 0 where K(0) is finite (default true)
     pub include_dc: bool,
     pub exact: ExactSettings,
+    /// what robust stability's μ certificate covers (`[analysis] certify`, default the
+    /// whole axis: the cover of [`crate::mu::axis`] started from the grid's scalings)
+    pub over: CertifyOn,
     /// exact plants whose weighted performance is sampled, with performance channels
     /// (default 200: each is a frequency response on the whole dense grid)
     pub performance_samples: usize,
@@ -33,6 +40,7 @@ impl Default for CertifySettings {
             omega_max_rad_s: 1000.0,
             include_dc: true,
             exact: ExactSettings::default(),
+            over: CertifyOn::Axis,
             performance_samples: 200,
         }
     }
@@ -80,8 +88,18 @@ pub struct StabilityCertificate {
     pub mu_peak_upper: f64,
     pub mu_peak_lower: f64,
     pub omega_peak: f64,
-    /// 1/μ_peak_upper (None when the bound is 0: no destabilizing δ of any size)
+    /// 1/upper of the bound that holds: the axis certificate's, or without one
+    /// μ_peak_upper (None when that bound is 0, no destabilizing δ of any size, or when a
+    /// sampled exact plant contradicts it: `contradiction`)
     pub stability_margin: Option<f64>,
+    /// what the bound behind the margin covers: the whole axis or the grid's frequencies
+    pub certified_on: CertifyOn,
+    /// the μ certificate over the whole axis (under `over = Axis`, when it was obtained)
+    pub axis_certificate: Option<AxisCertificate>,
+    /// why there is none under `over = Axis` (the margin is then the grid's)
+    pub axis_unavailable: Option<String>,
+    /// a sampled exact plant inside the box the bound certifies whose loop is unstable
+    pub contradiction: Option<SampledContradiction>,
     /// lower ≤ upper at every point
     pub lower_below_upper: bool,
     /// frequencies the bounds were computed on: the dense grid and the frequency where
@@ -99,7 +117,32 @@ pub struct StabilityCertificate {
     pub destabilizing: DestabilizingScale,
 }
 
+/// An exact plant sampled inside the box μ certifies whose closed loop is not stable: the
+/// certificate and the samples contradict each other, and no margin is printed.
+#[derive(Debug, Clone, Serialize)]
+pub struct SampledContradiction {
+    /// the bound that claimed the box B(1/claimed_upper)
+    pub claimed_upper: f64,
+    /// the first unstable sample (relative variations, parameter order)
+    pub delta: Vec<f64>,
+    /// along t·δ, the smallest t·scale found unstable (bisection from the stable nominal
+    /// loop; scale = max_i |δ_i| / range_i)
+    pub crossing_scale: f64,
+    /// |Im λ| of the rightmost pole there: where the pole crosses the imaginary axis
+    pub crossing_omega_rad_s: f64,
+    /// μ of Q at that frequency (on the exact LFT at least 1/crossing_scale)
+    pub mu_lower_at_crossing: f64,
+    pub mu_upper_at_crossing: f64,
+}
+
 impl StabilityCertificate {
+    /// The upper bound behind the margin: the axis certificate's, or the grid's peak.
+    pub fn certified_upper(&self) -> f64 {
+        self.axis_certificate
+            .as_ref()
+            .map_or(self.mu_peak_upper, |c| c.upper)
+    }
+
     /// The smallest scale of the ranges at which the search found the exact plant unstable,
     /// when that lies inside the box the margin certifies (the sampled box,
     /// min(margin, 1)): the LFT's linearization error showing, as an unstable sample does.

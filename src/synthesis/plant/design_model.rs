@@ -201,6 +201,24 @@ impl DesignModel {
         perturbation_delta(channels, parameters, perturbation)
     }
 
+    /// Q(s) = N(s, x)·R as a state space (the LFT's Q22 under the structure's feedback
+    /// law at x, [`crate::uncertainty::q22_realization`]), for the μ certificate over the
+    /// whole axis; the flexible model without performance channels only (None otherwise).
+    pub fn q_state_space(
+        &self,
+        structure: &TunableStructure,
+        x: &[f64],
+    ) -> Result<Option<StateSpace>, SynthesisError> {
+        let (Some(lft), None) = (&self.lft, &self.performance) else {
+            return Ok(None);
+        };
+        let law = structure.feedback_realization(x)?;
+        let law = StateSpace::new(law.A, law.B, law.C, law.D)?;
+        let q22 = crate::uncertainty::q22_realization::q22_realization(lft, &law)?;
+        let columns = self.column_ranges();
+        Ok(Some(q22.scaled(&columns, &vec![1.0; columns.len()])?))
+    }
+
     /// The generalized plant on a grid: the uncertainty channels, and the performance
     /// channels (padded square) when the model has them.
     pub fn plant_on(

@@ -25,9 +25,13 @@
 //! hidden.
 
 use crate::problem::Problem;
+use crate::mu::axis::{axis_certificate, AxisCertificate, AxisSettings, AxisSystem};
+use crate::mu::{MuSettings, SweepResult};
+use crate::problem::CertifyOn;
 use crate::synthesis::certify::certificate::{
-    Certified, Failure, Findings, RequirementCheck, StabilityCertificate,
+    Certified, Failure, Findings, RequirementCheck, SampledContradiction, StabilityCertificate,
 };
+use crate::synthesis::plant::q::mu_sweep;
 use crate::synthesis::certify::exact_plant::INSIDE_BOX;
 use crate::synthesis::certify::grid::{add_frequency, refined_sweep};
 use crate::synthesis::controller::structure::TunableStructure;
@@ -46,6 +50,9 @@ pub const BOUND_ORDER_ABSOLUTE: f64 = 1e-12;
 
 /// What an unstable exact plant inside the certified box means.
 const LINEARIZATION_BROKE: &str = "the LFT's linearization error (with the exact LFT, a defect); the μ margin does not hold for the exact plant";
+
+/// What an unstable exact plant inside a box certified on the grid only means.
+const GRID_OR_LINEARIZATION: &str = "a μ peak between the grid's frequencies, or the LFT's linearization error; no margin holds (`[analysis] certify = \"axis\"` covers every frequency)";
 
 /// Robust stability of the uncertainty channels.
 pub struct RobustStability;
@@ -83,14 +90,25 @@ impl Requirement for RobustStability {
 fn failures(found: &StabilityCertificate) -> Vec<Failure> {
     let mut out = Vec::new();
     let sampled = &found.sampled;
-    if sampled.unstable > 0 {
+    if let Some(x) = &found.contradiction {
         out.push(Failure {
             requirement: NAME,
             finding: format!(
-                "{} of {} sampled exact plants inside the certified box (scale {:.3} of the ranges) are unstable",
-                sampled.unstable, sampled.count, sampled.box_scale
+                "{} of {} sampled exact plants inside the certified box (scale {:.3} of the ranges) are unstable; the first, δ = ({}), loses stability at scale {:.4} along its direction, its pole crossing the axis at {:.4} rad/s, where μ lies in [{:.4}, {:.4}] against the claimed {:.4}",
+                sampled.unstable,
+                sampled.count,
+                sampled.box_scale,
+                x.delta.iter().map(|d| format!("{d:.4}")).collect::<Vec<_>>().join(", "),
+                x.crossing_scale,
+                x.crossing_omega_rad_s,
+                x.mu_lower_at_crossing,
+                x.mu_upper_at_crossing,
+                x.claimed_upper,
             ),
-            consequence: LINEARIZATION_BROKE.into(),
+            consequence: match found.certified_on {
+                CertifyOn::Grid => GRID_OR_LINEARIZATION.into(),
+                CertifyOn::Axis => LINEARIZATION_BROKE.into(),
+            },
         });
     }
     if let Some(scale) = found.exact_unstable_inside() {
@@ -130,7 +148,19 @@ fn certify_stability(on: &Certification<'_>) -> Result<StabilityCertificate, Syn
         }
     }
     let peak = &sweep.peak.bounds;
-    let margin = (peak.upper > 0.0).then(|| 1.0 / peak.upper);
+    // over the whole axis from the grid's scalings: the margin is then 1/upper of the
+    // cover, with no frequency left unchecked
+    let axis = match on.settings.over {
+        CertifyOn::Axis => Some(axis_cover(on, &sweep)),
+        CertifyOn::Grid => None,
+    };
+    let (axis_certificate, axis_unavailable) = match axis {
+        Some(Ok(c)) => (Some(c), None),
+        Some(Err(why)) => (None, Some(why)),
+        None => (None, None),
+    };
+    let upper = axis_certificate.as_ref().map_or(peak.upper, |c| c.upper);
+    let margin = (upper > 0.0).then(|| 1.0 / upper);
     let mu_upper: Vec<f64> = sweep.bounds.iter().map(|b| b.upper).collect();
     let mu_lower: Vec<f64> = sweep.bounds.iter().map(|b| b.lower).collect();
     let lower_below_upper = sweep
@@ -151,12 +181,24 @@ fn certify_stability(on: &Certification<'_>) -> Result<StabilityCertificate, Syn
     };
     let box_scale = margin.unwrap_or(1.0).min(1.0) * (1.0 - INSIDE_BOX);
     let sampled = on.exact.sample(box_scale, &on.settings.exact)?;
+    let contradiction = match sampled.unstable_deltas.first() {
+        Some(d) => Some(contradiction(on, upper, d)?),
+        None => None,
+    };
     Ok(StabilityCertificate {
         lft: model.lft_kind,
         mu_peak_upper: peak.upper,
         mu_peak_lower: peak.lower,
         omega_peak: sweep.peak.omega_rad_s,
-        stability_margin: margin,
+        stability_margin: margin.filter(|_| contradiction.is_none()),
+        certified_on: if axis_certificate.is_some() {
+            CertifyOn::Axis
+        } else {
+            CertifyOn::Grid
+        },
+        axis_certificate,
+        axis_unavailable,
+        contradiction,
         lower_below_upper,
         certified_on_grid: sweep.omega_rad_s.len(),
         omega_rad_s: sweep.omega_rad_s.clone(),
@@ -171,5 +213,71 @@ fn certify_stability(on: &Certification<'_>) -> Result<StabilityCertificate, Syn
         worst_exact,
         sampled,
         destabilizing,
+    })
+}
+
+/// The cover of [0, ∞] for Q(s) = N(s, x)·R, started from `sweep`'s scalings; why not,
+/// when it cannot be given (a model without a state space of Q, an unstable loop, a cover
+/// that stopped short).
+fn axis_cover(on: &Certification<'_>, sweep: &SweepResult) -> Result<AxisCertificate, String> {
+    let q = on
+        .model
+        .q_state_space(on.structure, on.x)
+        .map_err(|e| format!("Q(s) has no state space: {e}"))?
+        .ok_or("the model has no LFT state space (the rigid model or performance channels)")?;
+    AxisSystem::new(&q, &on.model.blocks)
+        .and_then(|system| axis_certificate(&system, sweep, &AxisSettings::default()))
+        .map_err(|e| e.to_string())
+}
+
+/// Bisection steps on the scale of an unstable sample's δ (the bracket narrows to 2⁻⁴⁰ of
+/// it).
+const CROSSING_BISECTIONS: usize = 40;
+
+/// What an unstable sample `delta` inside the certified box shows: where along t·δ the
+/// exact loop loses stability, the frequency its pole crosses the axis at, and μ of Q
+/// there.
+fn contradiction(
+    on: &Certification<'_>,
+    claimed_upper: f64,
+    delta: &[f64],
+) -> Result<SampledContradiction, SynthesisError> {
+    let at = |t: f64| delta.iter().map(|d| t * d).collect::<Vec<f64>>();
+    let (mut lo, mut hi) = (0.0, 1.0);
+    for _ in 0..CROSSING_BISECTIONS {
+        let mid = 0.5 * (lo + hi);
+        if on.exact.at(&at(mid))?.stable {
+            lo = mid;
+        } else {
+            hi = mid;
+        }
+    }
+    // poles are listed rightmost first
+    let crossing_omega_rad_s = on
+        .exact
+        .at(&at(hi))?
+        .poles
+        .first()
+        .map_or(0.0, |p| p[1].abs());
+    let scale = delta
+        .iter()
+        .zip(on.problem.plant.parameters())
+        .map(|(d, p)| d.abs() / p.range)
+        .fold(0.0, f64::max);
+    let point = mu_sweep(
+        on.model,
+        on.structure,
+        on.x,
+        &[crossing_omega_rad_s],
+        &MuSettings::default(),
+        None,
+    )?;
+    Ok(SampledContradiction {
+        claimed_upper,
+        delta: delta.to_vec(),
+        crossing_scale: hi * scale,
+        crossing_omega_rad_s,
+        mu_lower_at_crossing: point.bounds[0].lower,
+        mu_upper_at_crossing: point.bounds[0].upper,
     })
 }
