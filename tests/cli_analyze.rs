@@ -1,8 +1,52 @@
 //! `hsv-synth analyze` run as a user would, on problems/mach8_flex.toml and on small
 //! broken problems: the files of the output contract, their keys, and clear errors.
 
+mod common;
+
 use assert_cmd::Command;
+use hsv_synth::linalg::RMat;
+use hsv_synth::model::StateSpace;
+use hsv_synth::mu::{Block, BlockStructure};
 use std::path::{Path, PathBuf};
+
+/// Q(s) = Q22(s)·R of Mach 8 under the file's [controller] u = −K1 y, on the exact LFT,
+/// with its structure.
+fn mach8_controller_q() -> (StateSpace, BlockStructure) {
+    use hsv_synth::uncertainty::q22_realization::q22_realization;
+    use hsv_synth::uncertainty::{lft_for_problem, SignalScaling};
+    let pr = hsv_synth::problem::Problem::load(Path::new(mach8())).unwrap();
+    let sc = SignalScaling::scaled(&pr);
+    let lft = lft_for_problem(&pr, &sc).unwrap();
+    let k = pr
+        .controller
+        .as_ref()
+        .unwrap()
+        .scaled(&sc.input, &sc.output)
+        .feedback();
+    let law = StateSpace::new(
+        RMat::zeros(0, 0),
+        RMat::zeros(0, k.ncols()),
+        RMat::zeros(k.nrows(), 0),
+        -&k,
+    )
+    .unwrap();
+    let used: Vec<_> = lft.blocks.iter().filter(|b| b.size > 0).collect();
+    let s = BlockStructure::new(
+        used.iter()
+            .map(|b| Block::RealScalar { repeat: b.size })
+            .collect(),
+    )
+    .unwrap();
+    let range: Vec<f64> = used
+        .iter()
+        .flat_map(|b| std::iter::repeat_n(pr.plant.parameters()[b.parameter].range, b.size))
+        .collect();
+    let q = q22_realization(&lft, &law)
+        .unwrap()
+        .scaled(&range, &vec![1.0; range.len()])
+        .unwrap();
+    (q, s)
+}
 
 fn mach8() -> &'static str {
     concat!(env!("CARGO_MANIFEST_DIR"), "/problems/mach8_flex.toml")
@@ -123,6 +167,22 @@ fn analyze_mach8_writes_the_contract_files() {
         unconverged > 0
     );
     assert!(out.join("mu_q22.svg").is_file());
+    // over the whole axis: the cover's bound within 1 % above the grid-refined peak (no
+    // peak the grid missed on Mach 8's [controller] loop), the margin 1/upper, the samples
+    // agreeing; and the certificate rebuilt from report.json holds at the test's own Φ on
+    // Q22(s) of the file's controller
+    assert_eq!(cl["certified_on"], "axis");
+    let axis = &cl["axis_certificate"];
+    let upper = axis["upper"].as_f64().unwrap();
+    assert!(up <= upper && upper <= 1.01 * up, "axis {upper}, grid {up}");
+    assert!((cl["stability_margin"].as_f64().unwrap() * upper - 1.0).abs() < 1e-12);
+    assert!(cl["contradiction"].is_null());
+    assert!(axis["lower"]["value"].as_f64().unwrap() <= upper);
+    let (q, s) = mach8_controller_q();
+    let cert = common::axis::certificate_from_json(&s, axis);
+    common::axis::check_by_sampling(&q, &s, &cert, 10_000 / cert.intervals.len());
+    let svg = std::fs::read_to_string(out.join("mu_q22.svg")).unwrap();
+    assert!(svg.contains("axis certificate"), "the plot draws the cover");
     let ns = &cl["nonsquare"];
     assert!(ns["input"]["peak"].as_f64().unwrap() > 0.0 && ns["verdict"].is_string());
     let svg = std::fs::read_to_string(out.join("fig5.svg")).unwrap();
@@ -215,4 +275,122 @@ fn a_parameter_nothing_depends_on_is_a_warning() {
         err.contains("warning:") && err.contains("parameter `k`"),
         "{err}"
     );
+}
+
+/// ẍ + 0.04(5 − 4c)ẋ + 4x = 0, c = 1 + δ, |δ| ≤ 0.5, left alone by a zero controller: the
+/// damping vanishes at δ = 0.25 (scale 0.5 of the range), where the poles cross the axis at
+/// ±2j, so μ(Q22·R) = 2 at ω = 2 rad/s and 0 at every other frequency (Q22 is real only
+/// there): every grid steps over the peak.
+fn light_mode(certify: &str) -> String {
+    format!(
+        r#"
+[problem]
+name = "light_mode"
+[[states]]
+name = "x"
+[[states]]
+name = "v"
+[[inputs]]
+name = "u"
+[[outputs]]
+name = "y"
+[plant]
+A = [[0.0, 1.0], [-4.0, -0.04]]
+B = [[0.0], [1.0]]
+C = [[1.0, 0.0]]
+D = [[0.0]]
+[[parameters]]
+name = "damping"
+multiplier = "c"
+range = 0.5
+[[dependence]]
+matrix = "A"
+rows = ["v"]
+cols = ["v"]
+expr = "X0*(5 - 4*c)"
+[rigid]
+residualize = ["v"]
+[controller]
+description = "no feedback: the light mode is left as it is"
+K1 = [[0.0]]
+[analysis]
+certify = "{certify}"
+"#
+    )
+}
+
+fn analyze_report(name: &str, text: &str) -> (serde_json::Value, String) {
+    let d = scratch(name);
+    let p = d.join("p.toml");
+    std::fs::write(&p, text).unwrap();
+    let o = Command::cargo_bin("hsv-synth")
+        .unwrap()
+        .args(["analyze", "--quiet", "--out"])
+        .arg(d.join("out"))
+        .arg(&p)
+        .output()
+        .unwrap();
+    assert_eq!(
+        o.status.code(),
+        Some(0),
+        "{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    let report =
+        serde_json::from_str(&std::fs::read_to_string(d.join("out/report.json")).unwrap()).unwrap();
+    (report, String::from_utf8_lossy(&o.stdout).into_owned())
+}
+
+#[test]
+fn a_grid_that_steps_over_a_real_mu_peak_is_contradicted_by_the_samples() {
+    let (r, stdout) = analyze_report("light_grid", &light_mode("grid"));
+    let cl = &r["closed_loop"];
+    // the grid reads μ = 0: robust stability on every box, which the samples refute
+    assert_eq!(cl["certified_on"], "grid");
+    assert_eq!(cl["mu_q22"]["peak_upper"].as_f64().unwrap(), 0.0);
+    assert!(cl["stability_margin"].is_null(), "no margin is printed");
+    let x = &cl["contradiction"];
+    let unstable = x["unstable"].as_u64().unwrap();
+    assert!(unstable > 0 && unstable < x["of"].as_u64().unwrap());
+    // closed form: the first unstable sample loses stability at scale 0.5, crossing the
+    // axis at ω_n = 2 rad/s, where μ = 1/0.5 = 2
+    assert!(
+        (x["crossing_scale"].as_f64().unwrap() - 0.5).abs() < 1e-9,
+        "{x}"
+    );
+    assert!(
+        (x["crossing_omega_rad_s"].as_f64().unwrap() - 2.0).abs() < 1e-6,
+        "{x}"
+    );
+    assert!(
+        x["mu_upper_at_crossing"].as_f64().unwrap() >= 2.0 * (1.0 - 1e-6),
+        "{x}"
+    );
+    assert!(x["delta"][0].as_f64().unwrap() > 0.25);
+    assert!(stdout.contains("CONTRADICTION") && stdout.contains("No margin holds"));
+}
+
+#[test]
+fn the_axis_certificate_finds_the_real_mu_peak_between_grid_points() {
+    let (r, stdout) = analyze_report("light_axis", &light_mode("axis"));
+    let cl = &r["closed_loop"];
+    assert_eq!(cl["certified_on"], "axis");
+    assert!(cl["contradiction"].is_null(), "{}", cl["contradiction"]);
+    // the true peak is μ = 2 at 2 rad/s: the cover lies above it, within its tolerance
+    let upper = cl["axis_certificate"]["upper"].as_f64().unwrap();
+    assert!((2.0..=2.0 * 1.01).contains(&upper), "upper {upper}");
+    let margin = cl["stability_margin"].as_f64().unwrap();
+    assert!((margin * upper - 1.0).abs() < 1e-12);
+    // the margin holds on the exact plant: the damping 0.04(5 − 4(1 + δ)) is positive for
+    // every δ below 0.25 = margin·range, so margin ≤ 0.5 is all it may claim
+    assert!(margin <= 0.5);
+    // the cover's level rose where the grid missed, within 1 % of ω_n
+    let raised: Vec<f64> = cl["axis_certificate"]["level_raises"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .filter_map(|x| x["omega_rad_s"].as_f64())
+        .collect();
+    assert!(raised.iter().any(|w| (w - 2.0).abs() < 0.02), "{raised:?}");
+    assert!(stdout.contains("Over the whole frequency axis"));
 }

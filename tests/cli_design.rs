@@ -5,6 +5,8 @@
 //! the reported realization rebuilds the reported closed-loop poles on the exact plant.
 #![allow(non_snake_case)]
 
+mod common;
+
 use assert_cmd::Command;
 use hsv_synth::linalg::{c64, RMat};
 use hsv_synth::model::StateSpace;
@@ -126,15 +128,18 @@ fn design_of_mach8_certifies_the_flexible_design_and_evaluates_the_rigid_one() {
     assert!(design["structures"]["classical"]["rigid"].is_object());
 
     // the flexible design's certificate: nominally stable, lower ≤ upper at every point of
-    // the dense grid, margin = 1/μ_peak_upper, and every sampled exact plant inside the
-    // margin box stable
+    // the sweep, margin = 1/upper of the axis cover (above the sweep's peak), and every
+    // sampled exact plant inside the margin box stable
     assert!(flexible["nominally_stable_on_flexible"].as_bool().unwrap());
-    let upper = flexible["mu_peak_upper"].as_f64().unwrap();
+    assert_eq!(flexible["certified_on"], "axis");
+    let upper = flexible["axis_certificate"]["upper"].as_f64().unwrap();
+    assert!(upper >= flexible["mu_peak_upper"].as_f64().unwrap());
     let margin = flexible["stability_margin"].as_f64().unwrap();
     assert!((margin * upper - 1.0).abs() < 1e-12);
     assert!(flexible["lower_below_upper"].as_bool().unwrap());
     let points = flexible["mu_points"].as_array().unwrap();
-    assert!(points.len() >= 10 * 40);
+    // the cover starts from a sweep on the design grid's 40 points (and refined peaks)
+    assert!(points.len() >= 40);
     assert_eq!(
         points.len(),
         flexible["certified_on_grid"].as_u64().unwrap() as usize
@@ -166,6 +171,18 @@ fn design_of_mach8_certifies_the_flexible_design_and_evaluates_the_rigid_one() {
             "margin {margin} above the exact plant's destabilizing scale {smallest}"
         );
         assert!(scale["crossing_omega_rad_s"].as_f64().unwrap() >= 0.0);
+    }
+    // every certificate over the axis rebuilt from report.json (the law from `controller`,
+    // physical units, closed on the exact LFT by the test; the scalings from the JSON)
+    // holds at the test's own Φ, 10⁴ samples each
+    for d in [flexible, &design["rigid"], &design["baseline"]] {
+        if d["certified_on"] != "axis" {
+            continue;
+        }
+        let (q, s) = common::axis::mach8_design_loop(d);
+        let cert = common::axis::certificate_from_json(&s, &d["axis_certificate"]);
+        common::axis::check_by_sampling(&q, &s, &cert, 10_000 / cert.intervals.len());
+        assert!(d["contradiction"].is_null(), "{}", d["contradiction"]);
     }
     // the D–K iteration improved on its start
     let it = flexible["iterations"].as_array().unwrap();
