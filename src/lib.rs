@@ -25,10 +25,15 @@
 //!   structured uncertainty: tunable elements, closed loops with exact gradients, nominal
 //!   stabilization, and the nonsmooth optimizer they share.
 //! - [`units`]: unit conversions shared across modules (magnitudes in dB).
+//! - [`interrupt`]: stopping a long run from outside between its steps.
+//! - [`command`]: the commands as library calls (what the program and the Python
+//!   bindings both run).
 //! - [`cli`]: the `hsv-synth` command-line program.
 
 pub mod cli;
+pub mod command;
 pub mod error;
+pub mod interrupt;
 pub mod linalg;
 pub mod lmi;
 pub mod model;

@@ -1,17 +1,15 @@
-//! `hsv-synth analyze P.toml [--out DIR]`: the seed's uncertainty models and open-loop
-//! analysis, written as report.json, additive.csv, fig5–7.svg and report.md, with a
-//! progress bar on the sampling and a summary table on the terminal.
+//! `hsv-synth analyze P.toml [--out DIR]`: [`crate::command::analyze`] with a progress bar
+//! on the sampling, then a summary table on the terminal; also the pieces every command
+//! shares (the output directory, the thread pool, the progress bars).
 
 use super::args::CommonArgs;
+use crate::command::{self, Observer, RunOptions};
 use crate::error::Error;
 use crate::problem::Problem;
-use crate::report::analysis_report::{terminal_summary, write_analysis};
-use crate::report::OutputDir;
-use crate::uncertainty::{
-    additive_sample_count, analyze, AdditiveSettings, Analysis, AnalysisSettings,
-};
+use crate::report::analysis_report::terminal_summary;
 use indicatif::{ProgressBar, ProgressStyle};
 use std::path::{Path, PathBuf};
+use std::sync::Mutex;
 
 /// results/<problem stem>/ unless --out is given.
 pub fn output_dir(problem: &Path, out: Option<&Path>) -> PathBuf {
@@ -52,6 +50,49 @@ pub fn progress_bar(len: u64, quiet: bool, what: &str) -> ProgressBar {
     bar
 }
 
+/// The program's [`Observer`]: a progress bar per phase (none with --quiet), warnings on
+/// stderr.
+pub struct Bars {
+    quiet: bool,
+    bar: Mutex<Option<ProgressBar>>,
+}
+
+impl Bars {
+    pub fn new(quiet: bool) -> Self {
+        Self {
+            quiet,
+            bar: Mutex::new(None),
+        }
+    }
+
+    fn with(&self, f: impl FnOnce(&ProgressBar)) {
+        if let Some(b) = self.bar.lock().unwrap_or_else(|e| e.into_inner()).as_ref() {
+            f(b);
+        }
+    }
+}
+
+impl Observer for Bars {
+    fn start(&self, what: &str, len: u64) {
+        *self.bar.lock().unwrap_or_else(|e| e.into_inner()) =
+            Some(progress_bar(len, self.quiet, what));
+    }
+    fn advance(&self, n: u64) {
+        self.with(|b| b.inc(n));
+    }
+    fn message(&self, text: &str) {
+        self.with(|b| b.set_message(text.to_string()));
+    }
+    fn finish(&self) {
+        if let Some(b) = self.bar.lock().unwrap_or_else(|e| e.into_inner()).take() {
+            b.finish_and_clear();
+        }
+    }
+    fn warning(&self, text: &str) {
+        eprintln!("warning: {text}");
+    }
+}
+
 /// Loads a problem file, printing its warnings.
 pub fn load(path: &Path) -> Result<Problem, Error> {
     let problem = Problem::load(path)?;
@@ -61,41 +102,28 @@ pub fn load(path: &Path) -> Result<Problem, Error> {
     Ok(problem)
 }
 
-/// The analysis with a progress bar on the sampling, printing its warnings; `analyze`
-/// and `design` both run it.
-pub fn run_analysis(
-    problem: &Problem,
-    common: &CommonArgs,
-    refine: bool,
-) -> Result<Analysis, Error> {
-    let settings = AnalysisSettings {
-        seed: common.seed.unwrap_or(problem.seed),
+/// The flags as the library's options.
+pub fn options(common: &CommonArgs, refine: bool) -> RunOptions {
+    RunOptions {
+        seed: common.seed,
         unscaled: common.unscaled,
         refine,
-    };
-    let n = additive_sample_count(
-        &problem.plant,
-        &AdditiveSettings {
-            samples: problem.analysis.samples,
-            ..Default::default()
-        },
-    );
-    let bar = progress_bar(n, common.quiet, "sampling");
-    let analysis = analyze(problem, &settings, &|k| bar.inc(k))?;
-    bar.finish_and_clear();
-    for w in &analysis.warnings {
-        eprintln!("warning: {w}");
     }
-    Ok(analysis)
 }
 
 pub fn run(path: &Path, common: &CommonArgs, refine: bool) -> Result<(), Error> {
     set_threads(common.threads)?;
     let problem = load(path)?;
-    let analysis = run_analysis(&problem, common, refine)?;
-    let mut out = OutputDir::create(output_dir(path, common.out.as_deref()))?;
-    write_analysis(&mut out, &problem, &analysis)?;
-    print!("{}", terminal_summary(&analysis));
-    print!("{}", out.summary());
+    let out = output_dir(path, common.out.as_deref());
+    let run = command::analyze::run(
+        &problem,
+        &options(common, refine),
+        Some(&out),
+        &Bars::new(common.quiet),
+    )?;
+    print!("{}", terminal_summary(&run.analysis));
+    if let Some(out) = &run.out {
+        print!("{}", out.summary());
+    }
     Ok(())
 }

@@ -1,20 +1,13 @@
-//! `hsv-synth design P.toml [--structure NAME ...]`: the analysis of `analyze`, then for
-//! each structure asked a design on the flexible and on the rigid model, each certified
-//! on the flexible uncertain plant, beside the file's `[controller]`. Writes report.json
-//! (the analysis keys plus `design`), report.md, additive.csv and the SVG figures, and
-//! prints a comparison table. Exit code 1 when a design failed
+//! `hsv-synth design P.toml [--structure NAME ...]`: [`crate::command::design`] with
+//! progress bars, then a comparison table on the terminal. Exit code 1 when a design failed
 //! ([`crate::report::design_report::failures`]), with everything found written.
 
-use super::analyze::{load, output_dir, progress_bar, run_analysis, set_threads};
+use super::analyze::{load, options, output_dir, set_threads, Bars};
 use super::args::CommonArgs;
+use crate::command;
 use crate::error::Error;
-use crate::problem::design::StructureSpec;
-use crate::problem::Problem;
 use crate::report::analysis_report::terminal_summary as analysis_summary;
-use crate::report::design_report::{failures, terminal_summary, write_design};
-use crate::report::OutputDir;
-use crate::synthesis::pipeline::{DesignSettings, Pipeline};
-use crate::synthesis::SynthesisError;
+use crate::report::design_report::terminal_summary;
 use std::path::Path;
 use std::time::Instant;
 
@@ -22,25 +15,22 @@ pub fn run(path: &Path, common: &CommonArgs, asked: &[String]) -> Result<(), Err
     set_threads(common.threads)?;
     let start = Instant::now();
     let problem = load(path)?;
-    let specs = structures(&problem, asked)?;
+    let specs = command::design::structures(&problem, asked)?;
     if common.unscaled {
         eprintln!(
             "note: design works in scaled signals; --unscaled applies to the analysis part only"
         );
     }
-    let seed = common.seed.unwrap_or(problem.seed);
-    let analysis = run_analysis(&problem, common, false)?;
-    let settings = DesignSettings::from_problem(&problem, seed)?;
-    let pipeline = Pipeline::new(&problem, settings, Some(&analysis))?;
-
-    let stages = 2 * specs.len() as u64 + u64::from(problem.controller.is_some());
-    let bar = progress_bar(stages, common.quiet, "designs");
-    let (results, baseline) =
-        pipeline.run(&specs, &|m: &str| bar.set_message(m.to_string()), &|| {
-            bar.inc(1)
-        })?;
-    bar.finish_and_clear();
-    for st in &results {
+    let out = output_dir(path, common.out.as_deref());
+    let run = command::design::run(
+        &problem,
+        &specs,
+        &options(common, false),
+        Some(&out),
+        &Bars::new(common.quiet),
+        start,
+    )?;
+    for st in &run.structures {
         if let Some(first) = st.flexible.dk_stalled_at() {
             eprintln!(
                 "note: the D–K iteration of `{}` did not improve on its start ({first:.4})",
@@ -48,55 +38,20 @@ pub fn run(path: &Path, common: &CommonArgs, asked: &[String]) -> Result<(), Err
             );
         }
     }
-
-    let failures = failures(&results);
-    let mut out = OutputDir::create(output_dir(path, common.out.as_deref()))?;
-    let elapsed = || start.elapsed().as_secs_f64();
-    write_design(
-        &mut out,
-        &problem,
-        &analysis,
-        &results,
-        baseline.as_ref(),
-        &failures,
-        elapsed(),
-    )?;
-    print!("{}", analysis_summary(&analysis));
-    print!("{}", terminal_summary(&results, baseline.as_ref()));
-    print!("{}", out.summary());
-    println!("design finished in {:.1} s", elapsed());
-    if !failures.is_empty() {
+    print!("{}", analysis_summary(&run.analysis));
+    print!(
+        "{}",
+        terminal_summary(&run.structures, run.baseline.as_ref())
+    );
+    if let Some(out) = &run.out {
+        print!("{}", out.summary());
+    }
+    println!("design finished in {:.1} s", start.elapsed().as_secs_f64());
+    if !run.failures.is_empty() {
         return Err(Error::Analysis(format!(
             "design failed (everything found is written):\n  {}",
-            failures.join("\n  ")
+            run.failures.join("\n  ")
         )));
     }
     Ok(())
-}
-
-/// The structures asked (`--structure`, default the file's default structure).
-fn structures<'a>(problem: &'a Problem, asked: &[String]) -> Result<Vec<&'a StructureSpec>, Error> {
-    let spec = problem.design.as_ref().ok_or(SynthesisError::NoDesign)?;
-    if asked.is_empty() {
-        return Ok(vec![spec.default_structure()]);
-    }
-    let valid = || {
-        spec.structures
-            .iter()
-            .map(|s| s.name.as_str())
-            .collect::<Vec<_>>()
-            .join(", ")
-    };
-    asked
-        .iter()
-        .map(|n| {
-            spec.structure(n).ok_or_else(|| {
-                SynthesisError::UnknownStructure {
-                    name: n.clone(),
-                    valid: valid(),
-                }
-                .into()
-            })
-        })
-        .collect()
 }

@@ -48,6 +48,9 @@ pub enum MuError {
     /// the formulation.
     #[error(transparent)]
     Lmi(#[from] crate::lmi::LmiError),
+    /// The run was stopped from outside between two steps ([`crate::interrupt`]).
+    #[error(transparent)]
+    Stopped(#[from] crate::interrupt::Stopped),
 }
 
 /// A decomposition inside a bound: a non-finite entry there (Q itself is checked first) or
@@ -81,7 +84,10 @@ impl MuError {
             | MuError::WarmStart { .. }
             | MuError::SweepLength { .. }
             | MuError::Lmi(crate::lmi::LmiError::Settings { .. }) => 2,
-            MuError::OutOfRange { .. } | MuError::NoConvergence { .. } | MuError::Lmi(_) => 1,
+            MuError::OutOfRange { .. }
+            | MuError::NoConvergence { .. }
+            | MuError::Lmi(_)
+            | MuError::Stopped(_) => 1,
         }
     }
 

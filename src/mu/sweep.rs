@@ -124,6 +124,7 @@ pub fn sweep_with_progress(
                 };
                 out.push(mu_bounds(qk.as_ref(), s, settings, ws.as_ref())?);
                 done();
+                crate::interrupt::checkpoint()?;
             }
             Ok(out)
         })

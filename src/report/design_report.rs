@@ -67,12 +67,26 @@ pub fn write_design(
     }
     let md = report_markdown(problem, analysis) + &design_markdown(structures, baseline);
     out.write_str("report.md", &md)?;
+    let json = design_report_json(problem, analysis, structures, baseline, failures, time_s);
+    out.write_json("report.json", &json)?;
+    Ok(())
+}
+
+/// report.json of `design`: the analysis keys, and `design` with its `failures` and
+/// `time_s`.
+pub fn design_report_json(
+    problem: &Problem,
+    analysis: &Analysis,
+    structures: &[StructureDesigns],
+    baseline: Option<&Design>,
+    failures: &[String],
+    time_s: f64,
+) -> Value {
     let mut json = report_json(problem, analysis);
     json["design"] = design_section(structures, baseline);
     json["design"]["failures"] = json!(failures);
     json["design"]["time_s"] = json!(time_s);
-    out.write_json("report.json", &json)?;
-    Ok(())
+    json
 }
 
 fn finite(x: f64) -> Value {

@@ -249,6 +249,7 @@ pub(crate) fn sweep_samples(
         .par_iter()
         .map(|d| {
             progress(1);
+            crate::interrupt::checkpoint().map_err(crate::mu::MuError::from)?;
             let sys = plant_at(plant, scaling, d)?;
             let unstable_poles = sys.unstable_pole_count()?;
             let r = FrequencyResponder::new(&sys)?;

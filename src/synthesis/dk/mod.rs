@@ -159,6 +159,7 @@ fn iterate_on_grid(
     let (mut warm, mut last, mut scope) = (None, None::<KStep>, HeldScope::default());
     let mut round_best = f64::INFINITY;
     for it in 0..=settings.max_iterations {
+        crate::interrupt::checkpoint().map_err(crate::mu::MuError::from)?;
         let held = last.as_ref().map(|k| k.held.as_slice());
         let mut d = d_step(round, &x, warm.as_ref(), held)?;
         let mut peak = d.peak.bounds.upper;
