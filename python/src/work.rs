@@ -31,12 +31,17 @@ struct Pool {
 
 static IDLE: Mutex<Vec<Pool>> = Mutex::new(Vec::new());
 
+/// RAYON_NUM_THREADS, else the cores available; read once (finding the cores reads cgroup
+/// files, tens of microseconds).
 fn default_threads() -> usize {
-    std::env::var("RAYON_NUM_THREADS")
-        .ok()
-        .and_then(|s| s.parse().ok())
-        .filter(|&n: &usize| n > 0)
-        .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()))
+    static N: std::sync::OnceLock<usize> = std::sync::OnceLock::new();
+    *N.get_or_init(|| {
+        std::env::var("RAYON_NUM_THREADS")
+            .ok()
+            .and_then(|s| s.parse().ok())
+            .filter(|&n: &usize| n > 0)
+            .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()))
+    })
 }
 
 fn checkout(threads: usize) -> Result<Pool, Error> {
