@@ -14,7 +14,7 @@ use hsv_synth::problem::Problem;
 use hsv_synth::Error;
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyString};
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 /// μ bounds of one matrix (n×n) or of each of a stack (k×n×n) for a block structure, as
@@ -160,7 +160,7 @@ fn _mu_state_space<'py>(
     sweep(py, input, threads, progress)
 }
 
-fn load(py: Python<'_>, path: &PathBuf) -> PyResult<Problem> {
+fn load(py: Python<'_>, path: &Path) -> PyResult<Problem> {
     let problem = py
         .detach(|| Problem::load(path))
         .map_err(|e| errors::to_py(py, &Error::Input(e)))?;
