@@ -245,6 +245,7 @@ const SECTIONS: &[(&str, &str)] = &[
     ("RawMatrixParam", "### Matrix parameters"),
     ("RawPerformance", "### `[design.performance]`"),
     ("RawWeight", "### Performance weights"),
+    ("RawRequirement", "### `[[design.requirements]]`"),
 ];
 
 /// The text under a heading, up to the next heading.

@@ -12,6 +12,7 @@ use crate::problem::design::StructureSpec;
 use crate::problem::Problem;
 use crate::report::analysis_report::terminal_summary as analysis_summary;
 use crate::report::design_report::{failures, terminal_summary, write_design};
+use crate::report::requirement_report::requirements_terminal;
 use crate::report::OutputDir;
 use crate::synthesis::pipeline::{DesignSettings, Pipeline};
 use crate::synthesis::SynthesisError;
@@ -63,6 +64,10 @@ pub fn run(path: &Path, common: &CommonArgs, asked: &[String]) -> Result<(), Err
     )?;
     print!("{}", analysis_summary(&analysis));
     print!("{}", terminal_summary(&results, baseline.as_ref()));
+    print!(
+        "{}",
+        requirements_terminal(&results, baseline.as_ref(), &problem.outputs)
+    );
     print!("{}", out.summary());
     println!("design finished in {:.1} s", elapsed());
     if !failures.is_empty() {

@@ -299,6 +299,8 @@ pub struct DesignSpec {
     pub measured: Vec<usize>,
     pub structures: Vec<StructureSpec>,
     pub performance: Option<PerformanceSpec>,
+    /// `[[design.requirements]]`, in the file's order (empty when the file states none)
+    pub requirements: Vec<super::requirements::RequirementSpec>,
 }
 
 impl DesignSpec {

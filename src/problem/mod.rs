@@ -9,9 +9,11 @@ pub mod design;
 mod fields;
 pub mod json_path;
 mod location;
+pub mod requirements;
 mod schema;
 mod validate;
 mod validate_design;
+mod validate_requirements;
 
 pub use location::{InputError, Source};
 

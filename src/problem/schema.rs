@@ -122,6 +122,33 @@ pub struct RawDesign {
     pub measured: Option<Spanned<Vec<Spanned<String>>>>,
     pub structures: Option<Spanned<Vec<Spanned<RawStructure>>>>,
     pub performance: Option<RawPerformance>,
+    pub requirements: Option<Spanned<Vec<Spanned<RawRequirement>>>>,
+}
+
+/// One `[[design.requirements]]` table as written: the union of every kind's fields;
+/// validation (`validate_requirements`) rejects the fields that do not belong to its `kind`.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RawRequirement {
+    pub name: Option<Spanned<String>>,
+    pub kind: Option<Spanned<String>>,
+    pub over: Option<Spanned<String>>,
+    pub hard: Option<Spanned<bool>>,
+    pub output: Option<Spanned<String>>,
+    pub reference: Option<Spanned<String>>,
+    pub rise_time_s: Option<Spanned<f64>>,
+    pub settling_time_s: Option<Spanned<f64>>,
+    pub overshoot_percent: Option<Spanned<f64>>,
+    pub undershoot_percent: Option<Spanned<f64>>,
+    pub peak: Option<Spanned<f64>>,
+    pub back_within: Option<Spanned<Vec<Spanned<f64>>>>,
+    pub at: Option<Spanned<String>>,
+    pub loops: Option<Spanned<String>>,
+    pub gain_margin_db: Option<Spanned<f64>>,
+    pub band_rad_s: Option<Spanned<Vec<Spanned<f64>>>>,
+    pub min_damping: Option<Spanned<f64>>,
+    pub min_decay_rad_s: Option<Spanned<f64>>,
+    pub margin: Option<Spanned<f64>>,
 }
 
 #[derive(Debug, Deserialize)]

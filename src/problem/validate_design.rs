@@ -196,11 +196,19 @@ impl Validator<'_, '_> {
             Some(p) => Some(self.performance(p, &measured)?),
         };
 
+        let requirements = super::validate_requirements::requirements(
+            self.src,
+            d.requirements.as_ref(),
+            self.outputs,
+            &structures,
+        )?;
+
         Ok(DesignSpec {
             settings,
             measured,
             structures,
             performance,
+            requirements,
         })
     }
 
@@ -1155,7 +1163,7 @@ fn header_span(text: &str) -> Range<usize> {
 /// `design.structures[2].elements[1].gain`; `None` outside `[design]`.
 pub(super) fn field_at(text: &str, offset: usize) -> Option<String> {
     let offset = offset.min(text.len());
-    let (mut s, mut e, mut t, mut c) = (0usize, 0usize, 0usize, 0usize);
+    let (mut s, mut e, mut t, mut c, mut r) = (0usize, 0usize, 0usize, 0usize, 0usize);
     let mut header: Option<String> = None;
     let mut key = String::new();
     let mut pos = 0;
@@ -1184,6 +1192,10 @@ pub(super) fn field_at(text: &str, offset: usize) -> Option<String> {
                 ("design.performance.tracking_error", true) => {
                     t += 1;
                     Some(format!("design.performance.tracking_error[{t}]"))
+                }
+                ("design.requirements", true) => {
+                    r += 1;
+                    Some(format!("design.requirements[{r}]"))
                 }
                 ("design.performance.control", true) => {
                     c += 1;

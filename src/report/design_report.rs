@@ -5,6 +5,7 @@
 
 use super::analysis_report::{report_json, report_markdown, write_analysis_figures};
 use super::markdown::{Border, Table};
+use super::requirement_report;
 use super::svg::{LinePlot, Series};
 use super::{OutputDir, ReportError};
 use crate::problem::Problem;
@@ -65,10 +66,19 @@ pub fn write_design(
             }
         }
     }
-    let md = report_markdown(problem, analysis) + &design_markdown(structures, baseline);
+    requirement_report::write_requirement_figures(out, structures, baseline, &problem.outputs)?;
+    let md = report_markdown(problem, analysis)
+        + &design_markdown(structures, baseline)
+        + &requirement_report::requirements_markdown(structures, baseline, &problem.outputs);
     out.write_str("report.md", &md)?;
     let mut json = report_json(problem, analysis);
     json["design"] = design_section(structures, baseline);
+    requirement_report::add_to_design_section(
+        &mut json["design"],
+        structures,
+        baseline,
+        &problem.outputs,
+    );
     json["design"]["failures"] = json!(failures);
     json["design"]["time_s"] = json!(time_s);
     out.write_json("report.json", &json)?;

@@ -19,6 +19,7 @@ pub mod csv;
 pub mod design_report;
 pub mod json;
 pub mod markdown;
+pub mod requirement_report;
 pub mod svg;
 
 /// dB conversion lives in [`crate::units`], below the uncertainty models that also use it;

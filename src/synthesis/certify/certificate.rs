@@ -6,6 +6,7 @@
 use crate::synthesis::certify::exact_plant::{
     DestabilizingScale, ExactLoop, ExactSettings, SampledPlants,
 };
+use crate::synthesis::requirement::check::TargetCheck;
 use crate::synthesis::SynthesisError;
 use serde::Serialize;
 use std::ops::Deref;
@@ -195,6 +196,9 @@ pub enum Findings {
 pub struct Certified {
     pub check: RequirementCheck,
     pub findings: Findings,
+    /// the stated requirements (`[[design.requirements]]`) it checked, each against its
+    /// targets
+    pub targets: Vec<TargetCheck>,
 }
 
 /// What the certification found on the flexible uncertain plant, requirement by
@@ -209,6 +213,8 @@ pub struct Certificate {
     pub performance: Option<PerformanceCertificate>,
     /// every requirement's outcome, in the listed order
     pub requirements: Vec<RequirementCheck>,
+    /// every stated requirement checked, in the problem file's order
+    pub targets: Vec<TargetCheck>,
 }
 
 impl Deref for Certificate {
@@ -226,7 +232,9 @@ impl Certificate {
         let mut stability = None;
         let mut performance = None;
         let mut requirements = Vec::with_capacity(certified.len());
+        let mut targets = Vec::new();
         for c in certified {
+            targets.extend(c.targets);
             match c.findings {
                 Findings::Stability(s) => stability = Some(*s),
                 Findings::Performance(p) => performance = Some(*p),
@@ -238,6 +246,10 @@ impl Certificate {
             stability: stability.expect("robust stability is stated for every structure"),
             performance,
             requirements,
+            targets: {
+                targets.sort_by_key(|t: &TargetCheck| t.index);
+                targets
+            },
         }
     }
 

@@ -13,7 +13,7 @@
 use crate::linalg::RMat;
 use crate::model::StateSpace;
 use crate::synthesis::controller::structure::TunableStructure;
-use crate::synthesis::plant::poles::closed_loop_with_inputs;
+use crate::synthesis::plant::poles::{closed_loop_with_inputs, ClosedLoopWithInputs};
 use crate::synthesis::SynthesisError;
 use faer::Mat;
 use serde::Serialize;
@@ -32,8 +32,9 @@ const EXPM_NORM: f64 = 0.5;
 /// 1/17!·2⁻¹⁷, far under round-off.
 const EXPM_DEGREE: usize = 16;
 
-/// e^M by scaling and squaring ([`EXPM_NORM`], [`EXPM_DEGREE`]).
-fn expm(M: &RMat) -> RMat {
+/// e^M by scaling and squaring: on M/2^s with ‖M/2^s‖₁ ≤ 0.5, a Taylor polynomial of degree
+/// 16 (truncation far under round-off), squared s times.
+pub fn expm(M: &RMat) -> RMat {
     let n = M.nrows();
     let norm = (0..n)
         .map(|j| (0..n).map(|i| M[(i, j)].abs()).sum::<f64>())
@@ -56,17 +57,15 @@ fn expm(M: &RMat) -> RMat {
     sum
 }
 
-/// Step responses of `plant` (scaled signals) closed with the structure at x, from 0 to
-/// `t_end_s` with `points` samples; None where the loop is ill posed.
-pub fn step_responses(
+/// The closed loop of `plant` with the structure's realization `r` (K_v, [`TunableStructure::realization`])
+/// and the references r as its inputs, one column per tracked output; None where the loop
+/// is ill posed.
+pub fn reference_loop(
     plant: &StateSpace,
     structure: &TunableStructure,
-    x: &[f64],
-    t_end_s: f64,
-    points: usize,
-) -> Result<Option<StepResponses>, SynthesisError> {
-    let r = structure.realization(x)?;
-    let f = structure.feedback_of(&r);
+    r: &crate::synthesis::controller::structure::ControllerRealization,
+) -> Result<Option<ClosedLoopWithInputs>, SynthesisError> {
+    let f = structure.feedback_of(r);
     let p = structure.n_outputs;
     let nt = structure.tracked.len();
     let nk = r.A.nrows();
@@ -78,11 +77,27 @@ pub fn step_responses(
             r.D[(i - nk, p + j)]
         }
     });
-    let cl = match closed_loop_with_inputs(plant, &f, &E) {
-        Ok(cl) => cl,
-        Err(SynthesisError::IllPosedLoop) => return Ok(None),
-        Err(e) => return Err(e),
+    match closed_loop_with_inputs(plant, &f, &E) {
+        Ok(cl) => Ok(Some(cl)),
+        Err(SynthesisError::IllPosedLoop) => Ok(None),
+        Err(e) => Err(e),
+    }
+}
+
+/// Step responses of `plant` (scaled signals) closed with the structure at x, from 0 to
+/// `t_end_s` with `points` samples; None where the loop is ill posed.
+pub fn step_responses(
+    plant: &StateSpace,
+    structure: &TunableStructure,
+    x: &[f64],
+    t_end_s: f64,
+    points: usize,
+) -> Result<Option<StepResponses>, SynthesisError> {
+    let r = structure.realization(x)?;
+    let Some(cl) = reference_loop(plant, structure, &r)? else {
+        return Ok(None);
     };
+    let nt = structure.tracked.len();
     let (Acl, Bcl, Y_x, Y_r) = (&cl.matrix.A, &cl.B, &cl.C_y, &cl.D_y);
     let N = Acl.nrows();
     let dt = t_end_s / (points.max(2) - 1) as f64;

@@ -1,14 +1,20 @@
 //! What a design must meet, one requirement per file, each a [`Requirement`]
 //! ([`contract`]): robust stability ([`robust_stability`], μ of the uncertainty channels,
-//! stated for every structure) and robust performance ([`robust_performance`], μ with the
-//! performance channels and their full block Δ_p, stated by `[design.performance]`).
+//! stated for every structure), robust performance ([`robust_performance`], μ with the
+//! performance channels and their full block Δ_p, stated by `[design.performance]`), and
+//! the kinds of `[[design.requirements]]`: step tracking ([`step`]), coupling
+//! ([`coupling`]), disk margins ([`disk_margin`]) and pole damping and decay ([`poles`]),
+//! each checked on the exact plant, nominal and over the box ([`check`], on the
+//! responses of [`response`]), with a figure normalized so that ≤ 1 is met.
 //!
 //! A requirement is added by one file here, with a `stated` function ([`Stated`]) and a
 //! type implementing [`Requirement`], and one line in the list below. The list's order
 //! is the order in which the requirements add their channels to the design model, are
 //! certified and are reported.
 
+pub mod check;
 pub mod contract;
+pub mod response;
 
 pub use contract::{Certification, Objective, Requirement, Stated};
 
@@ -30,6 +36,10 @@ macro_rules! requirements {
 requirements! {
     robust_stability,
     robust_performance,
+    step,
+    coupling,
+    disk_margin,
+    poles,
 }
 
 /// The requirements a problem states for one structure, in the listed order.

@@ -109,6 +109,7 @@ impl Requirement for RobustPerformance {
                 failures,
             },
             findings: Findings::Performance(Box::new(found)),
+            targets: Vec::new(),
         })
     }
 }

@@ -20,11 +20,17 @@
 //!   [`crate::synthesis::certify::exact_plant`]).
 //!
 //! Its rules: no sampled exact plant inside the certified box is unstable, and the search
-//! finds no destabilizing scale inside it. Either breach is the linearization error of the
+//! finds no destabilizing scale inside it; with a stated `robust_stability` requirement
+//! (`[[design.requirements]]`), also the margin it asks, certified by μ. Either breach is the linearization error of the
 //! first-order LFT showing (on the exact LFT it would be a defect); it is reported, not
 //! hidden.
 
+use crate::problem::requirements::{RequirementKind, RequirementSpec};
 use crate::problem::Problem;
+use crate::synthesis::requirement::check::{
+    AtDelta, CertifiedBound, Figure, SearchedWorst, TargetCheck,
+};
+use crate::synthesis::requirement::step::stated_of;
 use crate::synthesis::certify::certificate::{
     Certified, Failure, Findings, RequirementCheck, StabilityCertificate,
 };
@@ -47,15 +53,92 @@ pub const BOUND_ORDER_ABSOLUTE: f64 = 1e-12;
 /// What an unstable exact plant inside the certified box means.
 const LINEARIZATION_BROKE: &str = "the LFT's linearization error (with the exact LFT, a defect); the μ margin does not hold for the exact plant";
 
-/// Robust stability of the uncertainty channels.
-pub struct RobustStability;
+/// Robust stability of the uncertainty channels, with the margin the file's
+/// `robust_stability` requirement asks (index in the file, the requirement, its margin).
+pub struct RobustStability {
+    target: Option<(usize, RequirementSpec, f64)>,
+}
 
 /// Stated for every structure.
 pub fn stated(
-    _problem: &Problem,
+    problem: &Problem,
     _structure: &TunableStructure,
 ) -> Result<Option<Box<dyn Requirement>>, SynthesisError> {
-    Ok(Some(Box::new(RobustStability)))
+    let target = stated_of(problem)
+        .into_iter()
+        .find_map(|(i, s)| match s.kind {
+            RequirementKind::RobustStability { margin } => Some((i, s.clone(), margin)),
+            _ => None,
+        });
+    Ok(Some(Box::new(RobustStability { target })))
+}
+
+/// The stated robust-stability requirement's row: certified by the μ margin (met when it
+/// is at least `margin`), beside the smallest destabilizing scale of the exact plant the
+/// search found (a figure the margin can never exceed on the exact LFT).
+fn target_check(
+    index: usize,
+    spec: &RequirementSpec,
+    margin: f64,
+    found: &StabilityCertificate,
+    ranges: &[f64],
+) -> TargetCheck {
+    let certified = Figure::at_least(
+        "margin",
+        found.stability_margin.unwrap_or(f64::INFINITY),
+        margin,
+    );
+    let smallest = found.destabilizing.smallest.as_ref();
+    let scale = smallest.and_then(|d| d.scale).unwrap_or(f64::INFINITY);
+    let mut exact = Figure::at_least("exact_destabilizing_scale", scale, margin);
+    if !scale.is_finite() {
+        exact = exact.with_note(format!(
+            "stable on every direction searched up to {}",
+            smallest.map_or(0.0, |d| d.s_max)
+        ));
+    }
+    let delta = match smallest {
+        Some(d) if scale.is_finite() => d
+            .direction
+            .iter()
+            .zip(ranges)
+            .map(|(&di, &r)| di * scale * r)
+            .collect::<Vec<f64>>(),
+        _ => vec![0.0; ranges.len()],
+    };
+    let ranges_delta = delta;
+    let lft = match found.lft {
+        Some(l) => format!("the μ upper bound on the {} LFT", l.as_str()),
+        None => "the μ upper bound on the rigid model's LFT".into(),
+    };
+    let normalized = certified.normalized;
+    TargetCheck {
+        spec: spec.clone(),
+        index,
+        nominal: AtDelta {
+            delta: vec![0.0; ranges_delta.len()],
+            figures: Vec::new(),
+            normalized: 0.0,
+        },
+        sampled: None,
+        searched: Some(SearchedWorst {
+            starts: found.destabilizing.directions_searched,
+            evaluations: found.destabilizing.evaluations,
+            worst: AtDelta {
+                normalized: exact.normalized,
+                delta: ranges_delta,
+                figures: vec![exact],
+            },
+        }),
+        certified: Some(CertifiedBound {
+            figure: certified,
+            by: lft,
+        }),
+        normalized,
+        met: normalized <= 1.0,
+        time_s: 0.0,
+        curves: None,
+    }
 }
 
 impl Requirement for RobustStability {
@@ -69,12 +152,20 @@ impl Requirement for RobustStability {
 
     fn certify(&self, on: &Certification<'_>) -> Result<Certified, SynthesisError> {
         let found = certify_stability(on)?;
+        let mut failures = failures(&found);
+        let targets: Vec<TargetCheck> = self
+            .target
+            .iter()
+            .map(|(i, spec, margin)| target_check(*i, spec, *margin, &found, &on.exact.ranges()))
+            .collect();
+        failures.extend(targets.iter().filter_map(|t| t.failure(NAME)));
         Ok(Certified {
             check: RequirementCheck {
                 name: NAME,
-                failures: failures(&found),
+                failures,
             },
             findings: Findings::Stability(Box::new(found)),
+            targets,
         })
     }
 }

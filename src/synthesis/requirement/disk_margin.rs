@@ -1,0 +1,290 @@
+//! `disk_margin` requirements: the balanced disk margin (skew 0, MATLAB's `diskmargin`) of
+//! the loops at the plant inputs (or at the measured outputs the controller reads).
+//!
+//! Loop at a time: with every other loop closed, the loop broken at point i has
+//! sensitivity S_ii = 1/(1 + L_i) ([`Loops::sensitivity`]), and its disk margin is
+//!
+//!   α_i = 2 / max_ω |S_ii(jω) − T_ii(jω)| = 2 / max_ω |2 S_ii(jω) − 1|,
+//!
+//! the largest α such that every gain and phase f = (1 + α/2 · e)/(1 − α/2 · e), |e| ≤ 1,
+//! inserted in that loop keeps it stable: gain margin (2 + α)/(2 − α) (∞ for α ≥ 2) and
+//! phase margin 2·atan(α/2), together (6 dB ↔ ±36.9°, 3 dB ↔ ±19.4°). Closed forms: L = k
+//! gives α = 2(1 + k)/|1 − k|; L = k/s an infinite gain margin and 90° of phase.
+//!
+//! `loops = "all"`: every loop at that point at once, α = 1/max_ω μ(S(jω) − I/2) with a
+//! complex scalar per loop; μ is bounded above (optimal diagonal scaling,
+//! [`upper_complex`]), so the α reported is a lower bound of the multiloop margin.
+//!
+//! The figure is the gain margin in dB of the worst loop (each loop's in its note); its
+//! normalized value is α_required / α. Frequencies: [`GRID_POINTS`] log-spaced over the
+//! analysis range and ω = 0, the peak of each loop refined by golden-section search
+//! between the neighbours of the grid's highest point. An unstable loop has α = 0.
+
+use crate::linalg::CMat;
+use crate::mu::dscale::upper_complex;
+use crate::mu::structure::{Block, BlockStructure};
+use crate::mu::MuSettings;
+use crate::problem::requirements::{LoopPoint, RequirementKind, RequirementSpec};
+use crate::problem::Problem;
+use crate::synthesis::certify::certificate::Certified;
+use crate::synthesis::controller::structure::TunableStructure;
+use crate::synthesis::requirement::check::{check, Curves, Figure, Figures};
+use crate::synthesis::requirement::contract::{Certification, Requirement};
+use crate::synthesis::requirement::response::{Loops, Sensitivity};
+use crate::synthesis::requirement::step::{certified, stated_of};
+use crate::synthesis::SynthesisError;
+
+/// The name of this requirement kind.
+pub const NAME: &str = "disk_margin";
+
+/// Log-spaced frequencies of the peak search (ω = 0 besides).
+pub const GRID_POINTS: usize = 80;
+/// Golden-section steps refining each peak.
+const REFINE_STEPS: usize = 20;
+/// Gain margins are drawn up to this (dB).
+const DRAWN_MAX_DB: f64 = 40.0;
+
+/// Disk size α of a gain margin g (ratio, > 1): α = 2(g − 1)/(g + 1).
+pub fn alpha_of_gain_margin_db(db: f64) -> f64 {
+    let g = 10f64.powf(db / 20.0);
+    2.0 * (g - 1.0) / (g + 1.0)
+}
+
+/// The gain margin (dB) of a disk of size α: 20 log10((2 + α)/(2 − α)), ∞ for α ≥ 2.
+pub fn gain_margin_db(alpha: f64) -> f64 {
+    if alpha >= 2.0 {
+        f64::INFINITY
+    } else {
+        20.0 * ((2.0 + alpha) / (2.0 - alpha)).log10()
+    }
+}
+
+/// The phase margin (degrees) of a disk of size α: 2 atan(α/2).
+pub fn phase_margin_deg(alpha: f64) -> f64 {
+    2.0 * (alpha / 2.0).atan().to_degrees()
+}
+
+/// The frequencies of the peak search.
+pub fn grid(omega_min: f64, omega_max: f64) -> Vec<f64> {
+    let (a, b) = (omega_min.ln(), omega_max.ln());
+    std::iter::once(0.0)
+        .chain((0..GRID_POINTS).map(|k| (a + (b - a) * k as f64 / (GRID_POINTS - 1) as f64).exp()))
+        .collect()
+}
+
+/// max over ω of `f(ω)`, whose values on `grid` are `v`: the grid's highest point,
+/// refined by golden section in ln ω between its neighbours (ω = 0 is not refined).
+fn peak(
+    grid: &[f64],
+    v: &[f64],
+    f: &dyn Fn(f64) -> Result<f64, SynthesisError>,
+) -> Result<f64, SynthesisError> {
+    let (k, &best) = v
+        .iter()
+        .enumerate()
+        .max_by(|a, b| a.1.total_cmp(b.1))
+        .expect("a grid");
+    if grid[k] == 0.0 || !best.is_finite() {
+        return Ok(best);
+    }
+    let lo = grid[k - 1].max(grid[1] * 0.5).ln();
+    let hi = grid.get(k + 1).copied().unwrap_or(grid[k] * 1.1).ln();
+    let g = 0.5 * (5f64.sqrt() - 1.0);
+    let (mut a, mut b) = (lo, hi);
+    let mut c = b - g * (b - a);
+    let mut d = a + g * (b - a);
+    let (mut fc, mut fd) = (f(c.exp())?, f(d.exp())?);
+    for _ in 0..REFINE_STEPS {
+        if fc > fd {
+            b = d;
+            d = c;
+            fd = fc;
+            c = b - g * (b - a);
+            fc = f(c.exp())?;
+        } else {
+            a = c;
+            c = d;
+            fc = fd;
+            d = a + g * (b - a);
+            fd = f(d.exp())?;
+        }
+    }
+    Ok(best.max(fc).max(fd))
+}
+
+/// |2 S_ii − 1| of loop i.
+fn loop_peak_value(s: &CMat, i: usize) -> f64 {
+    (s[(i, i)] * 2.0 - faer::c64::new(1.0, 0.0)).norm()
+}
+
+/// μ upper bound of S − I/2 with one complex scalar per loop.
+fn all_loops_value(s: &CMat) -> Result<f64, SynthesisError> {
+    let k = s.nrows();
+    let m = CMat::from_fn(k, k, |i, j| {
+        s[(i, j)] - if i == j { faer::c64::new(0.5, 0.0) } else { faer::c64::new(0.0, 0.0) }
+    });
+    let st = BlockStructure::new(vec![Block::ComplexScalar { repeat: 1 }; k])?;
+    Ok(upper_complex(m.as_ref(), &st, &MuSettings::default(), None)?.bound)
+}
+
+/// The disk sizes α of each loop (or, with `all_loops`, the one multiloop α), 0 where the
+/// loop is unstable.
+pub fn disk_sizes(s: &Sensitivity, grid: &[f64], all_loops: bool) -> Result<Vec<f64>, SynthesisError> {
+    if !s.stable {
+        return Ok(vec![0.0; if all_loops { 1 } else { s.loops.len() }]);
+    }
+    let on_grid: Vec<CMat> = grid.iter().map(|&w| s.at(w)).collect();
+    if all_loops {
+        let v = on_grid
+            .iter()
+            .map(all_loops_value)
+            .collect::<Result<Vec<_>, _>>()?;
+        let p = peak(grid, &v, &|w| all_loops_value(&s.at(w)))?;
+        return Ok(vec![if p > 0.0 { 1.0 / p } else { f64::INFINITY }]);
+    }
+    (0..s.loops.len())
+        .map(|i| {
+            let v: Vec<f64> = on_grid.iter().map(|m| loop_peak_value(m, i)).collect();
+            let p = peak(grid, &v, &|w| Ok(loop_peak_value(&s.at(w), i)))?;
+            Ok(if p > 0.0 { 2.0 / p } else { f64::INFINITY })
+        })
+        .collect()
+}
+
+/// The figures of disk sizes `alpha` (one per loop named in `loops`) against
+/// `required_db`: the worst loop's gain margin first, then every loop's.
+pub fn margin_figures(alpha: &[f64], loops: &[String], required_db: f64, stable: bool) -> Figures {
+    let need = alpha_of_gain_margin_db(required_db);
+    alpha
+        .iter()
+        .zip(loops)
+        .map(|(&a, name)| {
+            let f = Figure::at_least("gain_margin_db", gain_margin_db(a), required_db)
+                .normalized_as(if a > 0.0 { need / a } else { f64::INFINITY });
+            if stable {
+                f.with_note(format!(
+                    "{name}: α = {a:.4}, ±{:.1}° with it",
+                    phase_margin_deg(a)
+                ))
+            } else {
+                f.with_note(format!("{name}: unstable closed loop"))
+            }
+        })
+        .collect()
+}
+
+/// The disk-margin requirements of the file.
+pub struct DiskMargins {
+    specs: Vec<(usize, RequirementSpec)>,
+}
+
+/// Stated for every structure.
+pub fn stated(
+    problem: &Problem,
+    _structure: &TunableStructure,
+) -> Result<Option<Box<dyn Requirement>>, SynthesisError> {
+    let specs: Vec<(usize, RequirementSpec)> = stated_of(problem)
+        .into_iter()
+        .filter(|(_, s)| matches!(s.kind, RequirementKind::DiskMargin { .. }))
+        .map(|(i, s)| (i, s.clone()))
+        .collect();
+    Ok((!specs.is_empty()).then(|| Box::new(DiskMargins { specs }) as Box<dyn Requirement>))
+}
+
+impl Requirement for DiskMargins {
+    fn name(&self) -> &'static str {
+        NAME
+    }
+
+    fn certify(&self, on: &Certification<'_>) -> Result<Certified, SynthesisError> {
+        let loops = Loops::new(on.exact, on.structure, on.x)?;
+        let w = grid(on.settings.omega_min_rad_s, on.settings.omega_max_rad_s);
+        let mut targets = Vec::new();
+        for (index, spec) in &self.specs {
+            let RequirementKind::DiskMargin {
+                at,
+                all_loops,
+                gain_margin_db: db,
+            } = spec.kind
+            else {
+                unreachable!("filtered by kind")
+            };
+            let sens = |delta: &[f64]| loops.sensitivity(&loops.plant_at(delta)?, at);
+            let figures = |delta: &[f64]| -> Result<Figures, SynthesisError> {
+                Ok(match sens(delta)? {
+                    None => vec![Figure::at_least("gain_margin_db", 0.0, db)
+                        .normalized_as(f64::INFINITY)
+                        .with_note("ill-posed closed loop")],
+                    Some(s) => {
+                        let a = disk_sizes(&s, &w, all_loops)?;
+                        let names = if all_loops {
+                            vec![format!("all {} loops at the {}", s.loops.len(), at.as_str())]
+                        } else {
+                            s.loops.clone()
+                        };
+                        let mut f = margin_figures(&a, &names, db, s.stable);
+                        // the worst loop first: the requirement's figure
+                        f.sort_by(|a, b| b.normalized.total_cmp(&a.normalized));
+                        f
+                    }
+                })
+            };
+            let mut out = check(spec, *index, on, &figures)?;
+            out.curves = curves(&sens, on, &out, at, all_loops)?;
+            targets.push(out);
+        }
+        Ok(certified(NAME, targets))
+    }
+}
+
+/// The loops' sensitivity at a δ (None where the loop is ill posed).
+type SensitivityAt<'a> = dyn Fn(&[f64]) -> Result<Option<Sensitivity>, SynthesisError> + 'a;
+
+/// The gain margin (dB) of the disk at each frequency of a log grid, loop by loop, on the
+/// nominal plant and at the worst δ found (loop at a time only).
+fn curves(
+    sens: &SensitivityAt<'_>,
+    on: &Certification<'_>,
+    out: &crate::synthesis::requirement::check::TargetCheck,
+    at: LoopPoint,
+    all_loops: bool,
+) -> Result<Option<Curves>, SynthesisError> {
+    if all_loops {
+        return Ok(None);
+    }
+    let w: Vec<f64> = grid(on.settings.omega_min_rad_s, on.settings.omega_max_rad_s)
+        .into_iter()
+        .skip(1)
+        .collect();
+    let lines = |delta: &[f64], tag: &str| -> Result<Vec<(String, Vec<f64>)>, SynthesisError> {
+        let Some(s) = sens(delta)?.filter(|s| s.stable) else {
+            return Ok(Vec::new());
+        };
+        let at_w: Vec<CMat> = w.iter().map(|&x| s.at(x)).collect();
+        Ok(s.loops
+            .iter()
+            .enumerate()
+            .map(|(i, name)| {
+                let db = at_w
+                    .iter()
+                    .map(|m| gain_margin_db(2.0 / loop_peak_value(m, i)).min(DRAWN_MAX_DB))
+                    .collect();
+                (format!("{name} ({} {tag})", at.as_str()), db)
+            })
+            .collect())
+    };
+    let n = on.exact.ranges().len();
+    let nominal = lines(&vec![0.0; n], "nominal")?;
+    let worst = out.worst();
+    let sampled = if out.sampled.is_some() {
+        lines(&worst.delta, "at the worst δ found")?
+    } else {
+        Vec::new()
+    };
+    Ok(Some(Curves {
+        x: w,
+        nominal,
+        sampled,
+        frequency: true,
+    }))
+}

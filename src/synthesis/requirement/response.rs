@@ -1,0 +1,314 @@
+//! The responses of one exact closed loop that the stated requirements read, in scaled
+//! signals (every signal divided by its scale), for the structure at x closed around the
+//! exact plant G_s(δ):
+//!
+//! - [`Loops::step`]: the response to a unit step of one tracked output's reference
+//!   (one scale unit, the other references at 0), sampled exactly on a common
+//!   [`TimeGrid`]: x_{k+1} = Φ x_k + Γ with [Φ Γ; 0 1] = exp([A_cl b; 0 0]·Δt), one
+//!   exponential per step size and plant, so that fast poles (near −500 rad/s on Mach 8)
+//!   cost nothing;
+//! - [`Loops::sensitivity`]: the sensitivity S(jω) at the plant inputs (or at the measured
+//!   outputs) with every loop closed: a signal d added at input i (u_i = controller's
+//!   u_i + d) and read there gives S_ii = 1/(1 + L_i), L_i the loop broken at input i with
+//!   the others closed. It is the closed loop of the plant padded with the inputs
+//!   [u; d_y] and the outputs [y + d_y; u], around the feedback law that reads y + d_y.
+
+#![allow(non_snake_case)]
+
+use crate::linalg::{c64, eigenvalues_real, CMat, RMat};
+use crate::model::StateSpace;
+use crate::problem::requirements::LoopPoint;
+use crate::synthesis::certify::exact_plant::ExactClosedLoop;
+use crate::synthesis::controller::structure::{ControllerRealization, TunableStructure};
+use crate::synthesis::plant::poles::closed_loop_with_inputs;
+use crate::synthesis::plant::step::{expm, reference_loop};
+use crate::synthesis::SynthesisError;
+use faer::prelude::Solve;
+use faer::Mat;
+
+/// The time grid's step up to [`FINE_UNTIL_S`] (s): rise times of a second or two are read
+/// to a few per cent…
+pub const FINE_STEP_S: f64 = 0.01;
+/// …until this time (s)…
+pub const FINE_UNTIL_S: f64 = 10.0;
+/// …and this step (s) after it, to the horizon.
+pub const COARSE_STEP_S: f64 = 0.25;
+/// The horizon is at least this (s)…
+pub const MIN_HORIZON_S: f64 = 20.0;
+/// …and this many times the longest time any requirement states, so that a settling or a
+/// return read at time T has stayed put for three times as long again.
+pub const HORIZON_FACTOR: f64 = 4.0;
+
+/// The common time grid of the step responses: [`FINE_STEP_S`] to [`FINE_UNTIL_S`], then
+/// [`COARSE_STEP_S`] to the horizon.
+#[derive(Debug, Clone)]
+pub struct TimeGrid {
+    pub t_s: Vec<f64>,
+    /// (step, number of steps), in order
+    phases: Vec<(f64, usize)>,
+}
+
+impl TimeGrid {
+    /// The grid from 0 to `horizon_s` (at least [`MIN_HORIZON_S`]).
+    pub fn new(horizon_s: f64) -> Self {
+        let h = horizon_s.max(MIN_HORIZON_S);
+        let fine = (FINE_UNTIL_S.min(h) / FINE_STEP_S).round() as usize;
+        let coarse = ((h - FINE_UNTIL_S).max(0.0) / COARSE_STEP_S).ceil() as usize;
+        let mut phases = vec![(FINE_STEP_S, fine)];
+        if coarse > 0 {
+            phases.push((COARSE_STEP_S, coarse));
+        }
+        let mut t_s = vec![0.0];
+        let mut t0 = 0.0;
+        for &(dt, n) in &phases {
+            for k in 1..=n {
+                t_s.push(t0 + dt * k as f64);
+            }
+            t0 += dt * n as f64;
+        }
+        Self { t_s, phases }
+    }
+
+    pub fn horizon_s(&self) -> f64 {
+        *self.t_s.last().expect("the grid starts at 0")
+    }
+}
+
+/// The responses of some outputs to one reference step.
+#[derive(Debug, Clone)]
+pub struct StepRun {
+    /// one response per output asked, on the grid's times (scaled signals)
+    pub y: Vec<Vec<f64>>,
+    /// each output's final value y(∞) = D_y − C_y A_cl⁻¹ b
+    pub final_value: Vec<f64>,
+}
+
+/// What a closed loop at one δ gives a time-domain requirement.
+#[derive(Debug, Clone)]
+pub enum StepOutcome {
+    /// I − D_k D(δ) is singular: no proper closed loop
+    IllPosed,
+    /// a closed-loop pole with Re ≥ 0: the response grows without bound
+    Unstable,
+    Stable(StepRun),
+}
+
+/// S(jω) = C (jωI − A)⁻¹ B + D at the loops broken in turn (k × k, scaled signals).
+#[derive(Debug, Clone)]
+pub struct Sensitivity {
+    A: RMat,
+    B: RMat,
+    C: RMat,
+    D: RMat,
+    /// the loops' names: the plant inputs or outputs where each is broken
+    pub loops: Vec<String>,
+    /// the closed loop is stable (S is the sensitivity of a stable loop)
+    pub stable: bool,
+}
+
+impl Sensitivity {
+    /// S(jω).
+    pub fn at(&self, omega_rad_s: f64) -> CMat {
+        let n = self.A.nrows();
+        let k = self.B.ncols();
+        let M = Mat::from_fn(n, n, |i, j| {
+            c64::new(-self.A[(i, j)], if i == j { omega_rad_s } else { 0.0 })
+        });
+        let B = Mat::from_fn(n, k, |i, j| c64::new(self.B[(i, j)], 0.0));
+        let X = M.partial_piv_lu().solve(&B);
+        Mat::from_fn(k, k, |i, j| {
+            let mut s = c64::new(self.D[(i, j)], 0.0);
+            for l in 0..n {
+                s += X[(l, j)] * self.C[(i, l)];
+            }
+            s
+        })
+    }
+}
+
+/// The structure at x closed around the exact plant: what every stated requirement's
+/// responses are computed from (the realization is computed once).
+pub struct Loops<'a> {
+    pub exact: &'a ExactClosedLoop<'a>,
+    pub structure: &'a TunableStructure,
+    /// K_v: inputs [y; e_tracked]
+    realization: ControllerRealization,
+    /// the feedback law y → u (the references at 0)
+    feedback: ControllerRealization,
+}
+
+impl<'a> Loops<'a> {
+    pub fn new(
+        exact: &'a ExactClosedLoop<'a>,
+        structure: &'a TunableStructure,
+        x: &[f64],
+    ) -> Result<Self, SynthesisError> {
+        let realization = structure.realization(x)?;
+        let feedback = structure.feedback_of(&realization);
+        Ok(Self {
+            exact,
+            structure,
+            realization,
+            feedback,
+        })
+    }
+
+    /// G_s(δ).
+    pub fn plant_at(&self, delta: &[f64]) -> Result<StateSpace, SynthesisError> {
+        self.exact.plant_at(delta)
+    }
+
+    /// The responses of `outputs` (plant output indices) of `g` to a unit step of the
+    /// reference of tracked output `tracked` (its index in the structure's `tracked`).
+    pub fn step(
+        &self,
+        g: &StateSpace,
+        tracked: usize,
+        outputs: &[usize],
+        grid: &TimeGrid,
+    ) -> Result<StepOutcome, SynthesisError> {
+        let Some(cl) = reference_loop(g, self.structure, &self.realization)? else {
+            return Ok(StepOutcome::IllPosed);
+        };
+        let A = &cl.matrix.A;
+        let n = A.nrows();
+        if eigenvalues_real(A.as_ref())?.iter().any(|l| l.re >= 0.0) {
+            return Ok(StepOutcome::Unstable);
+        }
+        let b: Vec<f64> = (0..n).map(|i| cl.B[(i, tracked)]).collect();
+        // y(∞) = D_y − C_y A⁻¹ b
+        let bm = Mat::from_fn(n, 1, |i, _| b[i]);
+        let xinf = A.partial_piv_lu().solve(&bm);
+        let final_value = outputs
+            .iter()
+            .map(|&o| {
+                cl.D_y[(o, tracked)] - (0..n).map(|c| cl.C_y[(o, c)] * xinf[(c, 0)]).sum::<f64>()
+            })
+            .collect();
+        let mut x = vec![0.0; n];
+        let mut next = vec![0.0; n];
+        let rows: Vec<Vec<f64>> = outputs
+            .iter()
+            .map(|&o| (0..n).map(|c| cl.C_y[(o, c)]).collect())
+            .collect();
+        let direct: Vec<f64> = outputs.iter().map(|&o| cl.D_y[(o, tracked)]).collect();
+        let mut y: Vec<Vec<f64>> = outputs
+            .iter()
+            .map(|_| Vec::with_capacity(grid.t_s.len()))
+            .collect();
+        let read = |x: &[f64], y: &mut Vec<Vec<f64>>| {
+            for (k, row) in rows.iter().enumerate() {
+                let v = row.iter().zip(x).map(|(a, b)| a * b).sum::<f64>() + direct[k];
+                y[k].push(v);
+            }
+        };
+        read(&x, &mut y);
+        for &(dt, steps) in &grid.phases {
+            // [Φ Γ; 0 1] = exp([A b; 0 0] dt), row-major
+            let M = Mat::from_fn(n + 1, n + 1, |i, j| match (i < n, j < n) {
+                (true, true) => A[(i, j)] * dt,
+                (true, false) => b[i] * dt,
+                _ => 0.0,
+            });
+            let E = expm(&M);
+            let phi: Vec<f64> = (0..n)
+                .flat_map(|i| (0..n).map(move |j| (i, j)))
+                .map(|(i, j)| E[(i, j)])
+                .collect();
+            let gamma: Vec<f64> = (0..n).map(|i| E[(i, n)]).collect();
+            for _ in 0..steps {
+                for i in 0..n {
+                    let row = &phi[i * n..(i + 1) * n];
+                    next[i] = row.iter().zip(&x).map(|(a, b)| a * b).sum::<f64>() + gamma[i];
+                }
+                std::mem::swap(&mut x, &mut next);
+                read(&x, &mut y);
+            }
+        }
+        Ok(StepOutcome::Stable(StepRun { y, final_value }))
+    }
+
+    /// The sensitivity of `g`'s loop at `at`, one loop per plant input, or per plant
+    /// output the controller reads; None where the loop is ill posed.
+    pub fn sensitivity(
+        &self,
+        g: &StateSpace,
+        at: LoopPoint,
+    ) -> Result<Option<Sensitivity>, SynthesisError> {
+        let (n, m, p) = (g.n_states(), g.n_inputs(), g.n_outputs());
+        let k = &self.feedback;
+        let nk = k.A.nrows();
+        // the plant with inputs [u; d_y] and outputs [y + d_y; u]
+        let padded = StateSpace::new(
+            g.a().clone(),
+            Mat::from_fn(n, m + p, |i, j| if j < m { g.b()[(i, j)] } else { 0.0 }),
+            Mat::from_fn(p + m, n, |i, j| if i < p { g.c()[(i, j)] } else { 0.0 }),
+            Mat::from_fn(p + m, m + p, |i, j| match (i < p, j < m) {
+                (true, true) => g.d()[(i, j)],
+                (true, false) => f64::from(j - m == i),
+                (false, true) => f64::from(i - p == j),
+                (false, false) => 0.0,
+            }),
+        )?;
+        // the feedback law reads y + d_y and drives u (nothing into d_y)
+        let law = ControllerRealization {
+            A: k.A.clone(),
+            B: Mat::from_fn(nk, p + m, |i, j| if j < p { k.B[(i, j)] } else { 0.0 }),
+            C: Mat::from_fn(m + p, nk, |i, j| if i < m { k.C[(i, j)] } else { 0.0 }),
+            D: Mat::from_fn(
+                m + p,
+                p + m,
+                |i, j| {
+                    if i < m && j < p {
+                        k.D[(i, j)]
+                    } else {
+                        0.0
+                    }
+                },
+            ),
+        };
+        // the loops: each plant input, or each output some element reads
+        let (inject, read, loops): (Vec<usize>, Vec<usize>, Vec<String>) = match at {
+            LoopPoint::Inputs => (
+                (0..m).collect(),
+                (p..p + m).collect(),
+                self.structure.input_names.clone(),
+            ),
+            LoopPoint::Outputs => {
+                let read: Vec<usize> = (0..p)
+                    .filter(|&j| {
+                        (0..k.D.nrows()).any(|i| k.D[(i, j)] != 0.0)
+                            || (0..nk).any(|i| k.B[(i, j)] != 0.0)
+                    })
+                    .collect();
+                (
+                    read.iter().map(|j| m + j).collect(),
+                    read.clone(),
+                    read.iter()
+                        .map(|&j| self.structure.output_names[j].clone())
+                        .collect(),
+                )
+            }
+        };
+        let E = Mat::from_fn(nk + m + p, inject.len(), |i, j| {
+            f64::from(i == nk + inject[j])
+        });
+        let cl = match closed_loop_with_inputs(&padded, &law, &E) {
+            Ok(cl) => cl,
+            Err(SynthesisError::IllPosedLoop) => return Ok(None),
+            Err(e) => return Err(e),
+        };
+        let stable = eigenvalues_real(cl.matrix.A.as_ref())?
+            .iter()
+            .all(|l| l.re < 0.0);
+        let N = cl.matrix.A.nrows();
+        Ok(Some(Sensitivity {
+            C: Mat::from_fn(read.len(), N, |i, j| cl.C_y[(read[i], j)]),
+            D: Mat::from_fn(read.len(), inject.len(), |i, j| cl.D_y[(read[i], j)]),
+            A: cl.matrix.A,
+            B: cl.B,
+            loops,
+            stable,
+        }))
+    }
+}
