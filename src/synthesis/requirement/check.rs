@@ -10,7 +10,8 @@
 //! - an "at most" figure v with target t > 0: v / t (a target of 0 is read as 1 % or
 //!   1 s: 1 + v);
 //! - an "at least" figure v with target t > 0: 1 + (t − v)/t (linear in v, so also
-//!   meaningful for v ≤ 0, an unstable pole's decay or damping; for t = 0: 1 − v);
+//!   meaningful for v ≤ 0, an unstable pole's decay or damping; for t = 0: 1 − v), and
+//!   0 where that is below 0 (v > 2t: met by a wide margin);
 //! - a disk margin: α_required / α, with α the balanced disk's size (finite for an
 //!   infinite gain margin).
 //!
@@ -62,13 +63,14 @@ impl Figure {
         }
     }
 
-    /// v ≥ t: normalized 1 + (t − v)/t (1 − v for t = 0).
+    /// v ≥ t: normalized 1 + (t − v)/t (1 − v for t = 0), at least 0.
     pub fn at_least(name: &'static str, value: f64, target: f64) -> Self {
         let normalized = if target > 0.0 {
             1.0 + (target - value) / target
         } else {
             1.0 - value
-        };
+        }
+        .max(0.0);
         Self {
             name,
             value,
