@@ -112,6 +112,11 @@ fn second_order_step_has_the_closed_form_overshoot() {
 /// The disk sizes at the input of ẋ = −x, y = x + u (a static path D = 1) fed back by
 /// u = −k y: L = k, or of ẋ = u, y = x with u = −k y: L = k/s.
 fn input_disk(static_loop: bool, k: f64) -> f64 {
+    loop_disk(static_loop, k, LoopPoint::Inputs)
+}
+
+/// The same loop broken at `at` (a single loop: the same L at the input and the output).
+fn loop_disk(static_loop: bool, k: f64, at: LoopPoint) -> f64 {
     let plant = if static_loop {
         "A = [[-1.0]]\nB = [[0.0]]\nC = [[0.0]]\nD = [[1.0]]"
     } else {
@@ -129,7 +134,7 @@ fn input_disk(static_loop: bool, k: f64) -> f64 {
     let exact = ExactClosedLoop::new(&p.plant, &scaling, &s, &x).unwrap();
     let loops = Loops::new(&exact, &s, &x).unwrap();
     let sens = loops
-        .sensitivity(&loops.plant_at(&[]).unwrap(), LoopPoint::Inputs)
+        .sensitivity(&loops.plant_at(&[]).unwrap(), at)
         .unwrap()
         .unwrap();
     assert!(sens.stable);
@@ -148,6 +153,14 @@ fn static_loop_disk_margin_is_two_one_plus_k_over_one_minus_k() {
         assert!(
             (alpha - exact).abs() < 1e-9 * exact,
             "k = {k}: {alpha} vs {exact}"
+        );
+    }
+    // one loop: broken at the output it is the same L
+    for k in [-0.5, 3.0] {
+        let (a, b) = (input_disk(true, k), loop_disk(true, k, LoopPoint::Outputs));
+        assert!(
+            (a - b).abs() < 1e-9 * a,
+            "k = {k}: {a} at the input, {b} at the output"
         );
     }
     // k = −0.5: α = 2/3, a gain margin of 20 log10(2) = 6.02 dB and 36.87° of phase

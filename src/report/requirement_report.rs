@@ -218,11 +218,13 @@ pub fn target_text(spec: &RequirementSpec, outputs: &[Signal]) -> String {
         } => {
             push("min_damping", min_damping, false);
             push("min_decay_rad_s", min_decay_rad_s, false);
-            format!(
-                "poles {} ≤ |s| ≤ {} rad/s: ",
-                band_rad_s[0],
-                show(band_rad_s[1], 3)
-            )
+            let hi = band_rad_s[1];
+            let hi = if hi.is_finite() {
+                hi.to_string()
+            } else {
+                "∞".into()
+            };
+            format!("poles {} ≤ |s| ≤ {hi} rad/s: ", band_rad_s[0])
         }
         RequirementKind::RobustStability { margin } => {
             push("margin", Some(margin), false);

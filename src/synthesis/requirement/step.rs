@@ -76,7 +76,10 @@ pub fn step_metrics(t: &[f64], y: &[f64], final_value: f64) -> StepMetrics {
     let max = y.iter().copied().fold(f64::NEG_INFINITY, f64::max);
     let min = y.iter().copied().fold(f64::INFINITY, f64::min);
     StepMetrics {
-        rise_time_s: first_reaching(t, y, 0.9) - first_reaching(t, y, 0.1),
+        rise_time_s: match first_reaching(t, y, 0.9) {
+            t90 if t90.is_finite() => t90 - first_reaching(t, y, 0.1),
+            never => never,
+        },
         settling_time_s: last_outside(t, &excess, SETTLING_BAND, (final_value - 1.0).abs()),
         overshoot_percent: 100.0 * (max - 1.0).max(0.0),
         undershoot_percent: 100.0 * (-min).max(0.0),
