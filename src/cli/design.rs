@@ -8,6 +8,7 @@ use crate::command;
 use crate::error::Error;
 use crate::report::analysis_report::terminal_summary as analysis_summary;
 use crate::report::design_report::terminal_summary;
+use crate::report::requirement_report::requirements_terminal;
 use std::path::Path;
 use std::time::Instant;
 
@@ -42,6 +43,10 @@ pub fn run(path: &Path, common: &CommonArgs, asked: &[String]) -> Result<(), Err
     print!(
         "{}",
         terminal_summary(&run.structures, run.baseline.as_ref())
+    );
+    print!(
+        "{}",
+        requirements_terminal(&run.structures, run.baseline.as_ref(), &problem.outputs)
     );
     if let Some(out) = &run.out {
         print!("{}", out.summary());
