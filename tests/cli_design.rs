@@ -219,7 +219,9 @@ fn design_of_mach8_certifies_the_flexible_design_and_evaluates_the_rigid_one() {
         "steps_classical_flexible_alpha_step.svg",
         "steps_classical_flexible_mach_during_alpha_step.svg",
         "disk_margin_classical_flexible_disk_margin_box.svg",
-        "poles_zoomed_classical_flexible.svg",
+        "poles_zoomed_classical_flexible_phugoid.svg",
+        "poles_zoomed_classical_flexible_short_period_nominal.svg",
+        "poles_zoomed_classical_flexible_elastic_mode.svg",
     ] {
         roxmltree::Document::parse(&std::fs::read_to_string(out.join(svg)).unwrap()).unwrap();
     }

@@ -235,11 +235,21 @@ fn tracking_limits(
             continue;
         }
         for (k, &o) in outputs.iter().enumerate() {
+            let excursion = l.excursion_for_ideal_step(k);
+            // with no other tracked output along the zero's direction, nothing can make up
+            // the zero: a step cannot rise at once at all
+            let rising = if excursion.is_finite() {
+                format!(
+                    "rising at once, it moves the other tracked outputs ≥ {} scale units",
+                    num(excursion)
+                )
+            } else {
+                "no other tracked output lies along this zero's direction, so it cannot rise at once".into()
+            };
             let _ = writeln!(
                 out,
-                "        a step of {}: rising at once, it moves the other tracked outputs ≥ {} scale units; with them held, settling in {LIMIT_SETTLING_TIME_S} s within ±{} % it undershoots ≥ {} %",
+                "        a step of {}: {rising}; with them held, settling in {LIMIT_SETTLING_TIME_S} s within ±{} % it undershoots ≥ {} %",
                 problem.outputs[o].name,
-                num(l.excursion_for_ideal_step(k)),
                 100.0 * LIMIT_SETTLING_BAND,
                 num(100.0 * undershoot)
             );

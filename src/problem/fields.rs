@@ -34,6 +34,17 @@ pub(super) fn check_identifier(
     let mut chars = t.chars();
     let ok = matches!(chars.next(), Some(c) if c.is_ascii_alphabetic() || c == '_')
         && chars.all(|c| c.is_ascii_alphanumeric() || c == '_');
+    // a name that reads as a non-finite number would pass for one in every report
+    if ["nan", "inf", "infinity"]
+        .iter()
+        .any(|w| t.eq_ignore_ascii_case(w))
+    {
+        return Err(src.error(
+            span(s),
+            field,
+            format!("{what} \"{t}\" reads as a number (not a number or infinity) in the reports: choose another name"),
+        ));
+    }
     if ok {
         Ok(())
     } else {

@@ -103,6 +103,11 @@ pub fn validate(src: &Source<'_>) -> R<Problem> {
                 field("group"),
                 "group must not be empty (for example \"p1\"); leave it out for the default group",
             )),
+            Some(g) if ["nan", "inf", "infinity"].iter().any(|w| g.get_ref().trim().eq_ignore_ascii_case(w)) => return Err(src.error(
+                span(g),
+                field("group"),
+                format!("group \"{}\" reads as a number (not a number or infinity) in the reports: choose another name (for example \"p1\")", g.get_ref().trim()),
+            )),
             Some(g) => g.get_ref().trim().to_string(),
             None => "default".to_string(),
         };
@@ -390,6 +395,17 @@ fn signals(
                 x
             }
         };
+        // a unit that reads as a non-finite number would pass for one in every report
+        if ["nan", "inf", "infinity"]
+            .iter()
+            .any(|w| s.unit.trim().eq_ignore_ascii_case(w))
+        {
+            return Err(src.error(
+                span(&s.name),
+                field("unit"),
+                format!("unit \"{}\" reads as a number (not a number or infinity) in the reports: write the physical unit (for example \"rad/s\"), or leave it out", s.unit),
+            ));
+        }
         out.push(Signal {
             name,
             unit: s.unit.clone(),

@@ -482,10 +482,33 @@ pub fn disk_margin_figure(d: &Design, t: &TargetCheck, outputs: &[Signal]) -> Op
 /// A `poles` requirement with its band, least damping and least decay.
 type Band<'a> = (&'a TargetCheck, [f64; 2], Option<f64>, Option<f64>);
 
-/// The pole map zoomed to the `poles` requirements' bands (|s| ≤ the largest finite upper
-/// end, at least 1 rad/s), with the damping and decay limits; the poles outside listed
-/// in the title's count. None without a `poles` requirement.
-pub fn zoomed_pole_figure(d: &Design) -> Option<LinePlot> {
+/// The pole maps zoomed to the `poles` requirements' bands: one per distinct finite upper
+/// end of a band (|s| ≤ it; 1 rad/s when no band has one), named after the first
+/// requirement with that end, each with every band's damping and decay limits; the
+/// nominal poles outside are listed in the title. Empty without a `poles` requirement.
+pub fn zoomed_pole_figures(d: &Design) -> Vec<(String, LinePlot)> {
+    let mut radii: Vec<(f64, String)> = Vec::new();
+    for t in targets(d) {
+        if let RequirementKind::Poles { band_rad_s, .. } = t.spec.kind {
+            let r = if band_rad_s[1].is_finite() {
+                band_rad_s[1]
+            } else {
+                1.0
+            };
+            if !radii.iter().any(|(q, _)| *q == r) {
+                radii.push((r, t.spec.name.clone()));
+            }
+        }
+    }
+    radii.sort_by(|a, b| a.0.total_cmp(&b.0));
+    radii
+        .into_iter()
+        .filter_map(|(r, name)| zoomed_pole_figure(d, r).map(|p| (name, p)))
+        .collect()
+}
+
+/// The pole map of |s| ≤ `radius` (see [`zoomed_pole_figures`]).
+pub fn zoomed_pole_figure(d: &Design, radius: f64) -> Option<LinePlot> {
     let nominal = d.nominal_flexible.as_ref()?;
     let bands: Vec<Band<'_>> = targets(d)
         .iter()
@@ -501,11 +524,6 @@ pub fn zoomed_pole_figure(d: &Design) -> Option<LinePlot> {
     if bands.is_empty() {
         return None;
     }
-    let radius = bands
-        .iter()
-        .map(|b| b.1[1])
-        .filter(|r| r.is_finite())
-        .fold(1.0, f64::max);
     let inside = |p: &[f64; 2]| p[0].hypot(p[1]) <= radius * 1.05;
     let sampled: Vec<[f64; 2]> = d
         .certificate
@@ -679,8 +697,11 @@ pub fn requirements_markdown(
                 );
             }
         }
-        if zoomed_pole_figure(d).is_some() {
-            s += &format!("\n![poles in the bands](poles_zoomed_{}.svg)\n", tag(d));
+        for (name, _) in zoomed_pole_figures(d) {
+            s += &format!(
+                "\n![poles, {name}'s band](poles_zoomed_{}_{name}.svg)\n",
+                tag(d)
+            );
         }
     }
     s
@@ -725,8 +746,8 @@ pub fn write_requirement_figures(
                 out.write_svg(&format!("disk_margin_{}_{}.svg", tag(d), c.spec.name), &p)?;
             }
         }
-        if let Some(p) = zoomed_pole_figure(d) {
-            out.write_svg(&format!("poles_zoomed_{}.svg", tag(d)), &p)?;
+        for (name, p) in zoomed_pole_figures(d) {
+            out.write_svg(&format!("poles_zoomed_{}_{name}.svg", tag(d)), &p)?;
         }
     }
     Ok(())
