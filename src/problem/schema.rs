@@ -59,8 +59,7 @@ pub struct RawPlant {
 #[serde(deny_unknown_fields)]
 pub struct RawParameter {
     pub name: Spanned<String>,
-    #[serde(default)]
-    pub description: String,
+    pub description: Option<Spanned<String>>,
     pub multiplier: Spanned<String>,
     pub range: Spanned<f64>,
     pub group: Option<Spanned<String>>,

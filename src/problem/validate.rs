@@ -113,7 +113,26 @@ pub fn validate(src: &Source<'_>) -> R<Problem> {
         };
         parameters.push(Parameter {
             name: pname,
-            description: r.description.clone(),
+            description: match &r.description {
+                // free text, printed as written: a description that reads as a non-finite
+                // number would pass for one in every report
+                Some(d) if d
+                    .get_ref()
+                    .split(|c: char| !(c.is_ascii_alphanumeric() || "._-+".contains(c)))
+                    .any(|w| {
+                        let w = w.trim_start_matches(['-', '+']);
+                        ["nan", "inf", "infinity"].iter().any(|x| w.eq_ignore_ascii_case(x))
+                    }) =>
+                {
+                    return Err(src.error(
+                        span(d),
+                        field("description"),
+                        format!("description \"{}\" has a word that reads as a number (not a number or infinity) in the reports: reword it", d.get_ref()),
+                    ))
+                }
+                Some(d) => d.get_ref().clone(),
+                None => String::new(),
+            },
             multiplier: mult,
             range,
             group,
