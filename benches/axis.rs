@@ -11,15 +11,14 @@
 //! `cargo bench --bench axis` (about two minutes).
 
 use criterion::{criterion_group, criterion_main, Criterion};
-use hsv_synth::linalg::{CMat, RMat};
-use hsv_synth::model::{log_grid, StateSpace};
+use hsv_synth::linalg::CMat;
+use hsv_synth::model::log_grid;
 use hsv_synth::mu::axis::{axis_certificate, AxisSettings, AxisSystem};
 use hsv_synth::mu::{
-    refine_peaks, sweep, Block, BlockStructure, MuSettings, SweepResult, LOCAL_PEAK_SHARE,
-    MAX_LOCAL_PEAKS,
+    refine_peaks, sweep, BlockStructure, MuSettings, SweepResult, LOCAL_PEAK_SHARE, MAX_LOCAL_PEAKS,
 };
 use hsv_synth::problem::Problem;
-use hsv_synth::uncertainty::q22_realization::q22_realization;
+use hsv_synth::uncertainty::q22_realization::{q22_scaled_realization, static_law};
 use hsv_synth::uncertainty::{lft_for_problem, SignalScaling};
 use std::path::Path;
 
@@ -35,28 +34,8 @@ fn controller_loop() -> (AxisSystem, BlockStructure) {
         .unwrap()
         .scaled(&sc.input, &sc.output)
         .feedback();
-    let law = StateSpace::new(
-        RMat::zeros(0, 0),
-        RMat::zeros(0, k.ncols()),
-        RMat::zeros(k.nrows(), 0),
-        -&k,
-    )
-    .unwrap();
-    let used: Vec<_> = lft.blocks.iter().filter(|b| b.size > 0).collect();
-    let s = BlockStructure::new(
-        used.iter()
-            .map(|b| Block::RealScalar { repeat: b.size })
-            .collect(),
-    )
-    .unwrap();
-    let range: Vec<f64> = used
-        .iter()
-        .flat_map(|b| std::iter::repeat_n(pr.plant.parameters()[b.parameter].range, b.size))
-        .collect();
-    let q = q22_realization(&lft, &law)
-        .unwrap()
-        .scaled(&range, &vec![1.0; range.len()])
-        .unwrap();
+    let law = static_law(&k).unwrap();
+    let (q, s) = q22_scaled_realization(&lft, pr.plant.parameters(), &law).unwrap();
     (AxisSystem::new(&q, &s).unwrap(), s)
 }
 

@@ -4,15 +4,14 @@
 mod common;
 
 use assert_cmd::Command;
-use hsv_synth::linalg::RMat;
 use hsv_synth::model::StateSpace;
-use hsv_synth::mu::{Block, BlockStructure};
+use hsv_synth::mu::BlockStructure;
 use std::path::{Path, PathBuf};
 
 /// Q(s) = Q22(s)·R of Mach 8 under the file's [controller] u = −K1 y, on the exact LFT,
 /// with its structure.
 fn mach8_controller_q() -> (StateSpace, BlockStructure) {
-    use hsv_synth::uncertainty::q22_realization::q22_realization;
+    use hsv_synth::uncertainty::q22_realization::{q22_scaled_realization, static_law};
     use hsv_synth::uncertainty::{lft_for_problem, SignalScaling};
     let pr = hsv_synth::problem::Problem::load(Path::new(mach8())).unwrap();
     let sc = SignalScaling::scaled(&pr);
@@ -23,29 +22,8 @@ fn mach8_controller_q() -> (StateSpace, BlockStructure) {
         .unwrap()
         .scaled(&sc.input, &sc.output)
         .feedback();
-    let law = StateSpace::new(
-        RMat::zeros(0, 0),
-        RMat::zeros(0, k.ncols()),
-        RMat::zeros(k.nrows(), 0),
-        -&k,
-    )
-    .unwrap();
-    let used: Vec<_> = lft.blocks.iter().filter(|b| b.size > 0).collect();
-    let s = BlockStructure::new(
-        used.iter()
-            .map(|b| Block::RealScalar { repeat: b.size })
-            .collect(),
-    )
-    .unwrap();
-    let range: Vec<f64> = used
-        .iter()
-        .flat_map(|b| std::iter::repeat_n(pr.plant.parameters()[b.parameter].range, b.size))
-        .collect();
-    let q = q22_realization(&lft, &law)
-        .unwrap()
-        .scaled(&range, &vec![1.0; range.len()])
-        .unwrap();
-    (q, s)
+    let law = static_law(&k).unwrap();
+    q22_scaled_realization(&lft, pr.plant.parameters(), &law).unwrap()
 }
 
 fn mach8() -> &'static str {

@@ -620,7 +620,7 @@ fn the_state_space_q22_rejects_a_wrong_size_or_ill_posed_controller() {
 /// The closed loop `analyze` certifies for Mach 8's `[controller]` (exact LFT, Q = Q22·R),
 /// as a state space, with its structure and the analyze sweep (grid and refined peaks).
 fn mach8_controller_loop() -> (StateSpace, BlockStructure, hsv_synth::mu::SweepResult, f64) {
-    use hsv_synth::uncertainty::q22_realization::q22_realization;
+    use hsv_synth::uncertainty::q22_realization::{q22_scaled_realization, static_law};
     use hsv_synth::uncertainty::{lft_for_problem, SignalScaling};
     let pr = mach8();
     let sc = SignalScaling::scaled(&pr);
@@ -630,27 +630,8 @@ fn mach8_controller_loop() -> (StateSpace, BlockStructure, hsv_synth::mu::SweepR
         .as_ref()
         .unwrap()
         .scaled(&sc.input, &sc.output);
-    let k = ks.feedback();
-    let law = StateSpace::new(
-        RMat::zeros(0, 0),
-        RMat::zeros(0, k.ncols()),
-        RMat::zeros(k.nrows(), 0),
-        -&k,
-    )
-    .unwrap();
-    let q22 = q22_realization(&lft, &law).unwrap();
-    let used: Vec<_> = lft.blocks.iter().filter(|b| b.size > 0).collect();
-    let s = BlockStructure::new(
-        used.iter()
-            .map(|b| Block::RealScalar { repeat: b.size })
-            .collect(),
-    )
-    .unwrap();
-    let range: Vec<f64> = used
-        .iter()
-        .flat_map(|b| std::iter::repeat_n(pr.plant.parameters()[b.parameter].range, b.size))
-        .collect();
-    let q = q22.scaled(&range, &vec![1.0; range.len()]).unwrap();
+    let law = static_law(&ks.feedback()).unwrap();
+    let (q, s) = q22_scaled_realization(&lft, pr.plant.parameters(), &law).unwrap();
     let a = &pr.analysis;
     let grid = log_grid(a.omega_min_rad_s, a.omega_max_rad_s, a.mu_points);
     let system = AxisSystem::new(&q, &s).unwrap();

@@ -8,7 +8,7 @@
 //! structured Q22 = P22 − P21[I + (K1+K2)P11]⁻¹(K1+K2)P12 with the Eq. (8) structure
 //! (Eq. (2b)). `hsv-synth analyze` writes this out; tests read it directly.
 
-use super::q22_realization::q22_realization;
+use super::q22_realization::{q22_scaled_realization, q22_structure, static_law};
 use super::{
     additive_bounds_with_progress, check_assumptions, rigid_bounds, AdditiveBounds,
     AdditiveSettings, AssumptionCheck, AssumptionInputs, Factorization, LftModel,
@@ -23,11 +23,10 @@ use super::{
     closed_loop_poles, linearization_errors, nonsquare_criteria_sampled, ClosedLoopPoles,
     ControllerResponse,
 };
-use crate::model::{log_grid, Pole, StateSpace};
+use crate::model::{log_grid, Pole};
 use crate::mu::axis::{axis_certificate, AxisCertificate, AxisSettings, AxisSystem};
 use crate::mu::{
-    refine_peaks, sweep, Block, BlockStructure, MuSettings, SweepResult, LOCAL_PEAK_SHARE,
-    MAX_LOCAL_PEAKS,
+    refine_peaks, sweep, BlockStructure, MuSettings, SweepResult, LOCAL_PEAK_SHARE, MAX_LOCAL_PEAKS,
 };
 use crate::problem::{CertifyOn, LftChoice, Problem};
 use serde::Serialize;
@@ -398,18 +397,10 @@ fn structured_mu(
     let plant = &problem.plant;
     let ks = k.scaled(&scaling.input, &scaling.output);
     let poles = closed_loop_poles(&scaling.apply(plant.nominal())?, &ks.feedback())?;
-    let used: Vec<_> = lft.blocks.iter().filter(|b| b.size > 0).collect();
-    let blocks: Vec<Block> = used
-        .iter()
-        .map(|b| Block::RealScalar { repeat: b.size })
-        .collect();
-    let structure = BlockStructure::new(blocks)?;
     // δ_i = range_i·δ̃_i with |δ̃_i| ≤ 1: det(I − Q22 Δ) = det(I − (Q22 R) Δ̃) with
     // R = diag(range_i I_{k_i}), so μ(Q22 R) < 1 is robust stability on the box
-    let column_range: Vec<f64> = used
-        .iter()
-        .flat_map(|b| std::iter::repeat_n(plant.parameters()[b.parameter].range, b.size))
-        .collect();
+    let (structure, column_range) = q22_structure(lft, plant.parameters())?;
+    let used: Vec<_> = lft.blocks.iter().filter(|b| b.size > 0).collect();
     let q22_at = |grid: &[f64]| q22_scaled(lft, &ks, &column_range, grid);
     let mu_grid = log_grid(a.omega_min_rad_s, a.omega_max_rad_s, a.mu_points);
     let settings = MuSettings {
@@ -470,16 +461,8 @@ fn structured_mu(
     // over the whole axis, from the sweep's scalings, on Q22(s) as a state space under
     // the static law u = −K y (a nominal loop that is not stable gets no certificate)
     let axis = certify_axis.then(|| -> Result<AxisCertificate, String> {
-        let (rows, cols) = (ks.feedback().nrows(), ks.feedback().ncols());
-        let law = StateSpace::new(
-            crate::linalg::RMat::zeros(0, 0),
-            crate::linalg::RMat::zeros(0, cols),
-            crate::linalg::RMat::zeros(rows, 0),
-            -ks.feedback(),
-        )
-        .map_err(|e| e.to_string())?;
-        let q = q22_realization(lft, &law)
-            .and_then(|q| Ok(q.scaled(&column_range, &vec![1.0; column_range.len()])?))
+        let (q, _) = static_law(&ks.feedback())
+            .and_then(|law| q22_scaled_realization(lft, plant.parameters(), &law))
             .map_err(|e| format!("Q22(s) has no state space: {e}"))?;
         AxisSystem::new(&q, &structure)
             .and_then(|system| axis_certificate(&system, &mu, &AxisSettings::default()))
@@ -607,11 +590,7 @@ fn sampled_contradiction(
         .iter()
         .max_by(|a, b| a.re.total_cmp(&b.re))
         .map_or(0.0, |p| p.im.abs());
-    let used: Vec<_> = lft.blocks.iter().filter(|b| b.size > 0).collect();
-    let column_range: Vec<f64> = used
-        .iter()
-        .flat_map(|b| std::iter::repeat_n(params[b.parameter].range, b.size))
-        .collect();
+    let (_, column_range) = q22_structure(lft, params)?;
     let q = q22_scaled(lft, &ks, &column_range, &[crossing_omega_rad_s])?;
     let bounds = crate::mu::mu_bounds(q[0].as_ref(), structure, &MuSettings::default(), None)?;
     let scale = scale_of(&first);

@@ -29,6 +29,7 @@ use faer::Mat;
 use super::{LftModel, UncertaintyError};
 use crate::linalg::RMat;
 use crate::model::StateSpace;
+use crate::mu::{Block, BlockStructure};
 
 /// Smallest |pivot| of I − D D_k, relative to its largest entry, below which the loop is
 /// taken as not well posed (the same test as the frequency-domain Q22's return difference).
@@ -102,4 +103,47 @@ pub fn q22_realization(
         lft.D22[(i, j)] + (0..m).map(|l| V2t[(i, l)] * DkEU2[(l, j)]).sum::<f64>()
     });
     Ok(StateSpace::new(Aq, Bq, Cq, Dq)?)
+}
+
+/// Q22's μ structure on `lft` (one repeated real scalar δ̃_i I_{k_i} per parameter with a
+/// block, in block order) and R's column ranges (range_i repeated k_i times): with
+/// δ_i = range_i·δ̃_i, μ(Q22·R) < 1 is robust stability on the whole box.
+pub fn q22_structure(
+    lft: &LftModel,
+    parameters: &[crate::model::Parameter],
+) -> Result<(BlockStructure, Vec<f64>), UncertaintyError> {
+    let used: Vec<_> = lft.blocks.iter().filter(|b| b.size > 0).collect();
+    let structure = BlockStructure::new(
+        used.iter()
+            .map(|b| Block::RealScalar { repeat: b.size })
+            .collect(),
+    )?;
+    let ranges = used
+        .iter()
+        .flat_map(|b| std::iter::repeat_n(parameters[b.parameter].range, b.size))
+        .collect();
+    Ok((structure, ranges))
+}
+
+/// The static law u = −K y as a state space without states (the form [`q22_realization`]
+/// takes).
+pub fn static_law(k: &RMat) -> Result<StateSpace, UncertaintyError> {
+    Ok(StateSpace::new(
+        RMat::zeros(0, 0),
+        RMat::zeros(0, k.ncols()),
+        RMat::zeros(k.nrows(), 0),
+        -k,
+    )?)
+}
+
+/// Q22(s)·R of `lft` under `feedback` ([`q22_realization`], columns scaled by the ranges of
+/// [`q22_structure`]), with its structure: the closed loop the axis certificate takes.
+pub fn q22_scaled_realization(
+    lft: &LftModel,
+    parameters: &[crate::model::Parameter],
+    feedback: &StateSpace,
+) -> Result<(StateSpace, BlockStructure), UncertaintyError> {
+    let (structure, ranges) = q22_structure(lft, parameters)?;
+    let q = q22_realization(lft, feedback)?.scaled(&ranges, &vec![1.0; ranges.len()])?;
+    Ok((q, structure))
 }

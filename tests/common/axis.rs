@@ -9,7 +9,7 @@ use faer::Mat;
 use hsv_synth::linalg::{c64, CMat, RMat};
 use hsv_synth::model::{log_grid, StateSpace};
 use hsv_synth::mu::axis::{AxisCertificate, AxisInterval};
-use hsv_synth::mu::{Block, BlockStructure, GScalings, Scalings};
+use hsv_synth::mu::{BlockStructure, GScalings, Scalings};
 
 /// M(jω) by its own dense solve (not the library's).
 pub fn response(sys: &StateSpace, omega: f64) -> CMat {
@@ -162,7 +162,7 @@ pub fn mach8() -> hsv_synth::problem::Problem {
 /// exact LFT: Q(s) = Q22(s)·R and its block structure. The law u = C x_k + D y is scaled
 /// to the LFT's signals (u_s = S_in⁻¹ u, y = S_out y_s).
 pub fn mach8_design_loop(design: &serde_json::Value) -> (StateSpace, BlockStructure) {
-    use hsv_synth::uncertainty::q22_realization::q22_realization;
+    use hsv_synth::uncertainty::q22_realization::q22_scaled_realization;
     use hsv_synth::uncertainty::{lft_for_problem, SignalScaling};
     let pr = mach8();
     let sc = SignalScaling::scaled(&pr);
@@ -178,19 +178,7 @@ pub fn mach8_design_loop(design: &serde_json::Value) -> (StateSpace, BlockStruct
         RMat::from_fn(m, p, |i, j| at(&c["D"], i, j) * sc.output[j] / sc.input[i]),
     )
     .unwrap();
-    let q22 = q22_realization(&lft, &law).unwrap();
-    let used: Vec<_> = lft.blocks.iter().filter(|b| b.size > 0).collect();
-    let s = BlockStructure::new(
-        used.iter()
-            .map(|b| Block::RealScalar { repeat: b.size })
-            .collect(),
-    )
-    .unwrap();
-    let range: Vec<f64> = used
-        .iter()
-        .flat_map(|b| std::iter::repeat_n(pr.plant.parameters()[b.parameter].range, b.size))
-        .collect();
-    (q22.scaled(&range, &vec![1.0; range.len()]).unwrap(), s)
+    q22_scaled_realization(&lft, pr.plant.parameters(), &law).unwrap()
 }
 
 /// An axis certificate as report.json carries it (`upper`, `intervals` with flat `d`, `g`),
