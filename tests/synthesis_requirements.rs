@@ -44,9 +44,9 @@ fn step_of(p: &Problem, horizon_s: f64, o: usize) -> (Vec<f64>, Vec<f64>, f64) {
     let x = s.initial();
     let scaling = SignalScaling::scaled(p);
     let exact = ExactClosedLoop::new(&p.plant, &scaling, &s, &x).unwrap();
-    let loops = Loops::new(&exact, &s, &x).unwrap();
+    let loops = Loops::new(&s, &x).unwrap();
     let grid = TimeGrid::new(horizon_s);
-    let g = loops.plant_at(&[]).unwrap();
+    let g = exact.plant_at(&[]).unwrap();
     match loops.step(&g, 0, &[o], &grid).unwrap() {
         StepOutcome::Stable(run) => (grid.t_s.clone(), run.y[0].clone(), run.final_value[0]),
         other => panic!("{other:?}"),
@@ -132,9 +132,9 @@ fn loop_disk(static_loop: bool, k: f64, at: LoopPoint) -> f64 {
     let x = s.initial();
     let scaling = SignalScaling::scaled(&p);
     let exact = ExactClosedLoop::new(&p.plant, &scaling, &s, &x).unwrap();
-    let loops = Loops::new(&exact, &s, &x).unwrap();
+    let loops = Loops::new(&s, &x).unwrap();
     let sens = loops
-        .sensitivity(&loops.plant_at(&[]).unwrap(), at)
+        .sensitivity(&exact.plant_at(&[]).unwrap(), at)
         .unwrap()
         .unwrap();
     assert!(sens.stable);

@@ -31,6 +31,7 @@ pub mod optim;
 pub mod pipeline;
 pub mod plant;
 pub mod requirement;
+pub mod tuning;
 
 pub use certify::{certify, Certificate, CertifySettings};
 pub use controller::elements::{Coordinate, CoordinateMap, Element, Kind, Realization};

@@ -90,6 +90,39 @@ pub struct ClosedLoopWithInputs {
     pub C_y: RMat,
     /// p × q
     pub D_y: RMat,
+    /// D̄ W, (n_k + p) × q: with [`Self::dbar_m`] the factors of the inputs' derivatives
+    dbar_w: RMat,
+    /// the y rows of D̄ (I − Θ D̄)⁻¹ = D · (u rows of (I − Θ D̄)⁻¹), p × (n_k + m)
+    dbar_m: RMat,
+}
+
+/// The derivative of a [`ClosedLoopWithInputs`] along (∂Θ, ∂E).
+#[derive(Debug, Clone)]
+pub struct LoopDerivative {
+    pub A: RMat,
+    pub B: RMat,
+    pub C_y: RMat,
+    pub D_y: RMat,
+}
+
+impl ClosedLoopWithInputs {
+    /// The derivative of (A_cl, B̄W, C_y, D_y) along a derivative ∂Θ of the feedback law and
+    /// ∂E of the inputs' map. With M = (I − Θ D̄)⁻¹ (so ∂M = M ∂Θ D̄ M) and
+    /// Z = ∂Θ D̄ W + ∂E:
+    ///
+    ///   ∂A_cl = left ∂Θ right,  ∂(B̄W) = left Z,  ∂C_y = [D̄ M]_y ∂Θ right,
+    ///   ∂D_y = [D̄ M]_y Z.
+    pub fn derivative(&self, d: &ControllerRealization, dE: &RMat) -> LoopDerivative {
+        let t = theta(d);
+        let Z: RMat = &t * &self.dbar_w + dE;
+        let dm_t: RMat = &self.dbar_m * &t;
+        LoopDerivative {
+            A: &self.matrix.left * &t * &self.matrix.right,
+            B: &self.matrix.left * &Z,
+            C_y: &dm_t * &self.matrix.right,
+            D_y: &self.dbar_m * &Z,
+        }
+    }
 }
 
 /// [`ClosedLoopWithInputs`] of `plant` with the feedback law `k` and the inputs `E`
@@ -107,11 +140,27 @@ pub fn closed_loop_with_inputs(
     let C_y = Mat::from_fn(p, matrix.right.ncols(), |i, j| matrix.right[(nk + i, j)]);
     let W_u = Mat::from_fn(plant.n_inputs(), W.ncols(), |i, j| W[(nk + i, j)]);
     let D_y: RMat = plant.d() * &W_u;
+    let dbar_w = Mat::from_fn(nk + p, W.ncols(), |i, j| {
+        if i < nk {
+            0.0
+        } else {
+            D_y[(i - nk, j)]
+        }
+    });
+    // (I − Θ D̄)⁻¹'s u rows, then D times them
+    let Minv = itd.solve(Mat::<f64>::identity(
+        nk + plant.n_inputs(),
+        nk + plant.n_inputs(),
+    ));
+    let M_u = Mat::from_fn(plant.n_inputs(), Minv.ncols(), |i, j| Minv[(nk + i, j)]);
+    let dbar_m: RMat = plant.d() * &M_u;
     Ok(ClosedLoopWithInputs {
         matrix,
         B,
         C_y,
         D_y,
+        dbar_w,
+        dbar_m,
     })
 }
 

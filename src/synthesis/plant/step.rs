@@ -66,22 +66,30 @@ pub fn reference_loop(
     r: &crate::synthesis::controller::structure::ControllerRealization,
 ) -> Result<Option<ClosedLoopWithInputs>, SynthesisError> {
     let f = structure.feedback_of(r);
-    let p = structure.n_outputs;
-    let nt = structure.tracked.len();
-    let nk = r.A.nrows();
-    // [ẋ_k; u] = Θ [x_k; y] + [B_r; D_r] r: the controller's reference columns
-    let E = Mat::from_fn(nk + plant.n_inputs(), nt, |i, j| {
-        if i < nk {
-            r.B[(i, p + j)]
-        } else {
-            r.D[(i - nk, p + j)]
-        }
-    });
+    let E = reference_map(structure, r, plant.n_inputs());
     match closed_loop_with_inputs(plant, &f, &E) {
         Ok(cl) => Ok(Some(cl)),
         Err(SynthesisError::IllPosedLoop) => Ok(None),
         Err(e) => Err(e),
     }
+}
+
+/// E of [`reference_loop`]: [ẋ_k; u] = Θ [x_k; y] + [B_r; D_r] r, the realization's reference
+/// columns ((n_k + m) × n_tracked; linear in the realization, so also of its derivatives).
+pub fn reference_map(
+    structure: &TunableStructure,
+    r: &crate::synthesis::controller::structure::ControllerRealization,
+    n_inputs: usize,
+) -> RMat {
+    let p = structure.n_outputs;
+    let nk = r.A.nrows();
+    Mat::from_fn(nk + n_inputs, structure.tracked.len(), |i, j| {
+        if i < nk {
+            r.B[(i, p + j)]
+        } else {
+            r.D[(i - nk, p + j)]
+        }
+    })
 }
 
 /// Step responses of `plant` (scaled signals) closed with the structure at x, from 0 to

@@ -13,10 +13,10 @@ use crate::problem::Problem;
 use crate::synthesis::certify::certificate::Certified;
 use crate::synthesis::controller::structure::TunableStructure;
 use crate::synthesis::requirement::check::{Figure, Figures};
-use crate::synthesis::requirement::contract::{Certification, Requirement};
+use crate::synthesis::requirement::contract::{Certification, Requirement, Tuned, TuningPoint};
 use crate::synthesis::requirement::response::TimeGrid;
 use crate::synthesis::requirement::step::{
-    certified, horizon_s, last_outside, stated_of, time_check,
+    certified, coupling_reads, horizon_s, stated_of, time_check, time_tuned,
 };
 use crate::synthesis::SynthesisError;
 
@@ -53,9 +53,8 @@ pub fn stated(
 
 /// The largest |y| and the last time |y| > `band` (with |y(∞)| = |final_value|).
 pub fn coupling_metrics(t: &[f64], y: &[f64], final_value: f64, band: f64) -> (f64, f64) {
-    let abs: Vec<f64> = y.iter().map(|v| v.abs()).collect();
-    let peak = abs.iter().copied().fold(0.0, f64::max);
-    (peak, last_outside(t, &abs, band, final_value.abs()))
+    let [peak, back] = coupling_reads(t, y, final_value, band);
+    (peak.value, back.value)
 }
 
 /// The figures of a coupling for the targets `c`.
@@ -78,6 +77,17 @@ pub fn coupling_figures(c: &CouplingTargets, t: &[f64], y: &[f64], fin: f64, hor
 impl Requirement for Couplings {
     fn name(&self) -> &'static str {
         NAME
+    }
+
+    fn tuned(&self, at: &TuningPoint<'_>) -> Result<Vec<Tuned>, SynthesisError> {
+        let mut out = Vec::new();
+        for (index, spec, c) in &self.specs {
+            let band = c.back_within.map_or(f64::INFINITY, |b| b.0);
+            let targets = [Some(c.peak), c.back_within.map(|b| b.1)];
+            let reads = |ts: &[f64], y: &[f64], fin: f64| coupling_reads(ts, y, fin, band).to_vec();
+            out.extend(time_tuned(at, spec, *index, c.reference, c.output, &targets, &reads)?);
+        }
+        Ok(out)
     }
 
     fn certify(&self, on: &Certification<'_>) -> Result<Certified, SynthesisError> {

@@ -29,7 +29,7 @@ use crate::problem::Problem;
 use crate::synthesis::certify::certificate::Certified;
 use crate::synthesis::controller::structure::TunableStructure;
 use crate::synthesis::requirement::check::{check, Curves, Figure, Figures};
-use crate::synthesis::requirement::contract::{Certification, Requirement};
+use crate::synthesis::requirement::contract::{Certification, Requirement, Tuned, TuningPoint};
 use crate::synthesis::requirement::response::{Loops, Sensitivity};
 use crate::synthesis::requirement::step::{certified, stated_of};
 use crate::synthesis::SynthesisError;
@@ -73,19 +73,20 @@ pub fn grid(omega_min: f64, omega_max: f64) -> Vec<f64> {
 }
 
 /// max over ω of `f(ω)`, whose values on `grid` are `v`: the grid's highest point,
-/// refined by golden section in ln ω between its neighbours (ω = 0 is not refined).
+/// refined by golden section in ln ω between its neighbours (ω = 0 is not refined), with
+/// the frequency where it is reached.
 fn peak(
     grid: &[f64],
     v: &[f64],
     f: &dyn Fn(f64) -> Result<f64, SynthesisError>,
-) -> Result<f64, SynthesisError> {
+) -> Result<(f64, f64), SynthesisError> {
     let (k, &best) = v
         .iter()
         .enumerate()
         .max_by(|a, b| a.1.total_cmp(b.1))
         .expect("a grid");
     if grid[k] == 0.0 || !best.is_finite() {
-        return Ok(best);
+        return Ok((best, grid[k]));
     }
     let lo = grid[k - 1].max(grid[1] * 0.5).ln();
     let hi = grid.get(k + 1).copied().unwrap_or(grid[k] * 1.1).ln();
@@ -109,7 +110,10 @@ fn peak(
             fd = f(d.exp())?;
         }
     }
-    Ok(best.max(fc).max(fd))
+    Ok([(best, grid[k]), (fc, c.exp()), (fd, d.exp())]
+        .into_iter()
+        .max_by(|a, b| a.0.total_cmp(&b.0))
+        .expect("three candidates"))
 }
 
 /// |2 S_ii − 1| of loop i.
@@ -139,13 +143,13 @@ pub fn disk_sizes(s: &Sensitivity, grid: &[f64], all_loops: bool) -> Result<Vec<
             .iter()
             .map(all_loops_value)
             .collect::<Result<Vec<_>, _>>()?;
-        let p = peak(grid, &v, &|w| all_loops_value(&s.at(w)))?;
+        let p = peak(grid, &v, &|w| all_loops_value(&s.at(w)))?.0;
         return Ok(vec![if p > 0.0 { 1.0 / p } else { f64::INFINITY }]);
     }
     (0..s.loops.len())
         .map(|i| {
             let v: Vec<f64> = on_grid.iter().map(|m| loop_peak_value(m, i)).collect();
-            let p = peak(grid, &v, &|w| Ok(loop_peak_value(&s.at(w), i)))?;
+            let p = peak(grid, &v, &|w| Ok(loop_peak_value(&s.at(w), i)))?.0;
             Ok(if p > 0.0 { 2.0 / p } else { f64::INFINITY })
         })
         .collect()
@@ -191,13 +195,75 @@ pub fn stated(
     Ok((!specs.is_empty()).then(|| Box::new(DiskMargins { specs }) as Box<dyn Requirement>))
 }
 
+/// The tuner holds a loop's disk at the grid frequencies where |2 S_ii − 1| is at least
+/// this fraction of its peak, and at the refined peak.
+const TUNED_FRACTION: f64 = 0.5;
+
 impl Requirement for DiskMargins {
     fn name(&self) -> &'static str {
         NAME
     }
 
+    /// Loop at a time: α_req/α_i = α_req·|2 S_ii(jω) − 1|/2 at the frequencies near each
+    /// loop's peak, with ∂ = α_req·Re(conj(2 S_ii − 1) ∂S_ii)/|2 S_ii − 1|. The multiloop
+    /// margin (`loops = "all"`) is not tuned, only checked.
+    fn tuned(&self, at: &TuningPoint<'_>) -> Result<Vec<Tuned>, SynthesisError> {
+        let n = at.loops.structure.n_coordinates();
+        let w = grid(at.omega_rad_s[0], at.omega_rad_s[1]);
+        let mut out = Vec::new();
+        for (index, spec) in &self.specs {
+            let RequirementKind::DiskMargin {
+                at: point,
+                all_loops,
+                gain_margin_db: db,
+            } = spec.kind
+            else {
+                unreachable!("filtered by kind")
+            };
+            if all_loops {
+                continue;
+            }
+            let need = alpha_of_gain_margin_db(db);
+            for g in at.plants_for(spec.over) {
+                let Some((s, d)) = at.loops.sensitivity_sensitive(g, point)?.filter(|s| s.0.stable)
+                else {
+                    out.push(Tuned::missing(spec, *index, n));
+                    continue;
+                };
+                let on_grid: Vec<CMat> = w.iter().map(|&x| s.at(x)).collect();
+                for i in 0..s.loops.len() {
+                    let v: Vec<f64> = on_grid.iter().map(|m| loop_peak_value(m, i)).collect();
+                    let (top, w_top) = peak(&w, &v, &|x| Ok(loop_peak_value(&s.at(x), i)))?;
+                    let mut at_w: Vec<f64> = w
+                        .iter()
+                        .zip(&v)
+                        .filter(|(_, &vk)| vk >= TUNED_FRACTION * top)
+                        .map(|(&x, _)| x)
+                        .collect();
+                    at_w.push(w_top);
+                    for x in at_w {
+                        let (sii, ds) = s.diagonal_derivatives(x, i, &d);
+                        let z = sii * 2.0 - faer::c64::new(1.0, 0.0);
+                        let a = z.norm();
+                        let grad = ds
+                            .iter()
+                            .map(|dsi| if a > 0.0 { need * (z.conj() * dsi).re / a } else { 0.0 })
+                            .collect();
+                        out.push(Tuned {
+                            index: *index,
+                            hard: spec.hard,
+                            value: need * a / 2.0,
+                            gradient: grad,
+                        });
+                    }
+                }
+            }
+        }
+        Ok(out)
+    }
+
     fn certify(&self, on: &Certification<'_>) -> Result<Certified, SynthesisError> {
-        let loops = Loops::new(on.exact, on.structure, on.x)?;
+        let loops = Loops::new(on.structure, on.x)?;
         let w = grid(on.settings.omega_min_rad_s, on.settings.omega_max_rad_s);
         let mut targets = Vec::new();
         for (index, spec) in &self.specs {
@@ -209,7 +275,7 @@ impl Requirement for DiskMargins {
             else {
                 unreachable!("filtered by kind")
             };
-            let sens = |delta: &[f64]| loops.sensitivity(&loops.plant_at(delta)?, at);
+            let sens = |delta: &[f64]| loops.sensitivity(&on.exact.plant_at(delta)?, at);
             let figures = |delta: &[f64]| -> Result<Figures, SynthesisError> {
                 Ok(match sens(delta)? {
                     None => vec![Figure::at_least("gain_margin_db", 0.0, db)

@@ -16,7 +16,7 @@ pub mod check;
 pub mod contract;
 pub mod response;
 
-pub use contract::{Certification, Objective, Requirement, Stated};
+pub use contract::{Certification, Objective, Requirement, Stated, Tuned, TuningPoint};
 
 use crate::problem::Problem;
 use crate::synthesis::controller::structure::TunableStructure;

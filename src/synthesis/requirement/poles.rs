@@ -15,7 +15,7 @@ use crate::synthesis::certify::certificate::Certified;
 use crate::synthesis::certify::exact_plant::ExactLoop;
 use crate::synthesis::controller::structure::TunableStructure;
 use crate::synthesis::requirement::check::{check, Figure, Figures};
-use crate::synthesis::requirement::contract::{Certification, Requirement};
+use crate::synthesis::requirement::contract::{Certification, Requirement, Tuned, TuningPoint};
 use crate::synthesis::requirement::step::{certified, stated_of};
 use crate::synthesis::SynthesisError;
 
@@ -112,6 +112,56 @@ pub fn stated(
 impl Requirement for Poles {
     fn name(&self) -> &'static str {
         NAME
+    }
+
+    /// Every pole in the band (one of each conjugate pair) is a figure: damping
+    /// ζ = −Re s/|s|, ∂ζ = (−|s|² ∂Re s + Re s (Re s ∂Re s + Im s ∂Im s))/|s|³, and decay
+    /// −Re s, from the eigenvector derivatives of the poles.
+    fn tuned(&self, at: &TuningPoint<'_>) -> Result<Vec<Tuned>, SynthesisError> {
+        let n = at.loops.structure.n_coordinates();
+        let mut out = Vec::new();
+        for (index, spec) in &self.specs {
+            let RequirementKind::Poles {
+                band_rad_s: [lo, hi],
+                min_damping,
+                min_decay_rad_s,
+            } = spec.kind
+            else {
+                unreachable!("filtered by kind")
+            };
+            for g in at.plants_for(spec.over) {
+                let Some(poles) = at.loops.poles_sensitive(g)? else {
+                    out.push(Tuned::missing(spec, *index, n));
+                    continue;
+                };
+                for p in poles.iter().filter(|p| p.pole.im >= 0.0) {
+                    let (re, im) = (p.pole.re, p.pole.im);
+                    let r = re.hypot(im);
+                    if r < lo || r > hi {
+                        continue;
+                    }
+                    if let Some(t) = min_damping {
+                        let (zeta, dz) = if r > 0.0 {
+                            let dz = p
+                                .d_re
+                                .iter()
+                                .zip(&p.d_im)
+                                .map(|(dr, di)| (-r * r * dr + re * (re * dr + im * di)) / (r * r * r))
+                                .collect();
+                            (-re / r, dz)
+                        } else {
+                            (0.0, vec![0.0; n])
+                        };
+                        out.push(Tuned::of(spec, *index, zeta, dz, t, false));
+                    }
+                    if let Some(t) = min_decay_rad_s {
+                        let dd = p.d_re.iter().map(|d| -d).collect();
+                        out.push(Tuned::of(spec, *index, -re, dd, t, false));
+                    }
+                }
+            }
+        }
+        Ok(out)
     }
 
     fn certify(&self, on: &Certification<'_>) -> Result<Certified, SynthesisError> {

@@ -18,11 +18,11 @@
 use crate::linalg::{c64, eigenvalues_real, CMat, RMat};
 use crate::model::StateSpace;
 use crate::problem::requirements::LoopPoint;
-use crate::synthesis::certify::exact_plant::ExactClosedLoop;
 use crate::synthesis::controller::structure::{ControllerRealization, TunableStructure};
-use crate::synthesis::plant::poles::closed_loop_with_inputs;
-use crate::synthesis::plant::step::{expm, reference_loop};
+use crate::synthesis::plant::poles::{closed_loop_matrix, closed_loop_with_inputs};
+use crate::synthesis::plant::step::{expm, reference_loop, reference_map};
 use crate::synthesis::SynthesisError;
+use faer::linalg::solvers::DenseSolveCore;
 use faer::prelude::Solve;
 use faer::Mat;
 
@@ -126,36 +126,115 @@ impl Sensitivity {
     }
 }
 
-/// The structure at x closed around the exact plant: what every stated requirement's
-/// responses are computed from (the realization is computed once).
+/// The structure at x as the feedback law every stated requirement's responses are
+/// computed with (the realization is computed once), closed around any plant G_s(δ) in
+/// the controller's signals; with [`Loops::with_derivatives`] also the derivatives of the
+/// law along every tuning coordinate, for the responses' gradients (the tuner's).
 pub struct Loops<'a> {
-    pub exact: &'a ExactClosedLoop<'a>,
     pub structure: &'a TunableStructure,
     /// K_v: inputs [y; e_tracked]
     realization: ControllerRealization,
     /// the feedback law y → u (the references at 0)
     feedback: ControllerRealization,
+    /// ∂K_v/∂x_i and the feedback law's ∂/∂x_i, per coordinate (empty without derivatives)
+    derivatives: Vec<(ControllerRealization, ControllerRealization)>,
+}
+
+/// A step response with its derivative along every tuning coordinate.
+#[derive(Debug, Clone)]
+pub struct SensitiveRun {
+    pub run: StepRun,
+    /// ∂y/∂x_i: [coordinate][output][time]
+    pub dy: Vec<Vec<Vec<f64>>>,
+}
+
+/// A closed-loop pole with the derivative of its real and imaginary parts along every
+/// tuning coordinate (∂λ = w ∂A_cl v, v its right eigenvector, w the row of V⁻¹).
+#[derive(Debug, Clone)]
+pub struct SensitivePole {
+    pub pole: c64,
+    pub d_re: Vec<f64>,
+    pub d_im: Vec<f64>,
+}
+
+/// The derivative of a [`Sensitivity`]'s realization along one coordinate.
+#[derive(Debug, Clone)]
+pub struct SensitivityDerivative {
+    A: RMat,
+    B: RMat,
+    C: RMat,
+    D: RMat,
+}
+
+impl Sensitivity {
+    /// ∂S_ii(jω) along each derivative, for loop i:
+    /// ∂S = ∂C X + C (jωI − A)⁻¹ (∂A X + ∂B) + ∂D, X = (jωI − A)⁻¹ B.
+    pub fn diagonal_derivatives(
+        &self,
+        omega_rad_s: f64,
+        i: usize,
+        d: &[SensitivityDerivative],
+    ) -> (c64, Vec<c64>) {
+        let n = self.A.nrows();
+        let M = Mat::from_fn(n, n, |a, b| {
+            c64::new(-self.A[(a, b)], if a == b { omega_rad_s } else { 0.0 })
+        });
+        let lu = M.partial_piv_lu();
+        let b = Mat::from_fn(n, 1, |a, _| c64::new(self.B[(a, i)], 0.0));
+        let x = lu.solve(&b);
+        let ct = Mat::from_fn(n, 1, |a, _| c64::new(self.C[(i, a)], 0.0));
+        // row C_i (jωI − A)⁻¹ as a column: (jωI − A)⁻ᵀ C_iᵀ
+        let y = lu.solve_transpose(&ct);
+        let s =
+            c64::new(self.D[(i, i)], 0.0) + (0..n).map(|a| x[(a, 0)] * self.C[(i, a)]).sum::<c64>();
+        let ds = d
+            .iter()
+            .map(|d| {
+                let mut v = c64::new(d.D[(i, i)], 0.0);
+                for a in 0..n {
+                    v += x[(a, 0)] * d.C[(i, a)];
+                    let mut ax = c64::new(d.B[(a, i)], 0.0);
+                    for c in 0..n {
+                        if d.A[(a, c)] != 0.0 {
+                            ax += x[(c, 0)] * d.A[(a, c)];
+                        }
+                    }
+                    v += y[(a, 0)] * ax;
+                }
+                v
+            })
+            .collect();
+        (s, ds)
+    }
 }
 
 impl<'a> Loops<'a> {
-    pub fn new(
-        exact: &'a ExactClosedLoop<'a>,
-        structure: &'a TunableStructure,
-        x: &[f64],
-    ) -> Result<Self, SynthesisError> {
+    pub fn new(structure: &'a TunableStructure, x: &[f64]) -> Result<Self, SynthesisError> {
         let realization = structure.realization(x)?;
         let feedback = structure.feedback_of(&realization);
         Ok(Self {
-            exact,
             structure,
             realization,
             feedback,
+            derivatives: Vec::new(),
         })
     }
 
-    /// G_s(δ).
-    pub fn plant_at(&self, delta: &[f64]) -> Result<StateSpace, SynthesisError> {
-        self.exact.plant_at(delta)
+    /// [`Self::new`] with the law's derivatives along every coordinate.
+    pub fn with_derivatives(
+        structure: &'a TunableStructure,
+        x: &[f64],
+    ) -> Result<Self, SynthesisError> {
+        let mut out = Self::new(structure, x)?;
+        out.derivatives = structure
+            .realization_derivatives(x)?
+            .into_iter()
+            .map(|d| {
+                let f = structure.feedback_of(&d);
+                (d, f)
+            })
+            .collect();
+        Ok(out)
     }
 
     /// The responses of `outputs` (plant output indices) of `g` to a unit step of the
@@ -167,13 +246,42 @@ impl<'a> Loops<'a> {
         outputs: &[usize],
         grid: &TimeGrid,
     ) -> Result<StepOutcome, SynthesisError> {
+        Ok(match self.step_run(g, tracked, outputs, grid, false)? {
+            Ok(s) => StepOutcome::Stable(s.run),
+            Err(o) => o,
+        })
+    }
+
+    /// [`Self::step`] with ∂y/∂x_i (needs [`Self::with_derivatives`]); the outcome where
+    /// there is no stable response.
+    pub fn step_sensitive(
+        &self,
+        g: &StateSpace,
+        tracked: usize,
+        outputs: &[usize],
+        grid: &TimeGrid,
+    ) -> Result<Result<SensitiveRun, StepOutcome>, SynthesisError> {
+        self.step_run(g, tracked, outputs, grid, true)
+    }
+
+    /// The step response, and with `sensitive` its derivatives: per coordinate the loop
+    /// [x̄; ∂x̄]' = [A 0; ∂A A][x̄; ∂x̄] + [b; ∂b], y' = C x̄ + d, ∂y = ∂C x̄ + C ∂x̄ + ∂d,
+    /// sampled exactly like the response itself.
+    fn step_run(
+        &self,
+        g: &StateSpace,
+        tracked: usize,
+        outputs: &[usize],
+        grid: &TimeGrid,
+        sensitive: bool,
+    ) -> Result<Result<SensitiveRun, StepOutcome>, SynthesisError> {
         let Some(cl) = reference_loop(g, self.structure, &self.realization)? else {
-            return Ok(StepOutcome::IllPosed);
+            return Ok(Err(StepOutcome::IllPosed));
         };
         let A = &cl.matrix.A;
         let n = A.nrows();
         if eigenvalues_real(A.as_ref())?.iter().any(|l| l.re >= 0.0) {
-            return Ok(StepOutcome::Unstable);
+            return Ok(Err(StepOutcome::Unstable));
         }
         let b: Vec<f64> = (0..n).map(|i| cl.B[(i, tracked)]).collect();
         // y(∞) = D_y − C_y A⁻¹ b
@@ -185,47 +293,22 @@ impl<'a> Loops<'a> {
                 cl.D_y[(o, tracked)] - (0..n).map(|c| cl.C_y[(o, c)] * xinf[(c, 0)]).sum::<f64>()
             })
             .collect();
-        let mut x = vec![0.0; n];
-        let mut next = vec![0.0; n];
-        let rows: Vec<Vec<f64>> = outputs
-            .iter()
-            .map(|&o| (0..n).map(|c| cl.C_y[(o, c)]).collect())
-            .collect();
-        let direct: Vec<f64> = outputs.iter().map(|&o| cl.D_y[(o, tracked)]).collect();
-        let mut y: Vec<Vec<f64>> = outputs
-            .iter()
-            .map(|_| Vec::with_capacity(grid.t_s.len()))
-            .collect();
-        let read = |x: &[f64], y: &mut Vec<Vec<f64>>| {
-            for (k, row) in rows.iter().enumerate() {
-                let v = row.iter().zip(x).map(|(a, b)| a * b).sum::<f64>() + direct[k];
-                y[k].push(v);
-            }
-        };
-        read(&x, &mut y);
-        for &(dt, steps) in &grid.phases {
-            // [Φ Γ; 0 1] = exp([A b; 0 0] dt), row-major
-            let M = Mat::from_fn(n + 1, n + 1, |i, j| match (i < n, j < n) {
-                (true, true) => A[(i, j)] * dt,
-                (true, false) => b[i] * dt,
-                _ => 0.0,
-            });
-            let E = expm(&M);
-            let phi: Vec<f64> = (0..n)
-                .flat_map(|i| (0..n).map(move |j| (i, j)))
-                .map(|(i, j)| E[(i, j)])
-                .collect();
-            let gamma: Vec<f64> = (0..n).map(|i| E[(i, n)]).collect();
-            for _ in 0..steps {
-                for i in 0..n {
-                    let row = &phi[i * n..(i + 1) * n];
-                    next[i] = row.iter().zip(&x).map(|(a, b)| a * b).sum::<f64>() + gamma[i];
-                }
-                std::mem::swap(&mut x, &mut next);
-                read(&x, &mut y);
+        let y = simulate(A, &b, &cl.C_y, &cl.D_y, tracked, outputs, grid);
+        let mut dy = Vec::new();
+        if sensitive {
+            let m = g.n_inputs();
+            for (dk, df) in &self.derivatives {
+                let dE = reference_map(self.structure, dk, m);
+                let d = cl.derivative(df, &dE);
+                dy.push(simulate_derivative(
+                    A, &b, &cl.C_y, &d, tracked, outputs, grid,
+                ));
             }
         }
-        Ok(StepOutcome::Stable(StepRun { y, final_value }))
+        Ok(Ok(SensitiveRun {
+            run: StepRun { y, final_value },
+            dy,
+        }))
     }
 
     /// The sensitivity of `g`'s loop at `at`, one loop per plant input, or per plant
@@ -235,6 +318,25 @@ impl<'a> Loops<'a> {
         g: &StateSpace,
         at: LoopPoint,
     ) -> Result<Option<Sensitivity>, SynthesisError> {
+        Ok(self.sensitivity_loop(g, at, false)?.map(|s| s.0))
+    }
+
+    /// [`Self::sensitivity`] with the derivatives of its realization along every
+    /// coordinate (needs [`Self::with_derivatives`]).
+    pub fn sensitivity_sensitive(
+        &self,
+        g: &StateSpace,
+        at: LoopPoint,
+    ) -> Result<Option<(Sensitivity, Vec<SensitivityDerivative>)>, SynthesisError> {
+        self.sensitivity_loop(g, at, true)
+    }
+
+    fn sensitivity_loop(
+        &self,
+        g: &StateSpace,
+        at: LoopPoint,
+        sensitive: bool,
+    ) -> Result<Option<(Sensitivity, Vec<SensitivityDerivative>)>, SynthesisError> {
         let (n, m, p) = (g.n_states(), g.n_inputs(), g.n_outputs());
         let k = &self.feedback;
         let nk = k.A.nrows();
@@ -250,23 +352,7 @@ impl<'a> Loops<'a> {
                 (false, false) => 0.0,
             }),
         )?;
-        // the feedback law reads y + d_y and drives u (nothing into d_y)
-        let law = ControllerRealization {
-            A: k.A.clone(),
-            B: Mat::from_fn(nk, p + m, |i, j| if j < p { k.B[(i, j)] } else { 0.0 }),
-            C: Mat::from_fn(m + p, nk, |i, j| if i < m { k.C[(i, j)] } else { 0.0 }),
-            D: Mat::from_fn(
-                m + p,
-                p + m,
-                |i, j| {
-                    if i < m && j < p {
-                        k.D[(i, j)]
-                    } else {
-                        0.0
-                    }
-                },
-            ),
-        };
+        let law = pad_law(k, m, p);
         // the loops: each plant input, or each output some element reads
         let (inject, read, loops): (Vec<usize>, Vec<usize>, Vec<String>) = match at {
             LoopPoint::Inputs => (
@@ -302,13 +388,223 @@ impl<'a> Loops<'a> {
             .iter()
             .all(|l| l.re < 0.0);
         let N = cl.matrix.A.nrows();
-        Ok(Some(Sensitivity {
-            C: Mat::from_fn(read.len(), N, |i, j| cl.C_y[(read[i], j)]),
-            D: Mat::from_fn(read.len(), inject.len(), |i, j| cl.D_y[(read[i], j)]),
-            A: cl.matrix.A,
-            B: cl.B,
-            loops,
-            stable,
-        }))
+        let restrict = |C: &RMat, D: &RMat| {
+            (
+                Mat::from_fn(read.len(), N, |i, j| C[(read[i], j)]),
+                Mat::from_fn(read.len(), inject.len(), |i, j| D[(read[i], j)]),
+            )
+        };
+        let derivatives = if sensitive {
+            let zero = Mat::<f64>::zeros(E.nrows(), E.ncols());
+            self.derivatives
+                .iter()
+                .map(|(_, df)| {
+                    let d = cl.derivative(&pad_law(df, m, p), &zero);
+                    let (C, D) = restrict(&d.C_y, &d.D_y);
+                    SensitivityDerivative {
+                        A: d.A,
+                        B: d.B,
+                        C,
+                        D,
+                    }
+                })
+                .collect()
+        } else {
+            Vec::new()
+        };
+        let (C, D) = restrict(&cl.C_y, &cl.D_y);
+        Ok(Some((
+            Sensitivity {
+                C,
+                D,
+                A: cl.matrix.A,
+                B: cl.B,
+                loops,
+                stable,
+            },
+            derivatives,
+        )))
     }
+
+    /// The closed-loop poles of `g` with the law, with their derivatives along every
+    /// coordinate (needs [`Self::with_derivatives`]); None where the loop is ill posed.
+    pub fn poles_sensitive(
+        &self,
+        g: &StateSpace,
+    ) -> Result<Option<Vec<SensitivePole>>, SynthesisError> {
+        let cl = match closed_loop_matrix(g, &self.feedback) {
+            Ok(cl) => cl,
+            Err(SynthesisError::IllPosedLoop) => return Ok(None),
+            Err(e) => return Err(e),
+        };
+        let N = cl.A.nrows();
+        if N == 0 {
+            return Ok(Some(Vec::new()));
+        }
+        let evd =
+            cl.A.eigen()
+                .map_err(|_| crate::linalg::LinalgError::NoConvergence {
+                    what: "eigendecomposition",
+                    rows: N,
+                    cols: N,
+                })?;
+        let V = evd.U().to_owned();
+        let W = V.partial_piv_lu().inverse();
+        let dA: Vec<RMat> = self
+            .derivatives
+            .iter()
+            .map(|(_, df)| cl.derivative(df))
+            .collect();
+        Ok(Some(
+            (0..N)
+                .map(|k| {
+                    let (mut d_re, mut d_im) = (Vec::new(), Vec::new());
+                    for d in &dA {
+                        let mut s = c64::new(0.0, 0.0);
+                        for i in 0..N {
+                            for j in 0..N {
+                                if d[(i, j)] != 0.0 {
+                                    s += W[(k, i)] * V[(j, k)] * d[(i, j)];
+                                }
+                            }
+                        }
+                        d_re.push(s.re);
+                        d_im.push(s.im);
+                    }
+                    SensitivePole {
+                        pole: evd.S()[k],
+                        d_re,
+                        d_im,
+                    }
+                })
+                .collect(),
+        ))
+    }
+}
+
+/// The feedback law `k` (y → u) on the padded plant of [`Loops::sensitivity`]: it reads
+/// y + d_y and drives u (nothing into d_y). Linear in `k`, so also of its derivatives.
+fn pad_law(k: &ControllerRealization, m: usize, p: usize) -> ControllerRealization {
+    let nk = k.A.nrows();
+    ControllerRealization {
+        A: k.A.clone(),
+        B: Mat::from_fn(nk, p + m, |i, j| if j < p { k.B[(i, j)] } else { 0.0 }),
+        C: Mat::from_fn(m + p, nk, |i, j| if i < m { k.C[(i, j)] } else { 0.0 }),
+        D: Mat::from_fn(
+            m + p,
+            p + m,
+            |i, j| {
+                if i < m && j < p {
+                    k.D[(i, j)]
+                } else {
+                    0.0
+                }
+            },
+        ),
+    }
+}
+
+/// The rows `outputs` of C_y, D_y's column `tracked`.
+fn readout(C: &RMat, D: &RMat, tracked: usize, outputs: &[usize]) -> (Vec<Vec<f64>>, Vec<f64>) {
+    let n = C.ncols();
+    (
+        outputs
+            .iter()
+            .map(|&o| (0..n).map(|c| C[(o, c)]).collect())
+            .collect(),
+        outputs.iter().map(|&o| D[(o, tracked)]).collect(),
+    )
+}
+
+/// x_{k+1} = Φ x_k + Γ on the grid for x' = A x + b (constant input), one exponential
+/// of [A b; 0 0]·Δt per phase; `read` is called at every sample.
+fn march(A: &RMat, b: &[f64], grid: &TimeGrid, mut read: impl FnMut(&[f64])) {
+    let n = A.nrows();
+    let mut x = vec![0.0; n];
+    let mut next = vec![0.0; n];
+    read(&x);
+    for &(dt, steps) in &grid.phases {
+        // [Φ Γ; 0 1] = exp([A b; 0 0] dt), row-major
+        let M = Mat::from_fn(n + 1, n + 1, |i, j| match (i < n, j < n) {
+            (true, true) => A[(i, j)] * dt,
+            (true, false) => b[i] * dt,
+            _ => 0.0,
+        });
+        let E = expm(&M);
+        let phi: Vec<f64> = (0..n)
+            .flat_map(|i| (0..n).map(move |j| (i, j)))
+            .map(|(i, j)| E[(i, j)])
+            .collect();
+        let gamma: Vec<f64> = (0..n).map(|i| E[(i, n)]).collect();
+        for _ in 0..steps {
+            for i in 0..n {
+                let row = &phi[i * n..(i + 1) * n];
+                next[i] = row.iter().zip(&x).map(|(a, b)| a * b).sum::<f64>() + gamma[i];
+            }
+            std::mem::swap(&mut x, &mut next);
+            read(&x);
+        }
+    }
+}
+
+/// The responses of `outputs` to the constant input b: y = C_y x + D_y[:, tracked].
+fn simulate(
+    A: &RMat,
+    b: &[f64],
+    C: &RMat,
+    D: &RMat,
+    tracked: usize,
+    outputs: &[usize],
+    grid: &TimeGrid,
+) -> Vec<Vec<f64>> {
+    let (rows, direct) = readout(C, D, tracked, outputs);
+    let mut y: Vec<Vec<f64>> = outputs
+        .iter()
+        .map(|_| Vec::with_capacity(grid.t_s.len()))
+        .collect();
+    march(A, b, grid, |x| {
+        for (k, row) in rows.iter().enumerate() {
+            y[k].push(row.iter().zip(x).map(|(a, b)| a * b).sum::<f64>() + direct[k]);
+        }
+    });
+    y
+}
+
+/// ∂y along one derivative `d` of the loop: the response of [x̄; ∂x̄] (module doc of
+/// [`Loops::step_run`]) read as ∂C x̄ + C ∂x̄ + ∂d.
+fn simulate_derivative(
+    A: &RMat,
+    b: &[f64],
+    C: &RMat,
+    d: &crate::synthesis::plant::poles::LoopDerivative,
+    tracked: usize,
+    outputs: &[usize],
+    grid: &TimeGrid,
+) -> Vec<Vec<f64>> {
+    let n = A.nrows();
+    let big = Mat::from_fn(2 * n, 2 * n, |i, j| match (i < n, j < n) {
+        (true, true) => A[(i, j)],
+        (true, false) => 0.0,
+        (false, true) => d.A[(i - n, j)],
+        (false, false) => A[(i - n, j - n)],
+    });
+    let bb: Vec<f64> = (0..2 * n)
+        .map(|i| if i < n { b[i] } else { d.B[(i - n, tracked)] })
+        .collect();
+    let (rows, _) = readout(C, &d.D_y, tracked, outputs);
+    let (drows, ddirect) = readout(&d.C_y, &d.D_y, tracked, outputs);
+    let mut dy: Vec<Vec<f64>> = outputs
+        .iter()
+        .map(|_| Vec::with_capacity(grid.t_s.len()))
+        .collect();
+    march(&big, &bb, grid, |z| {
+        let (x, dx) = z.split_at(n);
+        for k in 0..rows.len() {
+            let v = drows[k].iter().zip(x).map(|(a, b)| a * b).sum::<f64>()
+                + rows[k].iter().zip(dx).map(|(a, b)| a * b).sum::<f64>()
+                + ddirect[k];
+            dy[k].push(v);
+        }
+    });
+    dy
 }

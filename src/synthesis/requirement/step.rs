@@ -17,7 +17,7 @@ use crate::problem::Problem;
 use crate::synthesis::certify::certificate::{Certified, Findings, RequirementCheck};
 use crate::synthesis::controller::structure::TunableStructure;
 use crate::synthesis::requirement::check::{box_samples, check, Curves, Figure, Figures, TargetCheck};
-use crate::synthesis::requirement::contract::{Certification, Requirement};
+use crate::synthesis::requirement::contract::{Certification, Requirement, Tuned, TuningPoint};
 use crate::synthesis::requirement::response::{
     Loops, StepOutcome, TimeGrid, HORIZON_FACTOR, MIN_HORIZON_S,
 };
@@ -39,51 +39,166 @@ pub struct StepMetrics {
     pub undershoot_percent: f64,
 }
 
+/// A figure read off a sampled response, with its weights on the samples: the figure
+/// moves by Σ_k w_k ∂v_k when the samples move by ∂v_k (empty where it is +∞ or
+/// constant). The tuner's gradients are these weights applied to ∂y/∂x.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Read {
+    pub value: f64,
+    pub weights: Vec<(usize, f64)>,
+}
+
+impl Read {
+    fn constant(value: f64) -> Self {
+        Self {
+            value,
+            weights: Vec::new(),
+        }
+    }
+
+    /// Σ_k w_k d_k.
+    pub fn along(&self, d: &[f64]) -> f64 {
+        self.weights.iter().map(|&(k, w)| w * d[k]).sum()
+    }
+
+    fn scaled(mut self, by: f64) -> Self {
+        self.value *= by;
+        self.weights.iter_mut().for_each(|w| w.1 *= by);
+        self
+    }
+}
+
 /// The time at which the samples (t_k, v_k) → (t_{k+1}, v_{k+1}) cross `level`, linearly.
 pub fn crossing(t: &[f64], v: &[f64], k: usize, level: f64) -> f64 {
+    crossing_read(t, v, k, level, [1.0, 1.0]).value
+}
+
+/// [`crossing`] with its weights on the samples behind v_k and v_{k+1} (`slope`: ∂v/∂y
+/// of each): t_c = t_k + (L − a)/(b − a)·Δt moves by (L − b)Δt/(b − a)² per a and
+/// −(L − a)Δt/(b − a)² per b.
+fn crossing_read(t: &[f64], v: &[f64], k: usize, level: f64, slope: [f64; 2]) -> Read {
     let (a, b) = (v[k], v[k + 1]);
     if a == b {
-        return t[k + 1];
+        return Read::constant(t[k + 1]);
     }
-    t[k] + (level - a) / (b - a) * (t[k + 1] - t[k])
+    let dt = t[k + 1] - t[k];
+    let d2 = (b - a) * (b - a);
+    Read {
+        value: t[k] + (level - a) / (b - a) * dt,
+        weights: vec![
+            (k, slope[0] * (level - b) * dt / d2),
+            (k + 1, -slope[1] * (level - a) * dt / d2),
+        ],
+    }
 }
 
 /// The first time `y` reaches `level` (from below), +∞ if never.
-fn first_reaching(t: &[f64], y: &[f64], level: f64) -> f64 {
+fn first_reaching(t: &[f64], y: &[f64], level: f64) -> Read {
     match y.iter().position(|&v| v >= level) {
-        None => f64::INFINITY,
-        Some(0) => t[0],
-        Some(k) => crossing(t, y, k - 1, level),
+        None => Read::constant(f64::INFINITY),
+        Some(0) => Read::constant(t[0]),
+        Some(k) => crossing_read(t, y, k - 1, level, [1.0, 1.0]),
     }
 }
 
-/// The last time |y| (`excess`: the distance from where it should be) is above `band`,
-/// 0 if never, +∞ if it still is at the end or `final_excess` is.
-pub fn last_outside(t: &[f64], excess: &[f64], band: f64, final_excess: f64) -> f64 {
+/// The last time |y| (`excess`: the distance from where it should be, with `slope`
+/// ∂excess/∂y at each sample) is above `band`, 0 if never, +∞ if it still is at the end
+/// or `final_excess` is.
+fn last_outside_read(
+    t: &[f64],
+    excess: &[f64],
+    slope: &[f64],
+    band: f64,
+    final_excess: f64,
+) -> Read {
     if final_excess > band {
-        return f64::INFINITY;
+        return Read::constant(f64::INFINITY);
     }
     match excess.iter().rposition(|&e| e > band) {
-        None => 0.0,
-        Some(k) if k + 1 == excess.len() => f64::INFINITY,
-        Some(k) => crossing(t, excess, k, band),
+        None => Read::constant(0.0),
+        Some(k) if k + 1 == excess.len() => Read::constant(f64::INFINITY),
+        Some(k) => crossing_read(t, excess, k, band, [slope[k], slope[k + 1]]),
     }
+}
+
+/// The last time |y| (`excess`) is above `band`, 0 if never, +∞ if it still is at the end
+/// or `final_excess` is.
+pub fn last_outside(t: &[f64], excess: &[f64], band: f64, final_excess: f64) -> f64 {
+    last_outside_read(t, excess, &vec![1.0; excess.len()], band, final_excess).value
+}
+
+/// The distance |y − centre| with its slope sign(y − centre) at each sample.
+pub fn distance_from(y: &[f64], centre: f64) -> (Vec<f64>, Vec<f64>) {
+    y.iter()
+        .map(|v| ((v - centre).abs(), if *v >= centre { 1.0 } else { -1.0 }))
+        .unzip()
+}
+
+/// The largest sample with its weight.
+fn largest(v: &[f64], slope: &[f64]) -> Read {
+    let (k, &m) = v
+        .iter()
+        .enumerate()
+        .max_by(|a, b| a.1.total_cmp(b.1))
+        .expect("a nonempty response");
+    Read {
+        value: m,
+        weights: vec![(k, slope[k])],
+    }
+}
+
+/// The step figures of `y` with their weights ([`StepMetrics`]' order: rise, settling,
+/// overshoot, undershoot).
+pub fn step_reads(t: &[f64], y: &[f64], final_value: f64) -> [Read; 4] {
+    let (excess, slope) = distance_from(y, 1.0);
+    let rise = match first_reaching(t, y, 0.9) {
+        t90 if t90.value.is_finite() => {
+            let t10 = first_reaching(t, y, 0.1);
+            let mut weights = t90.weights;
+            weights.extend(t10.weights.into_iter().map(|(k, w)| (k, -w)));
+            Read {
+                value: t90.value - t10.value,
+                weights,
+            }
+        }
+        never => never,
+    };
+    let ones = vec![1.0; y.len()];
+    let max = largest(y, &ones);
+    let neg: Vec<f64> = y.iter().map(|v| -v).collect();
+    let min = largest(&neg, &vec![-1.0; y.len()]);
+    let positive_part = |r: Read| if r.value > 0.0 { r } else { Read::constant(0.0) };
+    [
+        rise,
+        last_outside_read(t, &excess, &slope, SETTLING_BAND, (final_value - 1.0).abs()),
+        positive_part(Read {
+            value: max.value - 1.0,
+            weights: max.weights,
+        })
+        .scaled(100.0),
+        positive_part(min).scaled(100.0),
+    ]
 }
 
 /// The step figures of the response `y` on `t` with final value `final_value`.
 pub fn step_metrics(t: &[f64], y: &[f64], final_value: f64) -> StepMetrics {
-    let excess: Vec<f64> = y.iter().map(|v| (v - 1.0).abs()).collect();
-    let max = y.iter().copied().fold(f64::NEG_INFINITY, f64::max);
-    let min = y.iter().copied().fold(f64::INFINITY, f64::min);
+    let [rise, settling, over, under] = step_reads(t, y, final_value);
     StepMetrics {
-        rise_time_s: match first_reaching(t, y, 0.9) {
-            t90 if t90.is_finite() => t90 - first_reaching(t, y, 0.1),
-            never => never,
-        },
-        settling_time_s: last_outside(t, &excess, SETTLING_BAND, (final_value - 1.0).abs()),
-        overshoot_percent: 100.0 * (max - 1.0).max(0.0),
-        undershoot_percent: 100.0 * (-min).max(0.0),
+        rise_time_s: rise.value,
+        settling_time_s: settling.value,
+        overshoot_percent: over.value,
+        undershoot_percent: under.value,
     }
+}
+
+/// The largest |y| and the last time |y| > `band` (with |y(∞)| = |final_value|), with
+/// their weights.
+pub fn coupling_reads(t: &[f64], y: &[f64], final_value: f64, band: f64) -> [Read; 2] {
+    let (abs, slope) = distance_from(y, 0.0);
+    [
+        largest(&abs, &slope),
+        last_outside_read(t, &abs, &slope, band, final_value.abs()),
+    ]
 }
 
 /// The horizon of every step and coupling response of the file: [`HORIZON_FACTOR`] times
@@ -198,7 +313,7 @@ pub(super) fn time_check(
     drawn_until_s: f64,
     figures: &ResponseFigures<'_>,
 ) -> Result<TargetCheck, SynthesisError> {
-    let loops = Loops::new(on.exact, on.structure, on.x)?;
+    let loops = Loops::new(on.structure, on.x)?;
     let tracked = on
         .structure
         .tracked
@@ -206,7 +321,7 @@ pub(super) fn time_check(
         .position(|&t| t == reference)
         .expect("stated only where tracked");
     let response = |delta: &[f64]| -> Result<StepOutcome, SynthesisError> {
-        let g = loops.plant_at(delta)?;
+        let g = on.exact.plant_at(delta)?;
         loops.step(&g, tracked, &[output], grid)
     };
     let at = |delta: &[f64]| -> Result<Figures, SynthesisError> {
@@ -249,9 +364,71 @@ pub(super) fn time_check(
     Ok(out)
 }
 
+/// A figure the tuner reads: a time that does not exist (never reached, never settled)
+/// is taken as the horizon, without a gradient, so that the tuner sees a finite value.
+pub fn tuning_value(r: &Read, horizon_s: f64) -> f64 {
+    if r.value.is_finite() {
+        r.value
+    } else {
+        horizon_s
+    }
+}
+
+/// The tuner's figures of the response of `output` to the step of tracked output
+/// `reference`'s reference at every plant `spec` is held on, read by `reads` (t, y,
+/// y(∞)) against `targets` (at most).
+pub(super) fn time_tuned(
+    at: &TuningPoint<'_>,
+    spec: &RequirementSpec,
+    index: usize,
+    reference: usize,
+    output: usize,
+    targets: &[Option<f64>],
+    reads: &dyn Fn(&[f64], &[f64], f64) -> Vec<Read>,
+) -> Result<Vec<Tuned>, SynthesisError> {
+    let structure = at.loops.structure;
+    let n = structure.n_coordinates();
+    let tracked = structure
+        .tracked
+        .iter()
+        .position(|&t| t == reference)
+        .expect("stated only where tracked");
+    let h = at.time.horizon_s();
+    let mut out = Vec::new();
+    for g in at.plants_for(spec.over) {
+        match at.loops.step_sensitive(g, tracked, &[output], at.time)? {
+            Err(_) => out.push(Tuned::missing(spec, index, n)),
+            Ok(s) => {
+                let rs = reads(&at.time.t_s, &s.run.y[0], s.run.final_value[0]);
+                for (r, target) in rs.iter().zip(targets) {
+                    let Some(target) = *target else { continue };
+                    let dv = s.dy.iter().map(|d| r.along(&d[0])).collect();
+                    out.push(Tuned::of(spec, index, tuning_value(r, h), dv, target, true));
+                }
+            }
+        }
+    }
+    Ok(out)
+}
+
 impl Requirement for Steps {
     fn name(&self) -> &'static str {
         NAME
+    }
+
+    fn tuned(&self, at: &TuningPoint<'_>) -> Result<Vec<Tuned>, SynthesisError> {
+        let mut out = Vec::new();
+        for (index, spec, t) in &self.specs {
+            let targets = [
+                t.rise_time_s,
+                t.settling_time_s,
+                t.overshoot_percent,
+                t.undershoot_percent,
+            ];
+            let reads = |ts: &[f64], y: &[f64], fin: f64| step_reads(ts, y, fin).to_vec();
+            out.extend(time_tuned(at, spec, *index, t.output, t.output, &targets, &reads)?);
+        }
+        Ok(out)
     }
 
     fn certify(&self, on: &Certification<'_>) -> Result<Certified, SynthesisError> {

@@ -1,0 +1,403 @@
+//! Tuning to requirements (systune's formulation, Apkarian & Noll): with every stated
+//! requirement's figures normalized so that ≤ 1 is met ([`super::requirement::check`]),
+//!
+//!   minimize  max_i s_i(x)   subject to  max_j h_j(x) ≤ 1,
+//!
+//! s_i the soft figures, h_j the hard ones, over the tuning coordinates x, from the D–K
+//! iteration's design. Each figure is a piece of a max with its exact gradient
+//! ([`Requirement::tuned`]): step and coupling figures from the responses' forward
+//! sensitivities, disk margins from ∂S(jω), damping and decay from the eigenvector
+//! derivatives of the poles, and robust stability as m·μ̄(Q(jω_k, x)) ≤ 1 on the design
+//! grid (m the stated margin times [`TuningSettings::mu_headroom`]), with the D–G
+//! scalings optimized at x (the K step's [`BoundObjective`]).
+//!
+//! One round is one run of the minimax SQP ([`minimize_max`]) from the current x:
+//!
+//! - **feasibility**, while some hard figure is above 1: minimize max_j h_j;
+//! - **soft**, once every hard one holds: minimize max(max_i s_i, f + max_j (h_j − 1)),
+//!   f the largest soft figure at the round's start. That max is f at the start, the
+//!   minimax never raises it, and f + h_j − 1 ≤ f is h_j ≤ 1: the hard figures hold at
+//!   every point the round accepts.
+//!
+//! Time-domain figures, disk margins and poles over the box are held on the nominal
+//! plant and a **worst-plant set**: after each round, every such requirement is checked
+//! at the new x on [`TuningSettings::search_samples`] sampled exact plants and by the
+//! local search from the worst of them ([`super::requirement::check`]); a worst δ whose
+//! figure is above the set's joins it. The rounds end when a round neither moved x nor
+//! added a plant, or after [`TuningSettings::rounds`]. Nothing here certifies: the tuned
+//! design is judged afterwards like any other.
+
+use std::time::Instant;
+
+use crate::model::StateSpace;
+use crate::mu::scaling::HeldScaling;
+use crate::problem::requirements::{Over, RequirementKind, DEFAULT_ROBUST_STABILITY_MARGIN};
+use crate::problem::Problem;
+use crate::synthesis::certify::exact_plant::ExactClosedLoop;
+use crate::synthesis::certify::CertifySettings;
+use crate::synthesis::controller::box_map::BoxMap;
+use crate::synthesis::controller::structure::TunableStructure;
+use crate::synthesis::dk::d_step::d_step;
+use crate::synthesis::dk::objective::BoundObjective;
+use crate::synthesis::dk::round::Round;
+use crate::synthesis::optim::minimax::{minimize_max, MinimaxSettings, MinimaxStatus, Piece};
+use crate::synthesis::plant::design_model::DesignModel;
+use crate::synthesis::requirement::response::{Loops, TimeGrid};
+use crate::synthesis::requirement::step::horizon_s;
+use crate::synthesis::requirement::{Certification, Requirement, Requirements, Tuned, TuningPoint};
+use crate::synthesis::SynthesisError;
+use serde::Serialize;
+
+/// Settings of [`tune`].
+#[derive(Debug, Clone)]
+pub struct TuningSettings {
+    /// minimax runs at most (default 6)
+    pub rounds: usize,
+    /// each run's settings (default: 40 accepted steps)
+    pub minimax: MinimaxSettings,
+    /// sampled exact plants of each search for worst plants (default 200)
+    pub search_samples: usize,
+    /// plants of the worst-plant set at most, besides the nominal one (default 16)
+    pub max_worst_plants: usize,
+    /// μ is held below 1/(margin · this) on the design grid (default 1.1): a grid bound
+    /// misses the peaks between its points, which the axis certificate finds
+    pub mu_headroom: f64,
+}
+
+impl Default for TuningSettings {
+    fn default() -> Self {
+        Self {
+            rounds: 6,
+            minimax: MinimaxSettings {
+                max_iterations: 40,
+                ..MinimaxSettings::default()
+            },
+            search_samples: 200,
+            max_worst_plants: 16,
+            mu_headroom: 1.1,
+        }
+    }
+}
+
+/// A worst δ joins the set when its figure is above the set's by more than this.
+const NEW_WORST_ABOVE: f64 = 1e-3;
+/// A round that moved x by less than this (coordinates of order 1) did not move it.
+const NO_MOVE: f64 = 1e-8;
+
+/// What a round minimized.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Phase {
+    /// some hard figure was above 1: the largest hard one
+    Feasibility,
+    /// every hard figure held: the largest soft one, the hard ones kept ≤ 1
+    Soft,
+}
+
+/// One round, as logged.
+#[derive(Debug, Clone, Serialize)]
+pub struct TuningRound {
+    pub phase: Phase,
+    /// the largest hard and soft figures (normalized) on the round's plants, before and
+    /// after it (0 where there is none)
+    pub hard_before: f64,
+    pub hard_after: f64,
+    pub soft_before: f64,
+    pub soft_after: f64,
+    /// plants of the worst-plant set during the round, and how many the search after it
+    /// added
+    pub worst_plants: usize,
+    pub added: usize,
+    pub iterations: usize,
+    pub status: MinimaxStatus,
+    /// seconds since tuning started
+    pub time_s: f64,
+}
+
+/// The tuning's result.
+#[derive(Debug, Clone, Serialize)]
+pub struct Tuning {
+    pub x: Vec<f64>,
+    pub rounds: Vec<TuningRound>,
+    /// the worst-plant set at the end (relative variations δ, parameter order)
+    pub worst_plants: Vec<Vec<f64>>,
+    pub time_s: f64,
+}
+
+/// Where the requirements are held: the plants (the nominal one first) and, for the
+/// flexible model, the exact plant that new worst plants are searched on.
+pub struct Plants<'a> {
+    pub nominal: StateSpace,
+    /// the exact flexible plant, and the problem and settings its search checks with
+    pub exact: Option<ExactSearch<'a>>,
+}
+
+/// The search for worst plants: the requirements' own check on fewer samples.
+pub struct ExactSearch<'a> {
+    pub problem: &'a Problem,
+    pub model: &'a DesignModel,
+    pub scaling: &'a crate::uncertainty::SignalScaling,
+    pub settings: CertifySettings,
+}
+
+/// The margin the file's robust-stability requirement asks.
+fn stated_margin(problem: &Problem) -> f64 {
+    problem
+        .design
+        .iter()
+        .flat_map(|d| d.requirements.iter())
+        .find_map(|s| match s.kind {
+            RequirementKind::RobustStability { margin } => Some(margin),
+            _ => None,
+        })
+        .unwrap_or(DEFAULT_ROBUST_STABILITY_MARGIN)
+}
+
+/// The structure's requirements that the tuner holds on plants (those with figures at
+/// x0); None when there is none (the design is μ alone, as before).
+pub fn tunable<'r>(
+    requirements: &'r Requirements,
+    structure: &TunableStructure,
+    x0: &[f64],
+    nominal: &StateSpace,
+    problem: &Problem,
+    omega_rad_s: [f64; 2],
+) -> Result<Vec<&'r dyn Requirement>, SynthesisError> {
+    let loops = Loops::with_derivatives(structure, x0)?;
+    let time = TimeGrid::new(horizon_s(problem));
+    let plants = [nominal.clone()];
+    let at = TuningPoint {
+        loops: &loops,
+        plants: &plants,
+        time: &time,
+        omega_rad_s,
+    };
+    let mut out = Vec::new();
+    for r in requirements.iter() {
+        if !r.tuned(&at)?.is_empty() {
+            out.push(r);
+        }
+    }
+    Ok(out)
+}
+
+/// Tunes `structure` from x0 (the D–K design) to the requirements `tunable` and robust
+/// stability on the μ problem of `round` (module documentation).
+#[allow(clippy::too_many_arguments)]
+pub fn tune(
+    problem: &Problem,
+    tunable: &[&dyn Requirement],
+    round: &Round<'_>,
+    plants: &Plants<'_>,
+    x0: &[f64],
+    omega_rad_s: [f64; 2],
+    settings: &TuningSettings,
+    progress: &(dyn Fn(&str) + Sync),
+) -> Result<Tuning, SynthesisError> {
+    settings.minimax.validate()?;
+    let start = Instant::now();
+    let structure = round.structure;
+    let time = TimeGrid::new(horizon_s(problem));
+    let margin = stated_margin(problem) * settings.mu_headroom;
+    let d = d_step(round, x0, None, None)?;
+    let mu = BoundObjective {
+        model: round.model,
+        structure,
+        plant: &round.plant,
+        columns: round.columns.clone(),
+        nominal_margin_rad_s: round.settings.nominal_margin_rad_s,
+        mu: round.settings.mu,
+        cache: std::sync::Mutex::new(
+            d.bounds
+                .iter()
+                .map(|b| (b.clone(), HeldScaling::of(b, &round.model.blocks)))
+                .collect(),
+        ),
+        searches: Default::default(),
+    };
+    let mut worst: Vec<Vec<f64>> = Vec::new();
+    let mut set = vec![plants.nominal.clone()];
+    let mut x = x0.to_vec();
+    let mut log = Vec::new();
+    // every figure at x on the set (μ's within `tolerance` of its peak); None outside
+    // the domain (the nominal loop not stable with the margin, or a figure that does not
+    // exist)
+    let figures = |x: &[f64],
+                   set: &[StateSpace],
+                   tolerance: f64|
+     -> Result<Option<Vec<Tuned>>, SynthesisError> {
+        let Some(mu_pieces) = mu.pieces(x, tolerance)? else {
+            return Ok(None);
+        };
+        let loops = Loops::with_derivatives(structure, x)?;
+        let at = TuningPoint {
+            loops: &loops,
+            plants: set,
+            time: &time,
+            omega_rad_s,
+        };
+        let mut out: Vec<Tuned> = mu_pieces
+            .into_iter()
+            .map(|p| {
+                let m = p.value.max(0.0).sqrt();
+                Tuned {
+                    index: usize::MAX,
+                    hard: true,
+                    value: margin * m,
+                    gradient: p
+                        .gradient
+                        .iter()
+                        .map(|g| if m > 0.0 { margin * g / (2.0 * m) } else { 0.0 })
+                        .collect(),
+                }
+            })
+            .collect();
+        for r in tunable {
+            out.extend(r.tuned(&at)?);
+        }
+        Ok(out.iter().all(|t| t.value.is_finite()).then_some(out))
+    };
+    let largest = |f: &[Tuned], hard: bool| {
+        f.iter()
+            .filter(|t| t.hard == hard)
+            .map(|t| t.value)
+            .fold(0.0, f64::max)
+    };
+    for k in 0..settings.rounds {
+        crate::interrupt::checkpoint().map_err(crate::mu::MuError::from)?;
+        let Some(now) = figures(&x, &set, 0.0)? else {
+            break;
+        };
+        let (hard, soft) = (largest(&now, true), largest(&now, false));
+        let phase = if hard > 1.0 {
+            Phase::Feasibility
+        } else {
+            Phase::Soft
+        };
+        progress(&format!(
+            "tuning round {}: largest hard {hard:.3}, soft {soft:.3}, {} worst plants",
+            k + 1,
+            worst.len()
+        ));
+        let map = BoxMap::new(&structure.coordinates(), &x);
+        let pieces = |z: &[f64], tol: f64| -> Result<Option<Vec<Piece>>, SynthesisError> {
+            let (xz, slopes) = map.to_x(z);
+            let Some(f) = figures(&xz, &set, tol)? else {
+                return Ok(None);
+            };
+            let ps: Vec<Piece> = f
+                .into_iter()
+                .filter(|t| t.hard || phase == Phase::Soft)
+                .enumerate()
+                .map(|(i, t)| Piece {
+                    index: i,
+                    value: match (phase, t.hard) {
+                        (Phase::Soft, true) => soft + t.value - 1.0,
+                        _ => t.value,
+                    },
+                    gradient: map.chain(&t.gradient, &slopes),
+                })
+                .collect();
+            let top = ps.iter().map(|p| p.value).fold(f64::NEG_INFINITY, f64::max);
+            let floor = top - tol * top.abs().max(1.0);
+            Ok(Some(ps.into_iter().filter(|p| p.value >= floor).collect()))
+        };
+        let r = minimize_max(pieces, &map.to_z(&x), &settings.minimax)?;
+        let xn = map.to_x(&r.z).0;
+        let moved = xn
+            .iter()
+            .zip(&x)
+            .map(|(a, b)| (a - b).powi(2))
+            .sum::<f64>()
+            .sqrt();
+        x = xn;
+        let after = figures(&x, &set, 0.0)?.unwrap_or_default();
+        let added = match &plants.exact {
+            Some(search) if worst.len() < settings.max_worst_plants => {
+                let found = search_worst(search, tunable, structure, &x, &after)?;
+                let mut added = 0;
+                for delta in found {
+                    if worst.len() >= settings.max_worst_plants || worst.contains(&delta) {
+                        continue;
+                    }
+                    set.push(
+                        ExactClosedLoop::new(&search.problem.plant, search.scaling, structure, &x)?
+                            .plant_at(&delta)?,
+                    );
+                    worst.push(delta);
+                    added += 1;
+                }
+                added
+            }
+            _ => 0,
+        };
+        log.push(TuningRound {
+            phase,
+            hard_before: hard,
+            hard_after: largest(&after, true),
+            soft_before: soft,
+            soft_after: largest(&after, false),
+            worst_plants: set.len() - 1 - added,
+            added,
+            iterations: r.iterations,
+            status: r.status,
+            time_s: start.elapsed().as_secs_f64(),
+        });
+        if added == 0 && moved < NO_MOVE {
+            break;
+        }
+    }
+    Ok(Tuning {
+        x,
+        rounds: log,
+        worst_plants: worst,
+        time_s: start.elapsed().as_secs_f64(),
+    })
+}
+
+/// The worst δ of every box requirement checked at x (its own check, on the search's
+/// samples and the local search) whose figure is above the largest of that requirement
+/// on the current set (`now`).
+fn search_worst(
+    search: &ExactSearch<'_>,
+    tunable: &[&dyn Requirement],
+    structure: &TunableStructure,
+    x: &[f64],
+    now: &[Tuned],
+) -> Result<Vec<Vec<f64>>, SynthesisError> {
+    let exact = ExactClosedLoop::new(&search.problem.plant, search.scaling, structure, x)?;
+    let nominal = exact.at(&vec![0.0; exact.ranges().len()])?;
+    if !nominal.stable {
+        return Ok(Vec::new());
+    }
+    let on = Certification::new(
+        search.problem,
+        search.model,
+        structure,
+        x,
+        &search.settings,
+        &exact,
+        &nominal,
+    );
+    let mut out = Vec::new();
+    for r in tunable {
+        for t in r.certify(&on)?.targets {
+            if t.spec.over != Over::Box {
+                continue;
+            }
+            let held = now
+                .iter()
+                .filter(|f| f.index == t.index)
+                .map(|f| f.value)
+                .fold(f64::NEG_INFINITY, f64::max);
+            let w = t.worst();
+            if w.normalized.is_finite()
+                && w.normalized > held + NEW_WORST_ABOVE
+                && !out.contains(&w.delta)
+            {
+                out.push(w.delta.clone());
+            }
+        }
+    }
+    Ok(out)
+}
