@@ -140,3 +140,130 @@ fn every_requirement_gradient_matches_finite_differences_on_mach8() {
     }
     eprintln!("largest relative gradient error {worst:.2e}");
 }
+
+/// A (nearly) integrating plant with a fixed rate feedback: ẋ = −εx + v, v̇ = −v + b u
+/// (ε = 1e-6, so that G(0) exists), u = k (r − x) − 2v, b = 1 ± 10 %. The nominal
+/// closed loop s² + 3s + k + 3ε has ω_n² = k + 3ε and ζ = 3/(2ω_n), and its step settles
+/// at k/(k + 3ε) ≈ 1. Tuned for the fastest rise (a soft 0.1 s, out of reach) with the
+/// hard ζ ≥ 0.5, the optimum is the largest k the damping allows: ω_n = 3, k = 9 − 3ε
+/// (the rise time falls with k for a fixed rate feedback).
+/// A third state, decoupled (ż = −z, unseen), gives the rigid model something to
+/// residualize and the loop a pole at −1 (ζ = 1) that changes nothing.
+const INTEGRATING: &str = r#"
+[problem]
+name = "integrating"
+
+[[states]]
+name = "x"
+[[states]]
+name = "v"
+[[states]]
+name = "spare"
+
+[[inputs]]
+name = "u"
+
+[[outputs]]
+name = "y"
+[[outputs]]
+name = "rate"
+
+[plant]
+A = [[-1.0e-6, 1.0, 0.0], [0.0, -1.0, 0.0], [0.0, 0.0, -1.0]]
+B = [[0.0], [1.0], [0.0]]
+C = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0]]
+D = [[0.0], [0.0]]
+
+[[parameters]]
+name = "power"
+multiplier = "c"
+range = 0.1
+
+[[dependence]]
+matrix = "B"
+rows = ["v"]
+cols = ["u"]
+expr = "X0*c"
+
+[rigid]
+residualize = ["spare"]
+
+[analysis]
+omega_points = 60
+samples = 20
+
+[design]
+tune_to_requirements = true
+
+[[design.structures]]
+name = "pd"
+[[design.structures.elements]]
+name = "rate"
+loop = "K1"
+inputs = ["rate"]
+output = "u"
+kind = "gain"
+gain = { initial = [2.0], fixed = true }
+[[design.structures.elements]]
+name = "track"
+loop = "K2"
+inputs = ["y"]
+output = "u"
+kind = "gain"
+gain = { initial = [1.0], lower = 0.1, upper = 20.0 }
+
+[[design.requirements]]
+name = "fast"
+kind = "step"
+output = "y"
+rise_time_s = 0.1
+over = "nominal"
+
+[[design.requirements]]
+name = "damped"
+kind = "poles"
+min_damping = 0.5
+over = "nominal"
+"#;
+
+#[test]
+fn an_integrating_loop_tuned_for_speed_under_a_damping_floor_reaches_k_9() {
+    let dir = std::env::temp_dir().join(format!("hsv_tuning_{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let file = dir.join("integrating.toml");
+    std::fs::write(&file, INTEGRATING).unwrap();
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_hsv-synth"))
+        .args(["design", "--quiet", "--out"])
+        .arg(dir.join("out"))
+        .arg(&file)
+        .output()
+        .unwrap();
+    let text =
+        String::from_utf8_lossy(&out.stdout).to_string() + &String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.code().is_some_and(|c| c <= 1), "{text}");
+    let report: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("out/report.json")).unwrap())
+            .unwrap();
+    let flexible = &report["design"]["flexible"];
+    assert!(!flexible["tuning"].is_null(), "{text}");
+    let k = flexible["parameters"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|p| p["name"] == "track.gain[y]")
+        .unwrap()["value"]
+        .as_f64()
+        .unwrap();
+    assert!(
+        (k - 9.0).abs() < 9e-3,
+        "k = {k} (closed form 9 − 3e-6)\n{text}"
+    );
+    let damped = flexible["requirements"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|r| r["name"] == "damped")
+        .unwrap();
+    assert_eq!(damped["met"], true, "{damped}");
+    std::fs::remove_dir_all(&dir).ok();
+}

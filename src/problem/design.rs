@@ -278,6 +278,8 @@ pub struct DesignSettings {
     pub stabilization_margin_rad_s: f64,
     /// seeded random starts tried after the initial values (default 20)
     pub random_starts: usize,
+    /// tune each D–K design to the stated requirements afterwards (default false)
+    pub tune_to_requirements: bool,
 }
 
 impl Default for DesignSettings {
@@ -286,6 +288,7 @@ impl Default for DesignSettings {
             default_structure: String::new(),
             stabilization_margin_rad_s: 0.01,
             random_starts: 20,
+            tune_to_requirements: false,
         }
     }
 }

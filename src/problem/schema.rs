@@ -119,6 +119,7 @@ pub struct RawDesign {
     pub default_structure: Option<Spanned<String>>,
     pub stabilization_margin_rad_s: Option<Spanned<f64>>,
     pub random_starts: Option<Spanned<i64>>,
+    pub tune_to_requirements: Option<Spanned<bool>>,
     pub measured: Option<Spanned<Vec<Spanned<String>>>>,
     pub structures: Option<Spanned<Vec<Spanned<RawStructure>>>>,
     pub performance: Option<RawPerformance>,

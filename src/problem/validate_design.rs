@@ -137,6 +137,9 @@ impl Validator<'_, '_> {
             }
             settings.random_starts = x as usize;
         }
+        if let Some(v) = &d.tune_to_requirements {
+            settings.tune_to_requirements = *v.get_ref();
+        }
 
         let raw_structures = match &d.structures {
             Some(s) if !s.get_ref().is_empty() => s,

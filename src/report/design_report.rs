@@ -116,6 +116,11 @@ pub fn design_json(d: &Design) -> Value {
     v["axis_certificate"] = json!(c.and_then(|c| c.axis_certificate.as_ref()));
     v["axis_unavailable"] = json!(c.and_then(|c| c.axis_unavailable.as_ref()));
     v["contradiction"] = json!(c.and_then(|c| c.contradiction.as_ref()));
+    v["tuning"] = json!(d.tuning.as_ref().map(|t| json!({
+        "rounds": t.rounds,
+        "worst_plants": t.worst_plants,
+        "time_s": t.time_s,
+    })));
     v
 }
 

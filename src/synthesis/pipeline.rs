@@ -31,6 +31,7 @@ use crate::synthesis::dk::{dk_iteration, DkIteration, DkResult, DkSettings, DkSt
 use crate::synthesis::plant::design_model::{DesignModel, ModelKind};
 use crate::synthesis::plant::step::{step_responses, StepResponses};
 use crate::synthesis::requirement::{Certification, Objective, Requirements};
+use crate::synthesis::tuning::{tunable, tune, ExactSearch, Plants, Tuning, TuningSettings};
 use crate::synthesis::SynthesisError;
 use crate::uncertainty::{Analysis, Factorization, LftModel, SignalScaling};
 use serde::Serialize;
@@ -43,6 +44,8 @@ pub struct DesignSettings {
     pub stabilize: StabilizeSettings,
     pub dk: DkSettings,
     pub certify: CertifySettings,
+    /// the tuning to `[[design.requirements]]` after the D–K iteration
+    pub tuning: TuningSettings,
 }
 
 impl DesignSettings {
@@ -124,6 +127,9 @@ pub struct Design {
     /// step responses of the tracked outputs on the nominal flexible plant and on
     /// sampled exact plants inside the margin box (absent without tracked outputs)
     pub steps: Option<StepSet>,
+    /// the tuning to the stated requirements from the D–K design (absent when the
+    /// structure has none the tuner holds: the design is the D–K iteration's)
+    pub tuning: Option<Tuning>,
 }
 
 /// One D–K start: the stabilized loop it began from and the design-grid peak it ended at.
@@ -171,6 +177,7 @@ impl Design {
             nominal_flexible: None,
             certificate: None,
             steps: None,
+            tuning: None,
         })
     }
 }
@@ -282,16 +289,82 @@ impl<'a> Pipeline<'a> {
         };
         let mut log = starts.log;
         log[kept].kept = true;
-        let mut out = Design::at(spec, kind, objective, &structure, &r.x, st, log)?;
+        let tuning = self.tune(kind, &model, &structure, &requirements, &r.x, &|m| {
+            progress(&format!(
+                "{} on the {} model: {m}",
+                spec.name,
+                kind.as_str()
+            ))
+        })?;
+        let x = tuning.as_ref().map_or(r.x.clone(), |t| t.x.clone());
+        let mut out = Design::at(spec, kind, objective, &structure, &x, st, log)?;
         out.iterations = r.iterations;
         out.dk_status = Some(r.status);
         out.design_peak = Some(r.mu_peak);
+        out.tuning = tuning;
         progress(&format!(
             "{} on the {} model: certifying",
             spec.name,
             kind.as_str()
         ));
-        self.judge(out, &structure, &r.x, &requirements)
+        self.judge(out, &structure, &x, &requirements)
+    }
+
+    /// The D–K design `x0` tuned to the structure's requirements ([`tune`]): on the
+    /// flexible model with the worst-plant set searched on the exact plant, on the rigid
+    /// model on its nominal plant alone (the rigid model has no exact plant family). None
+    /// unless `[design] tune_to_requirements`, or when no stated requirement has figures
+    /// the tuner holds.
+    fn tune(
+        &self,
+        kind: ModelKind,
+        model: &DesignModel,
+        structure: &TunableStructure,
+        requirements: &Requirements,
+        x0: &[f64],
+        progress: &(dyn Fn(&str) + Sync),
+    ) -> Result<Option<Tuning>, SynthesisError> {
+        let problem = self.problem;
+        if !problem
+            .design
+            .as_ref()
+            .is_some_and(|d| d.settings.tune_to_requirements)
+        {
+            return Ok(None);
+        }
+        let c = &self.settings.certify;
+        let omega = [c.omega_min_rad_s, c.omega_max_rad_s];
+        let nominal = match kind {
+            ModelKind::Flexible => self.scaling.apply(problem.plant.nominal())?,
+            ModelKind::Rigid => model.nominal.clone(),
+        };
+        let held = tunable(requirements, structure, x0, &nominal, problem, omega)?;
+        if held.is_empty() {
+            return Ok(None);
+        }
+        let mut settings = c.clone();
+        settings.exact.samples = self.settings.tuning.search_samples;
+        let plants = Plants {
+            nominal,
+            exact: (kind == ModelKind::Flexible).then_some(ExactSearch {
+                problem,
+                model: &self.flexible,
+                scaling: &self.scaling,
+                settings,
+            }),
+        };
+        Ok(Some(tune(
+            problem,
+            &held,
+            model,
+            structure,
+            &self.settings.dk,
+            &plants,
+            x0,
+            omega,
+            &self.settings.tuning,
+            progress,
+        )?))
     }
 
     /// The base design model of `kind`: the run's flexible model, or the rigid one.
@@ -479,6 +552,7 @@ impl<'a> Pipeline<'a> {
             nominal_flexible: Some(nominal),
             certificate,
             steps: None,
+            tuning: None,
         })
     }
 }

@@ -236,7 +236,7 @@ impl<F: FnMut(&DkIteration)> Run<F> {
 
 /// `points` log-spaced frequencies over the settings' range, with ω = 0 first where the
 /// settings ask for it and K(0) is finite.
-fn design_grid(settings: &DkSettings, structure: &TunableStructure, points: usize) -> Vec<f64> {
+pub fn design_grid(settings: &DkSettings, structure: &TunableStructure, points: usize) -> Vec<f64> {
     let mut grid = log_grid(settings.omega_min_rad_s, settings.omega_max_rad_s, points);
     if settings.include_dc && !structure.has_integrator() {
         grid.insert(0, 0.0);

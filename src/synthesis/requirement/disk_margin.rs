@@ -195,9 +195,37 @@ pub fn stated(
     Ok((!specs.is_empty()).then(|| Box::new(DiskMargins { specs }) as Box<dyn Requirement>))
 }
 
-/// The tuner holds a loop's disk at the grid frequencies where |2 S_ii − 1| is at least
-/// this fraction of its peak, and at the refined peak.
+/// The tuner holds a loop's disk at every local peak of |2 S_ii − 1| on the grid that is
+/// at least this fraction of the largest, each refined.
 const TUNED_FRACTION: f64 = 0.5;
+
+/// The frequencies of the local maxima of `f` on `grid` (values `v`) at least
+/// [`TUNED_FRACTION`] of the largest, each refined by [`peak`] between its neighbours:
+/// one figure per resonance. A grid point beside a sharp peak is no figure of its own:
+/// its gradient mostly says where the peak moves, and beside the peak's own it can make
+/// the minimax see a stationary point that is none.
+fn local_peaks(
+    grid: &[f64],
+    v: &[f64],
+    f: &dyn Fn(f64) -> Result<f64, SynthesisError>,
+) -> Result<Vec<f64>, SynthesisError> {
+    let top = v.iter().copied().fold(0.0, f64::max);
+    let mut out = Vec::new();
+    for k in 0..v.len() {
+        let left = k == 0 || v[k] >= v[k - 1];
+        let right = k + 1 == v.len() || v[k] >= v[k + 1];
+        if !(left && right && v[k] >= TUNED_FRACTION * top) {
+            continue;
+        }
+        out.push(if k == 0 || grid[k] == 0.0 {
+            grid[k]
+        } else {
+            let hi = (k + 1).min(v.len() - 1);
+            peak(&grid[k - 1..=hi], &v[k - 1..=hi], f)?.1
+        });
+    }
+    Ok(out)
+}
 
 impl Requirement for DiskMargins {
     fn name(&self) -> &'static str {
@@ -233,14 +261,7 @@ impl Requirement for DiskMargins {
                 let on_grid: Vec<CMat> = w.iter().map(|&x| s.at(x)).collect();
                 for i in 0..s.loops.len() {
                     let v: Vec<f64> = on_grid.iter().map(|m| loop_peak_value(m, i)).collect();
-                    let (top, w_top) = peak(&w, &v, &|x| Ok(loop_peak_value(&s.at(x), i)))?;
-                    let mut at_w: Vec<f64> = w
-                        .iter()
-                        .zip(&v)
-                        .filter(|(_, &vk)| vk >= TUNED_FRACTION * top)
-                        .map(|(&x, _)| x)
-                        .collect();
-                    at_w.push(w_top);
+                    let at_w = local_peaks(&w, &v, &|x| Ok(loop_peak_value(&s.at(x), i)))?;
                     for x in at_w {
                         let (sii, ds) = s.diagonal_derivatives(x, i, &d);
                         let z = sii * 2.0 - faer::c64::new(1.0, 0.0);

@@ -364,6 +364,10 @@ pub(super) fn time_check(
     Ok(out)
 }
 
+/// The figures of a response y on the times t with its final value y(∞), with their
+/// weights on the samples.
+pub type ResponseReads<'a> = dyn Fn(&[f64], &[f64], f64) -> Vec<Read> + 'a;
+
 /// A figure the tuner reads: a time that does not exist (never reached, never settled)
 /// is taken as the horizon, without a gradient, so that the tuner sees a finite value.
 pub fn tuning_value(r: &Read, horizon_s: f64) -> f64 {
@@ -384,7 +388,7 @@ pub(super) fn time_tuned(
     reference: usize,
     output: usize,
     targets: &[Option<f64>],
-    reads: &dyn Fn(&[f64], &[f64], f64) -> Vec<Read>,
+    reads: &ResponseReads<'_>,
 ) -> Result<Vec<Tuned>, SynthesisError> {
     let structure = at.loops.structure;
     let n = structure.n_coordinates();

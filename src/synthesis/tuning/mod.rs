@@ -13,11 +13,16 @@
 //!
 //! One round is one run of the minimax SQP ([`minimize_max`]) from the current x:
 //!
-//! - **feasibility**, while some hard figure is above 1: minimize max_j h_j;
-//! - **soft**, once every hard one holds: minimize max(max_i s_i, f + max_j (h_j − 1)),
-//!   f the largest soft figure at the round's start. That max is f at the start, the
-//!   minimax never raises it, and f + h_j − 1 ≤ f is h_j ≤ 1: the hard figures hold at
-//!   every point the round accepts.
+//! - **feasibility**, while some hard requirement is missed: minimize the largest figure
+//!   of the missed ones, M, with the met hard ones held (below);
+//! - **soft**, once every hard one holds: minimize the largest soft figure, M, with every
+//!   hard one held.
+//!
+//! A held figure h enters the max as f + w (h − 1), f the largest minimized figure at
+//! the round's start and w > 0 ([`HELD_WEIGHT`]). That max is f at the start, the
+//! minimax never raises it, and f + w (h − 1) ≤ f is h ≤ 1: a hard requirement met stays
+//! met at every point the round accepts (on the round's plants), and the freedom goes to
+//! what is missed.
 //!
 //! Time-domain figures, disk margins and poles over the box are held on the nominal
 //! plant and a **worst-plant set**: after each round, every such requirement is checked
@@ -38,8 +43,10 @@ use crate::synthesis::certify::CertifySettings;
 use crate::synthesis::controller::box_map::BoxMap;
 use crate::synthesis::controller::structure::TunableStructure;
 use crate::synthesis::dk::d_step::d_step;
+use crate::synthesis::dk::dense::{dense_peak_above, grow_around};
 use crate::synthesis::dk::objective::BoundObjective;
 use crate::synthesis::dk::round::Round;
+use crate::synthesis::dk::{design_grid, DkSettings};
 use crate::synthesis::optim::minimax::{minimize_max, MinimaxSettings, MinimaxStatus, Piece};
 use crate::synthesis::plant::design_model::DesignModel;
 use crate::synthesis::requirement::response::{Loops, TimeGrid};
@@ -79,6 +86,10 @@ impl Default for TuningSettings {
     }
 }
 
+/// A held figure h enters the max as f + w (h − 1) with w this times max(f, 1): the
+/// held figures far from their bound then sit far below the max and put no floor under
+/// the minimized ones (with w = 1, a held h = 0.9 would stop the max at f − 0.1).
+const HELD_WEIGHT: f64 = 10.0;
 /// A worst δ joins the set when its figure is above the set's by more than this.
 const NEW_WORST_ABOVE: f64 = 1e-3;
 /// A round that moved x by less than this (coordinates of order 1) did not move it.
@@ -108,6 +119,9 @@ pub struct TuningRound {
     /// added
     pub worst_plants: usize,
     pub added: usize,
+    /// design frequencies of robust stability's μ after the round (grown where the dense
+    /// check found a peak between them)
+    pub grid_points: usize,
     pub iterations: usize,
     pub status: MinimaxStatus,
     /// seconds since tuning started
@@ -182,12 +196,14 @@ pub fn tunable<'r>(
 }
 
 /// Tunes `structure` from x0 (the D–K design) to the requirements `tunable` and robust
-/// stability on the μ problem of `round` (module documentation).
+/// stability on the μ problem of `model` (module documentation).
 #[allow(clippy::too_many_arguments)]
 pub fn tune(
     problem: &Problem,
     tunable: &[&dyn Requirement],
-    round: &Round<'_>,
+    model: &DesignModel,
+    structure: &TunableStructure,
+    dk: &DkSettings,
     plants: &Plants<'_>,
     x0: &[f64],
     omega_rad_s: [f64; 2],
@@ -196,76 +212,24 @@ pub fn tune(
 ) -> Result<Tuning, SynthesisError> {
     settings.minimax.validate()?;
     let start = Instant::now();
-    let structure = round.structure;
-    let time = TimeGrid::new(horizon_s(problem));
-    let margin = stated_margin(problem) * settings.mu_headroom;
-    let d = d_step(round, x0, None, None)?;
-    let mu = BoundObjective {
-        model: round.model,
+    let held = Held {
+        tunable,
         structure,
-        plant: &round.plant,
-        columns: round.columns.clone(),
-        nominal_margin_rad_s: round.settings.nominal_margin_rad_s,
-        mu: round.settings.mu,
-        cache: std::sync::Mutex::new(
-            d.bounds
-                .iter()
-                .map(|b| (b.clone(), HeldScaling::of(b, &round.model.blocks)))
-                .collect(),
-        ),
-        searches: Default::default(),
+        time: TimeGrid::new(horizon_s(problem)),
+        omega_rad_s,
+        margin: stated_margin(problem) * settings.mu_headroom,
     };
+    let mut grid = design_grid(dk, structure, dk.grid_points);
+    let dense = design_grid(dk, structure, dk.grid_points * dk.dense_factor);
     let mut worst: Vec<Vec<f64>> = Vec::new();
     let mut set = vec![plants.nominal.clone()];
     let mut x = x0.to_vec();
     let mut log = Vec::new();
-    // every figure at x on the set (μ's within `tolerance` of its peak); None outside
-    // the domain (the nominal loop not stable with the margin, or a figure that does not
-    // exist)
-    let figures = |x: &[f64],
-                   set: &[StateSpace],
-                   tolerance: f64|
-     -> Result<Option<Vec<Tuned>>, SynthesisError> {
-        let Some(mu_pieces) = mu.pieces(x, tolerance)? else {
-            return Ok(None);
-        };
-        let loops = Loops::with_derivatives(structure, x)?;
-        let at = TuningPoint {
-            loops: &loops,
-            plants: set,
-            time: &time,
-            omega_rad_s,
-        };
-        let mut out: Vec<Tuned> = mu_pieces
-            .into_iter()
-            .map(|p| {
-                let m = p.value.max(0.0).sqrt();
-                Tuned {
-                    index: usize::MAX,
-                    hard: true,
-                    value: margin * m,
-                    gradient: p
-                        .gradient
-                        .iter()
-                        .map(|g| if m > 0.0 { margin * g / (2.0 * m) } else { 0.0 })
-                        .collect(),
-                }
-            })
-            .collect();
-        for r in tunable {
-            out.extend(r.tuned(&at)?);
-        }
-        Ok(out.iter().all(|t| t.value.is_finite()).then_some(out))
-    };
-    let largest = |f: &[Tuned], hard: bool| {
-        f.iter()
-            .filter(|t| t.hard == hard)
-            .map(|t| t.value)
-            .fold(0.0, f64::max)
-    };
     for k in 0..settings.rounds {
         crate::interrupt::checkpoint().map_err(crate::mu::MuError::from)?;
-        let Some(now) = figures(&x, &set, 0.0)? else {
+        let round = Round::new(model, structure, dk, &grid)?;
+        let mu = bound_objective(&round, &x)?;
+        let Some(now) = held.figures(&mu, &x, &set, 0.0)? else {
             break;
         };
         let (hard, soft) = (largest(&now, true), largest(&now, false));
@@ -274,6 +238,23 @@ pub fn tune(
         } else {
             Phase::Soft
         };
+        // what the round minimizes: the soft figures, or the hard requirements missed;
+        // the hard requirements met are held at ≤ 1 beside them, as f + h − 1 with f the
+        // largest minimized figure at the start
+        let missed: Vec<usize> = now
+            .iter()
+            .filter(|t| t.hard && t.value > 1.0)
+            .map(|t| t.index)
+            .collect();
+        let minimized = |t: &Tuned| match phase {
+            Phase::Soft => !t.hard,
+            Phase::Feasibility => t.hard && missed.contains(&t.index),
+        };
+        let level = match phase {
+            Phase::Soft => soft,
+            Phase::Feasibility => hard,
+        };
+        let weight = HELD_WEIGHT * level.max(1.0);
         progress(&format!(
             "tuning round {}: largest hard {hard:.3}, soft {soft:.3}, {} worst plants",
             k + 1,
@@ -282,20 +263,27 @@ pub fn tune(
         let map = BoxMap::new(&structure.coordinates(), &x);
         let pieces = |z: &[f64], tol: f64| -> Result<Option<Vec<Piece>>, SynthesisError> {
             let (xz, slopes) = map.to_x(z);
-            let Some(f) = figures(&xz, &set, tol)? else {
+            let Some(f) = held.figures(&mu, &xz, &set, tol)? else {
                 return Ok(None);
             };
             let ps: Vec<Piece> = f
                 .into_iter()
-                .filter(|t| t.hard || phase == Phase::Soft)
+                .filter(|t| t.hard || minimized(t))
                 .enumerate()
                 .map(|(i, t)| Piece {
                     index: i,
-                    value: match (phase, t.hard) {
-                        (Phase::Soft, true) => soft + t.value - 1.0,
-                        _ => t.value,
+                    value: if minimized(&t) {
+                        t.value
+                    } else {
+                        level + weight * (t.value - 1.0)
                     },
-                    gradient: map.chain(&t.gradient, &slopes),
+                    gradient: map.chain(
+                        &t.gradient
+                            .iter()
+                            .map(|g| if minimized(&t) { *g } else { weight * g })
+                            .collect::<Vec<_>>(),
+                        &slopes,
+                    ),
                 })
                 .collect();
             let top = ps.iter().map(|p| p.value).fold(f64::NEG_INFINITY, f64::max);
@@ -311,7 +299,17 @@ pub fn tune(
             .sum::<f64>()
             .sqrt();
         x = xn;
-        let after = figures(&x, &set, 0.0)?.unwrap_or_default();
+        let after = held.figures(&mu, &x, &set, 0.0)?.unwrap_or_default();
+        // a μ peak between the design frequencies grows the grid there (the D–K rule)
+        let d = d_step(&round, &x, None, None)?;
+        let threshold = d.peak.bounds.upper * (1.0 + dk.growth_threshold);
+        let grown = match dense_peak_above(model, structure, &x, &d, &dense, threshold, &dk.mu)? {
+            Some(j) => {
+                grow_around(&mut grid, &dense, j);
+                true
+            }
+            None => false,
+        };
         let added = match &plants.exact {
             Some(search) if worst.len() < settings.max_worst_plants => {
                 let found = search_worst(search, tunable, structure, &x, &after)?;
@@ -339,11 +337,12 @@ pub fn tune(
             soft_after: largest(&after, false),
             worst_plants: set.len() - 1 - added,
             added,
+            grid_points: grid.len(),
             iterations: r.iterations,
             status: r.status,
             time_s: start.elapsed().as_secs_f64(),
         });
-        if added == 0 && moved < NO_MOVE {
+        if added == 0 && !grown && moved < NO_MOVE {
             break;
         }
     }
@@ -355,9 +354,97 @@ pub fn tune(
     })
 }
 
+/// The largest hard (or soft) figure, 0 for none.
+fn largest(f: &[Tuned], hard: bool) -> f64 {
+    f.iter()
+        .filter(|t| t.hard == hard)
+        .map(|t| t.value)
+        .fold(0.0, f64::max)
+}
+
+/// The K step's μ objective on the round's grid, its scalings started from a D step at x.
+fn bound_objective<'r>(
+    round: &'r Round<'r>,
+    x: &[f64],
+) -> Result<BoundObjective<'r>, SynthesisError> {
+    let d = d_step(round, x, None, None)?;
+    Ok(BoundObjective {
+        model: round.model,
+        structure: round.structure,
+        plant: &round.plant,
+        columns: round.columns.clone(),
+        nominal_margin_rad_s: round.settings.nominal_margin_rad_s,
+        mu: round.settings.mu,
+        cache: std::sync::Mutex::new(
+            d.bounds
+                .iter()
+                .map(|b| (b.clone(), HeldScaling::of(b, &round.model.blocks)))
+                .collect(),
+        ),
+        searches: Default::default(),
+    })
+}
+
+/// What every round holds: the requirements, their grids and the μ margin.
+struct Held<'a> {
+    tunable: &'a [&'a dyn Requirement],
+    structure: &'a TunableStructure,
+    time: TimeGrid,
+    omega_rad_s: [f64; 2],
+    /// the stated robust-stability margin times the headroom
+    margin: f64,
+}
+
+impl Held<'_> {
+    /// Every figure at x on the plants `set`, robust stability's as margin · μ̄ at the
+    /// design frequencies whose bound is within `tolerance` of the peak; None outside the
+    /// domain (the nominal loop not stable with the margin, or a figure that does not
+    /// exist).
+    fn figures(
+        &self,
+        mu: &BoundObjective<'_>,
+        x: &[f64],
+        set: &[StateSpace],
+        tolerance: f64,
+    ) -> Result<Option<Vec<Tuned>>, SynthesisError> {
+        let Some(mu_pieces) = mu.pieces(x, tolerance)? else {
+            return Ok(None);
+        };
+        let loops = Loops::with_derivatives(self.structure, x)?;
+        let at = TuningPoint {
+            loops: &loops,
+            plants: set,
+            time: &self.time,
+            omega_rad_s: self.omega_rad_s,
+        };
+        let margin = self.margin;
+        let mut out: Vec<Tuned> = mu_pieces
+            .into_iter()
+            .map(|p| {
+                // φ_k = μ̄_k²: margin · μ̄_k, ∂ = margin ∂φ_k / (2 μ̄_k)
+                let m = p.value.max(0.0).sqrt();
+                Tuned {
+                    index: usize::MAX,
+                    hard: true,
+                    value: margin * m,
+                    gradient: p
+                        .gradient
+                        .iter()
+                        .map(|g| if m > 0.0 { margin * g / (2.0 * m) } else { 0.0 })
+                        .collect(),
+                }
+            })
+            .collect();
+        for r in self.tunable {
+            out.extend(r.tuned(&at)?);
+        }
+        Ok(out.iter().all(|t| t.value.is_finite()).then_some(out))
+    }
+}
+
 /// The worst δ of every box requirement checked at x (its own check, on the search's
 /// samples and the local search) whose figure is above the largest of that requirement
-/// on the current set (`now`).
+/// on the current set (`now`) and whose exact loop is stable.
 fn search_worst(
     search: &ExactSearch<'_>,
     tunable: &[&dyn Requirement],
