@@ -144,7 +144,7 @@ pub struct Loops<'a> {
 #[derive(Debug, Clone)]
 pub struct SensitiveRun {
     pub run: StepRun,
-    /// ∂y/∂x_i: [coordinate][output][time]
+    /// ∂y/∂x_i, indexed by coordinate, then output, then time sample
     pub dy: Vec<Vec<Vec<f64>>>,
 }
 

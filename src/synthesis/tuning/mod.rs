@@ -89,7 +89,7 @@ impl Default for TuningSettings {
 /// A held figure h enters the max as f + w (h − 1) with w this times max(f, 1): the
 /// held figures far from their bound then sit far below the max and put no floor under
 /// the minimized ones (with w = 1, a held h = 0.9 would stop the max at f − 0.1).
-const HELD_WEIGHT: f64 = 10.0;
+pub const HELD_WEIGHT: f64 = 10.0;
 /// A worst δ joins the set when its figure is above the set's by more than this.
 const NEW_WORST_ABOVE: f64 = 1e-3;
 /// A round that moved x by less than this (coordinates of order 1) did not move it.
