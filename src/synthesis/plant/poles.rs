@@ -272,6 +272,73 @@ pub struct Abscissa {
     pub eigenvalues: Vec<c64>,
 }
 
+/// The eigenvalues λ_k of A_cl with the right eigenvectors V and the rows of V⁻¹, for
+/// the derivatives ∂λ_k = w_k ∂A_cl v_k.
+pub struct Eigen {
+    pub lambda: Vec<c64>,
+    V: Mat<c64>,
+    W: Mat<c64>,
+}
+
+impl Eigen {
+    pub fn of(A: &RMat) -> Result<Self, SynthesisError> {
+        let N = A.nrows();
+        let evd = A
+            .eigen()
+            .map_err(|_| crate::linalg::LinalgError::NoConvergence {
+                what: "eigendecomposition",
+                rows: N,
+                cols: N,
+            })?;
+        let V = evd.U().to_owned();
+        Ok(Self {
+            lambda: (0..N).map(|k| evd.S()[k]).collect(),
+            W: V.partial_piv_lu().inverse(),
+            V,
+        })
+    }
+
+    /// ∂λ_k along each feedback-law derivative ∂Θ (`thetas`, [`theta`] of each):
+    /// (w_k · left) ∂Θ (right · v_k), and the condition number ‖w_k‖‖v_k‖.
+    fn derivatives(&self, cl: &ClosedLoopMatrix, k: usize, thetas: &[RMat]) -> (Vec<c64>, f64) {
+        let N = self.lambda.len();
+        let cplx = |m: &RMat| Mat::from_fn(m.nrows(), m.ncols(), |i, j| c64::new(m[(i, j)], 0.0));
+        let w = Mat::from_fn(1, N, |_, j| self.W[(k, j)]);
+        let v = Mat::from_fn(N, 1, |i, _| self.V[(i, k)]);
+        let wl = &w * &cplx(&cl.left);
+        let rv = &cplx(&cl.right) * &v;
+        let d = thetas
+            .iter()
+            .map(|t| {
+                let mut s = c64::new(0.0, 0.0);
+                for i in 0..t.nrows() {
+                    for j in 0..t.ncols() {
+                        if t[(i, j)] != 0.0 {
+                            s += wl[(0, i)] * t[(i, j)] * rv[(j, 0)];
+                        }
+                    }
+                }
+                s
+            })
+            .collect();
+        let nw = (0..N).map(|j| w[(0, j)].norm_sqr()).sum::<f64>().sqrt();
+        let nv = (0..N).map(|i| v[(i, 0)].norm_sqr()).sum::<f64>().sqrt();
+        (d, nw * nv)
+    }
+
+    /// ∂λ_k of every eigenvalue along each feedback-law derivative.
+    pub fn all_derivatives(
+        &self,
+        cl: &ClosedLoopMatrix,
+        derivatives: &[ControllerRealization],
+    ) -> Vec<Vec<c64>> {
+        let thetas: Vec<RMat> = derivatives.iter().map(theta).collect();
+        (0..self.lambda.len())
+            .map(|k| self.derivatives(cl, k, &thetas).0)
+            .collect()
+    }
+}
+
 /// α(A_cl) and its gradient with respect to the feedback-law derivatives `derivatives`
 /// (one per coordinate; empty for the value alone).
 pub fn abscissa(
@@ -287,15 +354,8 @@ pub fn abscissa(
             eigenvalues: Vec::new(),
         });
     }
-    let evd =
-        cl.A.eigen()
-            .map_err(|_| crate::linalg::LinalgError::NoConvergence {
-                what: "eigendecomposition",
-                rows: N,
-                cols: N,
-            })?;
-    let lambda: Vec<c64> = (0..N).map(|k| evd.S()[k]).collect();
-    let V = evd.U().to_owned();
+    let eig = Eigen::of(&cl.A)?;
+    let lambda = eig.lambda.clone();
     let value = lambda
         .iter()
         .map(|l| l.re)
@@ -306,38 +366,15 @@ pub fn abscissa(
         .collect();
     // rightmost first
     active_idx.sort_by(|&a, &b| lambda[b].re.total_cmp(&lambda[a].re));
-    let Winv = V.partial_piv_lu().inverse();
-    // w_k left, v_k right; ∂λ = (w_k · left) ∂Θ (right · v_k)
-    let cplx = |m: &RMat| Mat::from_fn(m.nrows(), m.ncols(), |i, j| c64::new(m[(i, j)], 0.0));
-    let (left, right) = (cplx(&cl.left), cplx(&cl.right));
     let thetas: Vec<RMat> = derivatives.iter().map(theta).collect();
     let mut active = Vec::with_capacity(active_idx.len());
     for &k in &active_idx {
-        let w = Mat::from_fn(1, N, |_, j| Winv[(k, j)]);
-        let v = Mat::from_fn(N, 1, |i, _| V[(i, k)]);
-        let wl = &w * &left;
-        let rv = &right * &v;
-        let gradient = thetas
-            .iter()
-            .map(|t| {
-                let mut s = c64::new(0.0, 0.0);
-                for i in 0..t.nrows() {
-                    for j in 0..t.ncols() {
-                        if t[(i, j)] != 0.0 {
-                            s += wl[(0, i)] * t[(i, j)] * rv[(j, 0)];
-                        }
-                    }
-                }
-                s.re
-            })
-            .collect();
-        let nw = (0..N).map(|j| w[(0, j)].norm_sqr()).sum::<f64>().sqrt();
-        let nv = (0..N).map(|i| v[(i, 0)].norm_sqr()).sum::<f64>().sqrt();
+        let (d, condition) = eig.derivatives(cl, k, &thetas);
         active.push(ActiveEigenvalue {
             re: lambda[k].re,
             im: lambda[k].im.abs(),
-            gradient,
-            condition: nw * nv,
+            gradient: d.iter().map(|d| d.re).collect(),
+            condition,
         });
     }
     let gradient = active

@@ -19,10 +19,9 @@ use crate::linalg::{c64, eigenvalues_real, CMat, RMat};
 use crate::model::StateSpace;
 use crate::problem::requirements::LoopPoint;
 use crate::synthesis::controller::structure::{ControllerRealization, TunableStructure};
-use crate::synthesis::plant::poles::{closed_loop_matrix, closed_loop_with_inputs};
+use crate::synthesis::plant::poles::{closed_loop_matrix, closed_loop_with_inputs, Eigen};
 use crate::synthesis::plant::step::{expm, reference_loop, reference_map};
 use crate::synthesis::SynthesisError;
-use faer::linalg::solvers::DenseSolveCore;
 use faer::prelude::Solve;
 use faer::Mat;
 
@@ -441,41 +440,17 @@ impl<'a> Loops<'a> {
         if N == 0 {
             return Ok(Some(Vec::new()));
         }
-        let evd =
-            cl.A.eigen()
-                .map_err(|_| crate::linalg::LinalgError::NoConvergence {
-                    what: "eigendecomposition",
-                    rows: N,
-                    cols: N,
-                })?;
-        let V = evd.U().to_owned();
-        let W = V.partial_piv_lu().inverse();
-        let dA: Vec<RMat> = self
-            .derivatives
-            .iter()
-            .map(|(_, df)| cl.derivative(df))
-            .collect();
+        let eig = Eigen::of(&cl.A)?;
+        let laws: Vec<ControllerRealization> =
+            self.derivatives.iter().map(|(_, df)| df.clone()).collect();
         Ok(Some(
-            (0..N)
-                .map(|k| {
-                    let (mut d_re, mut d_im) = (Vec::new(), Vec::new());
-                    for d in &dA {
-                        let mut s = c64::new(0.0, 0.0);
-                        for i in 0..N {
-                            for j in 0..N {
-                                if d[(i, j)] != 0.0 {
-                                    s += W[(k, i)] * V[(j, k)] * d[(i, j)];
-                                }
-                            }
-                        }
-                        d_re.push(s.re);
-                        d_im.push(s.im);
-                    }
-                    SensitivePole {
-                        pole: evd.S()[k],
-                        d_re,
-                        d_im,
-                    }
+            eig.all_derivatives(&cl, &laws)
+                .into_iter()
+                .zip(&eig.lambda)
+                .map(|(d, &pole)| SensitivePole {
+                    pole,
+                    d_re: d.iter().map(|d| d.re).collect(),
+                    d_im: d.iter().map(|d| d.im).collect(),
                 })
                 .collect(),
         ))
