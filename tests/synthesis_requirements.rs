@@ -307,3 +307,140 @@ fn defaults_hard_and_over_and_the_default_robust_stability() {
     let plain = Problem::parse(Path::new("m8.toml"), without).unwrap();
     assert!(plain.design.unwrap().requirements.is_empty());
 }
+
+/// A static loop with an uncertain gain: y = c u (c = 1 + δ, |δ| ≤ 0.2) fed back by
+/// u = +0.5 y (a K1 gain of −0.5), so L = −0.5c and the disk is α(c) = 2(1 + L)/(1 − L),
+/// smallest at c = 1.2: α = 0.5 (4.44 dB), 2/3 nominally (6.02 dB).
+const UNCERTAIN_STATIC: &str = r#"
+[problem]
+name = "uncertain_static"
+
+[[states]]
+name = "x"
+[[states]]
+name = "spare"
+
+[[inputs]]
+name = "u"
+
+[[outputs]]
+name = "y"
+
+[plant]
+A = [[-100.0, 0.0], [0.0, -200.0]]
+B = [[0.0], [0.0]]
+C = [[0.0, 0.0]]
+D = [[1.0]]
+
+[[parameters]]
+name = "power"
+multiplier = "c"
+range = 0.2
+
+[[dependence]]
+matrix = "D"
+rows = ["y"]
+cols = ["u"]
+expr = "X0*c"
+
+[rigid]
+residualize = ["spare"]
+
+[analysis]
+omega_points = 40
+samples = 20
+
+[[design.structures]]
+name = "positive"
+[[design.structures.elements]]
+name = "fb"
+loop = "K1"
+inputs = ["y"]
+output = "u"
+kind = "gain"
+gain = { initial = [-0.5], lower = -0.5, upper = -0.4999999 }
+
+[[design.requirements]]
+name = "disk_in"
+kind = "disk_margin"
+at = "inputs"
+gain_margin_db = 3.0
+
+[[design.requirements]]
+name = "disk_out"
+kind = "disk_margin"
+at = "outputs"
+gain_margin_db = 3.0
+"#;
+
+/// The worst-case disk margin's μ certificate in closed form. μ of the loop with the
+/// disk's complex scalar e (size α_req/2) beside δ̃ is m: the loop is stable for every
+/// |δ| ≤ 0.2/m with every disk of size α_req/m, so the certificate reads α_req/m. On this
+/// loop the boundary along that ray is t·α_req = α(1 + 0.2t), i.e. m = 1/t: the
+/// certificate is that value (to the cover's level tolerance, 1e-3) and never above it,
+/// below the worst sampled exact plant's α, and below the nominal's; at the input and at
+/// the output alike.
+#[test]
+fn worst_case_disk_certificate_has_the_closed_form_and_never_exceeds_the_samples() {
+    let dir = std::env::temp_dir().join(format!("hsv_disk_cert_{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let file = dir.join("static.toml");
+    std::fs::write(&file, UNCERTAIN_STATIC).unwrap();
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_hsv-synth"))
+        .args(["design", "--quiet", "--out"])
+        .arg(dir.join("out"))
+        .arg(&file)
+        .output()
+        .unwrap();
+    let text =
+        String::from_utf8_lossy(&out.stdout).to_string() + &String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(0), "{text}");
+    let report: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("out/report.json")).unwrap())
+            .unwrap();
+    let flexible = &report["design"]["flexible"];
+    let g = flexible["parameters"][0]["value"].as_f64().unwrap();
+    let disk = |c: f64| {
+        let l = g * c;
+        2.0 * (1.0 + l) / (1.0 - l)
+    };
+    let need = alpha_of_gain_margin_db(3.0);
+    // t·α_req − α(1 + 0.2 t) rises through 0 on [1, 2]
+    let (mut lo, mut hi) = (1.0, 2.0);
+    for _ in 0..60 {
+        let t = 0.5 * (lo + hi);
+        if t * need < disk(1.0 + 0.2 * t) {
+            lo = t;
+        } else {
+            hi = t;
+        }
+    }
+    let closed_form = lo * need;
+    let alpha_of = |db: f64| alpha_of_gain_margin_db(db);
+    for name in ["disk_in", "disk_out"] {
+        let r = flexible["requirements"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .find(|r| r["name"] == name)
+            .unwrap();
+        let certified = alpha_of(r["certified"]["figure"]["value"].as_f64().unwrap());
+        let sampled = alpha_of(r["worst"]["figures"][0]["value"].as_f64().unwrap());
+        let nominal = alpha_of(r["nominal"]["figures"][0]["value"].as_f64().unwrap());
+        assert!(
+            (sampled - disk(1.2)).abs() < 1e-3 * sampled,
+            "{name}: {sampled}"
+        );
+        assert!(
+            (nominal - disk(1.0)).abs() < 1e-9 * nominal,
+            "{name}: {nominal}"
+        );
+        assert!(
+            certified <= closed_form * (1.0 + 1e-9) && certified >= closed_form * (1.0 - 2e-3),
+            "{name}: certified α {certified} against the ray's {closed_form}"
+        );
+        assert!(certified <= sampled && sampled <= nominal, "{name}");
+        assert_eq!(r["met"], true, "{r}");
+    }
+    std::fs::remove_dir_all(&dir).ok();
+}

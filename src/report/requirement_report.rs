@@ -323,7 +323,7 @@ pub fn requirement_table(d: &Design, outputs: &[Signal]) -> Option<Table> {
 }
 
 /// The note under every requirement table.
-pub const TABLE_NOTE: &str = "A figure marked * misses its target; \"met\" gives the normalized value of a miss (≤ 1 is met: an \"at most\" figure over its target, 1 + the shortfall of an \"at least\" one relative to its target (at least 0), α_required/α for a disk margin). A time-domain or margin requirement over the box is met on the sampled exact plants and the local worst-case search from the worst of them, which is evidence, not a certificate; only robust stability is certified (by μ).";
+pub const TABLE_NOTE: &str = "A figure marked * misses its target; \"met\" gives the normalized value of a miss (≤ 1 is met: an \"at most\" figure over its target, 1 + the shortfall of an \"at least\" one relative to its target (at least 0), α_required/α for a disk margin). A time-domain or pole requirement over the box is met on the sampled exact plants and the local worst-case search from the worst of them, which is evidence, not a certificate. Robust stability is certified by μ, and so is a disk margin over the box that the samples meet (its worst-case disk, μ over the whole frequency axis with the disk's complex scalar beside the parameters' blocks); \"—\" where the samples already miss.";
 
 fn bold(c: Colour) -> LineStyle {
     LineStyle {

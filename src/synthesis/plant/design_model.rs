@@ -219,6 +219,38 @@ impl DesignModel {
         Ok(Some(q22.scaled(&columns, &vec![1.0; columns.len()])?))
     }
 
+    /// Q(s) with the disk channels of the loops `signals` at `at` after the parameters'
+    /// ([`super::disk_channel`]): the parameters' columns scaled by their ranges, the
+    /// disks' by a = α/2; with its structure (the model's blocks, then one complex scalar
+    /// per disk). The flexible model without performance channels only (None otherwise).
+    pub fn disk_state_space(
+        &self,
+        structure: &TunableStructure,
+        x: &[f64],
+        at: crate::problem::requirements::LoopPoint,
+        signals: &[usize],
+        alpha: f64,
+    ) -> Result<Option<(StateSpace, BlockStructure)>, SynthesisError> {
+        let (Some(lft), None) = (&self.lft, &self.performance) else {
+            return Ok(None);
+        };
+        let with_disks = super::disk_channel::with_disk_channels(lft, at, signals);
+        let law = structure.feedback_realization(x)?;
+        let law = StateSpace::new(law.A, law.B, law.C, law.D)?;
+        let q = crate::uncertainty::q22_realization::q22_realization(&with_disks, &law)?;
+        let mut columns = self.column_ranges();
+        columns.extend(std::iter::repeat_n(alpha / 2.0, signals.len()));
+        let mut blocks = self.blocks.blocks().to_vec();
+        blocks.extend(std::iter::repeat_n(
+            Block::ComplexScalar { repeat: 1 },
+            signals.len(),
+        ));
+        Ok(Some((
+            q.scaled(&columns, &vec![1.0; columns.len()])?,
+            BlockStructure::new(blocks).map_err(SynthesisError::Mu)?,
+        )))
+    }
+
     /// The generalized plant on a grid: the uncertainty channels, and the performance
     /// channels (padded square) when the model has them.
     pub fn plant_on(

@@ -18,7 +18,9 @@
 //! A requirement's normalized value is the largest of its figures'. A figure that does
 //! not exist (a response that never settles within the horizon, an unstable or ill-posed
 //! loop) is +∞ and shown as null with a note. Time-domain figures over the box are
-//! evidence on the samples and the search, never a certificate.
+//! evidence on the samples and the search, never a certificate; a disk margin over the
+//! box is certified by μ where the samples meet it
+//! ([`super::disk_margin::certified_disk`]), and its verdict then reads the certificate.
 
 use crate::problem::requirements::{Over, RequirementSpec};
 use crate::synthesis::certify::certificate::Failure;
@@ -163,8 +165,8 @@ pub struct TargetCheck {
     pub searched: Option<SearchedWorst>,
     pub certified: Option<CertifiedBound>,
     /// the normalized value the verdict reads: the nominal one for `over = "nominal"`;
-    /// over the box the certified one where there is one, else the largest of nominal,
-    /// sampled and searched
+    /// over the box the largest of nominal, sampled and searched, and of the certified
+    /// one where there is one
     pub normalized: f64,
     pub met: bool,
     pub time_s: f64,

@@ -15,6 +15,14 @@
 //! complex scalar per loop; μ is bounded above (optimal diagonal scaling,
 //! [`upper_complex`]), so the α reported is a lower bound of the multiloop margin.
 //!
+//! Over the box the worst-case disk margin is certified by μ
+//! ([`crate::synthesis::plant::disk_channel`], MATLAB's `wcdiskmargin`): the disk's complex
+//! scalar beside the parameters' real blocks, sup over the whole frequency axis of μ ≤ m
+//! at the required size α_req (the axis cover of [`crate::mu::axis`]), proves α_req/m
+//! when m < 1 ([`certified_disk`]). It is computed where the sampled exact plants meet the
+//! target (it can never exceed their worst), and the verdict then reads it; a certificate
+//! above a sampled plant's margin is reported as a broken rule.
+//!
 //! The figure is the gain margin in dB of the worst loop (each loop's in its note); its
 //! normalized value is α_required / α. Frequencies: [`GRID_POINTS`] log-spaced over the
 //! analysis range and ω = 0, the peak of each loop refined by golden-section search
@@ -24,11 +32,17 @@ use crate::linalg::CMat;
 use crate::mu::dscale::upper_complex;
 use crate::mu::structure::{Block, BlockStructure};
 use crate::mu::MuSettings;
-use crate::problem::requirements::{LoopPoint, RequirementKind, RequirementSpec};
+use crate::model::{log_grid, FrequencyResponder};
+use crate::mu::axis::{axis_certificate, AxisSettings, AxisSystem};
+use crate::mu::{refine_peaks, LOCAL_PEAK_SHARE, MAX_LOCAL_PEAKS};
+use crate::problem::requirements::{LoopPoint, Over, RequirementKind, RequirementSpec};
 use crate::problem::Problem;
-use crate::synthesis::certify::certificate::Certified;
+use crate::synthesis::certify::certificate::{Certified, Failure};
 use crate::synthesis::controller::structure::TunableStructure;
-use crate::synthesis::requirement::check::{check, Curves, Figure, Figures};
+use crate::synthesis::plant::q::sweep_q;
+use crate::synthesis::requirement::check::{
+    check, CertifiedBound, Curves, Figure, Figures, TargetCheck,
+};
 use crate::synthesis::requirement::contract::{Certification, Requirement, Tuned, TuningPoint};
 use crate::synthesis::requirement::response::{Loops, Sensitivity};
 use crate::synthesis::requirement::step::{certified, stated_of};
@@ -318,10 +332,183 @@ impl Requirement for DiskMargins {
             };
             let mut out = check(spec, *index, on, &figures)?;
             out.curves = curves(&sens, on, &out, at, all_loops)?;
+            // a certificate is never above the worst sample: where the samples already
+            // miss, it cannot change the verdict, and is not computed
+            if spec.over == Over::Box && out.met {
+                if let Some(c) = certified_bound(on, &loops, at, all_loops, db)? {
+                    out.normalized = out.normalized.max(c.figure.normalized);
+                    out.met = out.normalized <= 1.0;
+                    out.certified = Some(c);
+                }
+            }
             targets.push(out);
         }
-        Ok(certified(NAME, targets))
+        let mut found = certified(NAME, targets);
+        let contradictions: Vec<Failure> =
+            found.targets.iter().filter_map(contradiction).collect();
+        found.check.failures.extend(contradictions);
+        Ok(found)
     }
+}
+
+/// Frequencies of the sweep whose scalings start the worst-case disk's axis cover (the
+/// cover proves every frequency between them).
+const CERTIFY_POINTS: usize = 50;
+
+/// The μ-certified worst-case disk size over the box of a loop (or of all loops at once):
+/// the largest α the certificate proves, 0 where it proves none.
+#[derive(Debug, Clone)]
+pub struct CertifiedDisk {
+    pub alpha: f64,
+    /// the disk size μ was computed at, and sup_ω μ there (over the whole axis)
+    pub alpha_tried: f64,
+    pub mu_upper: f64,
+    /// why no cover over the whole axis was given (then `alpha` is 0)
+    pub unavailable: Option<String>,
+}
+
+/// sup over [0, ∞] of μ of Q(s) with the disks of `signals` at size `alpha`
+/// ([`crate::synthesis::plant::disk_channel`]), from a sweep of [`CERTIFY_POINTS`]
+/// frequencies and its refined peaks; Err(why) where no cover can be given, None for a
+/// model without an LFT state space.
+fn disk_mu_upper(
+    on: &Certification<'_>,
+    at: LoopPoint,
+    signals: &[usize],
+    alpha: f64,
+) -> Result<Option<Result<f64, String>>, SynthesisError> {
+    let Some((q, blocks)) = on
+        .model
+        .disk_state_space(on.structure, on.x, at, signals, alpha)?
+    else {
+        return Ok(None);
+    };
+    let fr = FrequencyResponder::new(&q)?;
+    let q_of = |w: f64| fr.eval(w).unwrap_or_else(|_| CMat::zeros(q.n_outputs(), q.n_inputs()));
+    let w: Vec<f64> = std::iter::once(0.0)
+        .chain(log_grid(
+            on.settings.omega_min_rad_s * 1e-2,
+            on.settings.omega_max_rad_s,
+            CERTIFY_POINTS,
+        ))
+        .collect();
+    let on_grid: Vec<CMat> = w.iter().map(|&x| q_of(x)).collect();
+    let mu = MuSettings {
+        skip_lower: true,
+        skip_complex: true,
+        ..MuSettings::default()
+    };
+    let mut sweep = sweep_q(&w, &on_grid, &blocks, &mu, None)?;
+    refine_peaks(&mut sweep, q_of, &blocks, &mu, LOCAL_PEAK_SHARE, MAX_LOCAL_PEAKS)?;
+    Ok(Some(
+        AxisSystem::new(&q, &blocks)
+            .and_then(|system| axis_certificate(&system, &sweep, &AxisSettings::default()))
+            .map(|c| c.upper)
+            .map_err(|e| e.to_string()),
+    ))
+}
+
+/// The worst-case disk over the box of `signals`: μ at the required size α_req gives
+/// sup_ω μ ≤ m over the whole axis; m < 1 proves the disk α_req/m on the whole box (the
+/// box scaled by 1/m contains it), m ≥ 1 proves no disk of the required size.
+pub fn certified_disk(
+    on: &Certification<'_>,
+    at: LoopPoint,
+    signals: &[usize],
+    required: f64,
+) -> Result<Option<CertifiedDisk>, SynthesisError> {
+    Ok(disk_mu_upper(on, at, signals, required)?.map(|m| match m {
+        Err(why) => CertifiedDisk {
+            alpha: 0.0,
+            alpha_tried: required,
+            mu_upper: f64::INFINITY,
+            unavailable: Some(why),
+        },
+        Ok(m) => CertifiedDisk {
+            alpha: if m < 1.0 { required / m } else { 0.0 },
+            alpha_tried: required,
+            mu_upper: m,
+            unavailable: None,
+        },
+    }))
+}
+
+/// The certified row of a disk-margin requirement over the box: the worst loop's certified
+/// gain margin, each loop's in the note.
+fn certified_bound(
+    on: &Certification<'_>,
+    loops: &Loops<'_>,
+    at: LoopPoint,
+    all_loops: bool,
+    db: f64,
+) -> Result<Option<CertifiedBound>, SynthesisError> {
+    let (signals, names) = loops.loop_signals(at);
+    let need = alpha_of_gain_margin_db(db);
+    let sets: Vec<(Vec<usize>, String)> = if all_loops {
+        vec![(signals, format!("all {} loops at the {}", names.len(), at.as_str()))]
+    } else {
+        signals.into_iter().map(|s| vec![s]).zip(names).collect()
+    };
+    let mut found = Vec::new();
+    for (set, name) in sets {
+        let Some(c) = certified_disk(on, at, &set, need)? else {
+            return Ok(None);
+        };
+        found.push((name, c));
+    }
+    let Some((worst_name, worst)) = found
+        .iter()
+        .min_by(|a, b| a.1.alpha.total_cmp(&b.1.alpha))
+    else {
+        return Ok(None);
+    };
+    let notes: Vec<String> = found
+        .iter()
+        .map(|(name, c)| match &c.unavailable {
+            Some(why) => format!("{name}: no cover of the axis ({why})"),
+            None if c.alpha > 0.0 => format!(
+                "{name}: α ≥ {:.4} (μ ≤ {:.4} at α = {:.4})",
+                c.alpha, c.mu_upper, c.alpha_tried
+            ),
+            None => format!(
+                "{name}: the target's disk not proved (μ ≤ {:.4} at α = {:.4}, not below 1)",
+                c.mu_upper, c.alpha_tried
+            ),
+        })
+        .collect();
+    let a = worst.alpha;
+    let figure = Figure::at_least("gain_margin_db", gain_margin_db(a), db)
+        .normalized_as(if a > 0.0 { need / a } else { f64::INFINITY })
+        .with_note(format!("worst {worst_name}; {}", notes.join("; ")));
+    Ok(Some(CertifiedBound {
+        figure,
+        by: "μ over the whole frequency axis with each disk's complex scalar beside the parameters' blocks, on the exact LFT".into(),
+    }))
+}
+
+/// Relative slack of the certificate against a sampled exact plant (both are computed
+/// to their own tolerances).
+const CONTRADICTION_SLACK: f64 = 1e-6;
+
+/// A certified worst-case disk larger than a sampled exact plant's: a defect of the
+/// certificate (or a first-order LFT's linearization error), never hidden.
+fn contradiction(t: &TargetCheck) -> Option<Failure> {
+    let c = t.certified.as_ref()?;
+    let w = t.worst();
+    let sampled = w.figures.first()?;
+    (c.figure.normalized.is_finite()
+        && c.figure.normalized * (1.0 + CONTRADICTION_SLACK) < w.normalized)
+        .then(|| Failure {
+            requirement: NAME,
+            finding: format!(
+                "`{}`: the μ-certified worst-case gain margin {:.3} dB is above the {:.3} dB of the exact plant at δ = ({})",
+                t.spec.name,
+                c.figure.value,
+                sampled.value,
+                w.delta.iter().map(|d| format!("{d:.4}")).collect::<Vec<_>>().join(", ")
+            ),
+            consequence: "the certificate does not hold for the exact plant".into(),
+        })
 }
 
 /// The loops' sensitivity at a δ (None where the loop is ill posed).

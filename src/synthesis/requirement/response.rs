@@ -310,6 +310,31 @@ impl<'a> Loops<'a> {
         }))
     }
 
+    /// The loops broken at `at`, as indices of the plant's inputs (`Inputs`: all) or of
+    /// its outputs (`Outputs`: those some element reads), with their names.
+    pub fn loop_signals(&self, at: LoopPoint) -> (Vec<usize>, Vec<String>) {
+        let k = &self.feedback;
+        match at {
+            LoopPoint::Inputs => (
+                (0..k.D.nrows()).collect(),
+                self.structure.input_names.clone(),
+            ),
+            LoopPoint::Outputs => {
+                let read: Vec<usize> = (0..k.D.ncols())
+                    .filter(|&j| {
+                        (0..k.D.nrows()).any(|i| k.D[(i, j)] != 0.0)
+                            || (0..k.A.nrows()).any(|i| k.B[(i, j)] != 0.0)
+                    })
+                    .collect();
+                let names = read
+                    .iter()
+                    .map(|&j| self.structure.output_names[j].clone())
+                    .collect();
+                (read, names)
+            }
+        }
+    }
+
     /// The sensitivity of `g`'s loop at `at`, one loop per plant input, or per plant
     /// output the controller reads; None where the loop is ill posed.
     pub fn sensitivity(
@@ -353,27 +378,10 @@ impl<'a> Loops<'a> {
         )?;
         let law = pad_law(k, m, p);
         // the loops: each plant input, or each output some element reads
-        let (inject, read, loops): (Vec<usize>, Vec<usize>, Vec<String>) = match at {
-            LoopPoint::Inputs => (
-                (0..m).collect(),
-                (p..p + m).collect(),
-                self.structure.input_names.clone(),
-            ),
-            LoopPoint::Outputs => {
-                let read: Vec<usize> = (0..p)
-                    .filter(|&j| {
-                        (0..k.D.nrows()).any(|i| k.D[(i, j)] != 0.0)
-                            || (0..nk).any(|i| k.B[(i, j)] != 0.0)
-                    })
-                    .collect();
-                (
-                    read.iter().map(|j| m + j).collect(),
-                    read.clone(),
-                    read.iter()
-                        .map(|&j| self.structure.output_names[j].clone())
-                        .collect(),
-                )
-            }
+        let (signals, loops) = self.loop_signals(at);
+        let (inject, read): (Vec<usize>, Vec<usize>) = match at {
+            LoopPoint::Inputs => (signals.clone(), signals.iter().map(|i| p + i).collect()),
+            LoopPoint::Outputs => (signals.iter().map(|j| m + j).collect(), signals.clone()),
         };
         let E = Mat::from_fn(nk + m + p, inject.len(), |i, j| {
             f64::from(i == nk + inject[j])
