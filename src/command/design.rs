@@ -10,7 +10,7 @@ use super::{Observer, RunOptions};
 use crate::error::Error;
 use crate::problem::design::StructureSpec;
 use crate::problem::Problem;
-use crate::report::design_report::{design_report_json, failures, write_design};
+use crate::report::design_report::{design_report_json, failures, write_design, RunTimes};
 use crate::report::OutputDir;
 use crate::synthesis::pipeline::{Design, DesignSettings, Pipeline, StructureDesigns};
 use crate::synthesis::SynthesisError;
@@ -76,6 +76,7 @@ pub fn run(
     start: Instant,
 ) -> Result<DesignRun, Error> {
     let seed = options.seed.unwrap_or(problem.seed);
+    let analysis_start = Instant::now();
     let analysis = run_analysis(
         problem,
         &RunOptions {
@@ -84,6 +85,7 @@ pub fn run(
         },
         observer,
     )?;
+    let analysis_s = analysis_start.elapsed().as_secs_f64();
     let settings = DesignSettings::from_problem(problem, seed)?;
     let pipeline = Pipeline::new(problem, settings, Some(&analysis))?;
 
@@ -96,6 +98,10 @@ pub fn run(
 
     let failures = failures(&structures);
     let time_s = start.elapsed().as_secs_f64();
+    let times = RunTimes {
+        total_s: time_s,
+        analysis_s,
+    };
     let out = match out {
         Some(dir) => {
             let mut out = OutputDir::create(dir)?;
@@ -106,7 +112,7 @@ pub fn run(
                 &structures,
                 baseline.as_ref(),
                 &failures,
-                time_s,
+                times,
             )?;
             Some(out)
         }
@@ -118,7 +124,7 @@ pub fn run(
         &structures,
         baseline.as_ref(),
         &failures,
-        time_s,
+        times,
     );
     Ok(DesignRun {
         analysis,

@@ -42,6 +42,14 @@ pub fn failures(structures: &[StructureDesigns]) -> Vec<String> {
     out
 }
 
+/// Wall-clock seconds of a `design` run: from its start to the report (`design.time_s`),
+/// and of the analysis that opens it (`design.analysis_time_s`).
+#[derive(Debug, Clone, Copy)]
+pub struct RunTimes {
+    pub total_s: f64,
+    pub analysis_s: f64,
+}
+
 /// Everything `design` writes: the analysis's figures, the designs' figures, report.md
 /// and report.json (the analysis keys, and `design` with its `failures` and `time_s`).
 pub fn write_design(
@@ -51,7 +59,7 @@ pub fn write_design(
     structures: &[StructureDesigns],
     baseline: Option<&Design>,
     failures: &[String],
-    time_s: f64,
+    times: RunTimes,
 ) -> Result<(), ReportError> {
     write_analysis_figures(out, analysis)?;
     out.write_svg("mu_designs.svg", &mu_figure(structures, baseline))?;
@@ -72,7 +80,7 @@ pub fn write_design(
         + &design_markdown(structures, baseline)
         + &requirement_report::requirements_markdown(structures, baseline, &problem.outputs);
     out.write_str("report.md", &md)?;
-    let json = design_report_json(problem, analysis, structures, baseline, failures, time_s);
+    let json = design_report_json(problem, analysis, structures, baseline, failures, times);
     out.write_json("report.json", &json)?;
     Ok(())
 }
@@ -85,7 +93,7 @@ pub fn design_report_json(
     structures: &[StructureDesigns],
     baseline: Option<&Design>,
     failures: &[String],
-    time_s: f64,
+    times: RunTimes,
 ) -> Value {
     let mut json = report_json(problem, analysis);
     json["design"] = design_section(structures, baseline);
@@ -96,7 +104,8 @@ pub fn design_report_json(
         &problem.outputs,
     );
     json["design"]["failures"] = json!(failures);
-    json["design"]["time_s"] = json!(time_s);
+    json["design"]["time_s"] = json!(times.total_s);
+    json["design"]["analysis_time_s"] = json!(times.analysis_s);
     json
 }
 
@@ -116,6 +125,7 @@ pub fn design_json(d: &Design) -> Value {
     v["axis_certificate"] = json!(c.and_then(|c| c.axis_certificate.as_ref()));
     v["axis_unavailable"] = json!(c.and_then(|c| c.axis_unavailable.as_ref()));
     v["contradiction"] = json!(c.and_then(|c| c.contradiction.as_ref()));
+    v["stage_time_s"] = json!(d.stage_time_s);
     v["tuning"] = json!(d.tuning.as_ref().map(|t| json!({
         "rounds": t.rounds,
         "worst_plants": t.worst_plants,

@@ -36,6 +36,7 @@ use crate::synthesis::SynthesisError;
 use crate::uncertainty::{Analysis, Factorization, LftModel, SignalScaling};
 use serde::Serialize;
 use std::sync::Arc;
+use std::time::Instant;
 
 /// Settings of a design (the D–K starts are the structure's: `StructureSpec::start_damping_rad_s`).
 #[derive(Debug, Clone, Default)]
@@ -130,6 +131,19 @@ pub struct Design {
     /// the tuning to the stated requirements from the D–K design (absent when the
     /// structure has none the tuner holds: the design is the D–K iteration's)
     pub tuning: Option<Tuning>,
+    /// the wall-clock seconds of each stage
+    pub stage_time_s: StageTimes,
+}
+
+/// Wall-clock seconds of the stages of one design: the stabilization with the D–K starts,
+/// the tuning to the requirements, and the judgement on the flexible plant (the
+/// certificate with every requirement's check, and the step responses). 0 for a stage
+/// that did not run.
+#[derive(Debug, Clone, Copy, Default, Serialize)]
+pub struct StageTimes {
+    pub dk: f64,
+    pub tuning: f64,
+    pub judge: f64,
 }
 
 /// One D–K start: the stabilized loop it began from and the design-grid peak it ended at.
@@ -178,6 +192,7 @@ impl Design {
             certificate: None,
             steps: None,
             tuning: None,
+            stage_time_s: StageTimes::default(),
         })
     }
 }
@@ -281,14 +296,19 @@ impl<'a> Pipeline<'a> {
         let requirements = Requirements::stated(problem, &structure)?;
         let model = requirements.design_model(self.model(kind)?, &structure)?;
         let objective = requirements.objective();
+        let t0 = Instant::now();
         let starts = self.dk_starts(spec, kind, &model, &structure, progress)?;
+        let dk = t0.elapsed().as_secs_f64();
         let Some((kept, st, r)) = starts.best else {
             let st = starts.first_unstable.expect("at least one start");
             let x = st.x.clone();
-            return Design::at(spec, kind, objective, &structure, &x, st, starts.log);
+            let mut out = Design::at(spec, kind, objective, &structure, &x, st, starts.log)?;
+            out.stage_time_s.dk = dk;
+            return Ok(out);
         };
         let mut log = starts.log;
         log[kept].kept = true;
+        let t1 = Instant::now();
         let tuning = self.tune(kind, &model, &structure, &requirements, &r.x, &|m| {
             progress(&format!(
                 "{} on the {} model: {m}",
@@ -296,6 +316,7 @@ impl<'a> Pipeline<'a> {
                 kind.as_str()
             ))
         })?;
+        let tuned = t1.elapsed().as_secs_f64();
         let x = tuning.as_ref().map_or(r.x.clone(), |t| t.x.clone());
         let mut out = Design::at(spec, kind, objective, &structure, &x, st, log)?;
         out.iterations = r.iterations;
@@ -307,7 +328,14 @@ impl<'a> Pipeline<'a> {
             spec.name,
             kind.as_str()
         ));
-        self.judge(out, &structure, &x, &requirements)
+        let t2 = Instant::now();
+        let mut out = self.judge(out, &structure, &x, &requirements)?;
+        out.stage_time_s = StageTimes {
+            dk,
+            tuning: if out.tuning.is_some() { tuned } else { 0.0 },
+            judge: t2.elapsed().as_secs_f64(),
+        };
+        Ok(out)
     }
 
     /// The D–K design `x0` tuned to the structure's requirements ([`tune`]): on the
@@ -532,6 +560,7 @@ impl<'a> Pipeline<'a> {
         let st = TunableStructure::from_spec(&spec, &problem.inputs, &problem.outputs)?;
         let x = st.initial();
         let requirements = Requirements::stated(problem, &st)?;
+        let t0 = Instant::now();
         let (nominal, certificate) = self.evaluate_on_flexible(&st, &x, &requirements)?;
         Ok(Design {
             model: ModelKind::Flexible,
@@ -553,6 +582,10 @@ impl<'a> Pipeline<'a> {
             certificate,
             steps: None,
             tuning: None,
+            stage_time_s: StageTimes {
+                judge: t0.elapsed().as_secs_f64(),
+                ..StageTimes::default()
+            },
         })
     }
 }
