@@ -6,7 +6,7 @@ use super::args::CommonArgs;
 use crate::command::{self, Observer, RunOptions};
 use crate::error::Error;
 use crate::problem::Problem;
-use crate::report::analysis_report::terminal_summary;
+use crate::report::analysis_report::{limits_text, terminal_summary};
 use indicatif::{ProgressBar, ProgressStyle};
 use std::path::{Path, PathBuf};
 use std::sync::Mutex;
@@ -122,6 +122,7 @@ pub fn run(path: &Path, common: &CommonArgs, refine: bool) -> Result<(), Error> 
         &Bars::new(common.quiet),
     )?;
     print!("{}", terminal_summary(&run.analysis));
+    print!("{}", limits_text(&problem));
     if let Some(out) = &run.out {
         print!("{}", out.summary());
     }

@@ -227,121 +227,142 @@ fn design_summary(
 }
 
 /// The RHP zeros and poles of a structure's tracked channel (the outputs its K2 elements
-/// read, to the inputs they drive, scaled signals) and what they imply for every
-/// stabilizing controller ([`crate::model::limits`]).
+/// read, to the inputs they drive, scaled signals), of the loop at each plant input
+/// through the structure's feedback blend, what they imply for every stabilizing
+/// controller, and the stated requirements they rule out
+/// ([`crate::synthesis::limits`]).
 fn tracking_limits(
     out: &mut String,
     problem: &Problem,
     plant: &crate::model::StateSpace,
     spec: &crate::problem::design::StructureSpec,
 ) -> Result<(), Error> {
-    use crate::model::limits::{outside_coupling, rhp_limits};
-    use crate::problem::design::LoopKind;
-    let (mut outputs, mut inputs) = (Vec::new(), Vec::new());
-    for e in spec
-        .elements
-        .iter()
-        .filter(|e| e.loop_kind == LoopKind::Tracking)
-    {
-        outputs.extend(e.inputs.iter().copied());
-        inputs.extend(e.outputs.iter().copied());
-    }
-    for v in [&mut outputs, &mut inputs] {
-        v.sort_unstable();
-        v.dedup();
-    }
-    if outputs.is_empty() {
-        return Ok(());
-    }
+    let limits = crate::synthesis::limits::structure_limits(problem, plant, spec)?;
     let names = |ix: &[usize], s: &[crate::problem::Signal]| {
         ix.iter()
             .map(|&i| s[i].name.as_str())
             .collect::<Vec<_>>()
             .join(", ")
     };
-    let channel_name = format!(
-        "[{}] → [{}]",
-        names(&inputs, &problem.inputs),
-        names(&outputs, &problem.outputs)
-    );
-    if inputs.len() != outputs.len() {
-        let _ = writeln!(
-            out,
-            "    tracked channel {channel_name}: not square, no transmission zeros computed"
-        );
-        return Ok(());
-    }
-    let channel = plant.channel(&inputs, &outputs)?;
-    let limits = rhp_limits(&channel)?;
-    let rhp_poles: Vec<String> = channel
-        .poles()?
-        .iter()
-        .filter(|p| p.stability == crate::model::Stability::Unstable)
-        .map(|p| num(p.re))
-        .collect();
-    let _ = writeln!(
-        out,
-        "    tracked channel {channel_name} (scaled): RHP poles [{}], RHP zeros [{}]",
-        rhp_poles.join(", "),
-        limits
-            .iter()
-            .map(|l| num(l.zero.value().norm()))
+    let values = |v: &[crate::linalg::c64]| {
+        v.iter()
+            .map(|p| num(p.norm()))
             .collect::<Vec<_>>()
             .join(", ")
-    );
-    let whole = plant.channel(&(0..problem.inputs.len()).collect::<Vec<_>>(), &outputs)?;
-    for l in &limits {
-        let z = &l.zero;
-        let direction = z
-            .output_direction
-            .iter()
-            .map(|y| num(y.re))
-            .collect::<Vec<_>>()
-            .join(", ");
-        let _ = writeln!(
-            out,
-            "      zero {}: output direction ({direction}); bandwidth ≲ {} rad/s; ‖S‖∞ ≥ {}",
-            num(z.re),
-            num(l.bandwidth_limit_rad_s),
-            num(l.peak_sensitivity_bound())
-        );
-        let undershoot = l.undershoot_for_settling(LIMIT_SETTLING_TIME_S, LIMIT_SETTLING_BAND);
-        if z.im != 0.0 || undershoot < MATERIAL_UNDERSHOOT {
-            continue;
+    };
+    match &limits.tracked {
+        None => {}
+        Some(Err(why)) => {
+            let _ = writeln!(out, "    tracked channel: {why}");
         }
-        for (k, &o) in outputs.iter().enumerate() {
-            let excursion = l.excursion_for_ideal_step(k);
-            // with no other tracked output along the zero's direction, nothing can make up
-            // the zero: a step cannot rise at once at all
-            let rising = if excursion.is_finite() {
-                format!(
-                    "rising at once, it moves the other tracked outputs ≥ {} scale units",
-                    num(excursion)
-                )
-            } else {
-                "no other tracked output lies along this zero's direction, so it cannot rise at once".into()
-            };
+        Some(Ok(c)) => {
             let _ = writeln!(
                 out,
-                "        a step of {}: {rising}; with them held, settling in {LIMIT_SETTLING_TIME_S} s within ±{} % it undershoots ≥ {} %",
-                problem.outputs[o].name,
-                100.0 * LIMIT_SETTLING_BAND,
-                num(100.0 * undershoot)
+                "    tracked channel [{}] → [{}] (scaled): RHP poles [{}], RHP zeros [{}]",
+                names(&c.inputs, &problem.inputs),
+                names(&c.outputs, &problem.outputs),
+                values(&c.rhp_poles),
+                values(&c.zeros.iter().map(|l| l.zero.value()).collect::<Vec<_>>()),
             );
-        }
-        let along = outside_coupling(&whole, z)?;
-        for (j, a) in along.iter().enumerate() {
-            if !inputs.contains(&j) && *a > OUTSIDE_COUPLING_NOTE {
-                let _ = writeln!(
-                    out,
-                    "        input {} outside the channel reaches along this zero's direction ({} of its effect): the bounds bind a controller only as far as it leaves that input still",
-                    problem.inputs[j].name,
-                    num(*a)
-                );
+            for (l, along) in c.zeros.iter().zip(&c.along_zero) {
+                zero_lines(out, problem, c, l, along);
             }
         }
     }
+    for l in &limits.loops {
+        if let Some(why) = &l.unavailable {
+            let _ = writeln!(
+                out,
+                "    loop at {}: no zeros ({why})",
+                problem.inputs[l.input].name
+            );
+            continue;
+        }
+        let _ = writeln!(
+            out,
+            "    loop at {} through the structure's blend (initial values, other loops open): RHP poles [{}], RHP zeros [{}]{}",
+            problem.inputs[l.input].name,
+            values(&l.rhp_poles),
+            values(&l.zeros.iter().map(|z| z.zero.value()).collect::<Vec<_>>()),
+            if l.peak_sensitivity_bound > 1.0 {
+                format!(
+                    "; ‖S‖∞ ≥ {}, so its disk margin ≤ {} dB",
+                    num(l.peak_sensitivity_bound),
+                    num(l.disk_margin_ceiling_db)
+                )
+            } else {
+                String::new()
+            }
+        );
+    }
+    for u in &limits.unreachable {
+        let _ = writeln!(
+            out,
+            "    UNREACHABLE together: {} ({})",
+            u.requirements.join(" and "),
+            u.why
+        );
+    }
     Ok(())
+}
+
+/// The lines of one RHP zero of the tracked channel.
+fn zero_lines(
+    out: &mut String,
+    problem: &Problem,
+    c: &crate::synthesis::limits::ChannelLimits,
+    l: &crate::model::limits::ZeroLimit,
+    along: &[f64],
+) {
+    let z = &l.zero;
+    let direction = z
+        .output_direction
+        .iter()
+        .map(|y| num(y.re))
+        .collect::<Vec<_>>()
+        .join(", ");
+    let _ = writeln!(
+        out,
+        "      zero {}: output direction ({direction}); bandwidth ≲ {} rad/s; ‖S‖∞ ≥ {}",
+        num(z.re),
+        num(l.bandwidth_limit_rad_s),
+        num(l.peak_sensitivity_bound())
+    );
+    let undershoot = l.undershoot_for_settling(LIMIT_SETTLING_TIME_S, LIMIT_SETTLING_BAND);
+    if z.im != 0.0 || undershoot < MATERIAL_UNDERSHOOT {
+        return;
+    }
+    for (k, &o) in c.outputs.iter().enumerate() {
+        let excursion = l.excursion_for_ideal_step(k);
+        // with no other tracked output along the zero's direction, nothing can make up
+        // the zero: a step cannot rise at once at all
+        let rising = if excursion.is_finite() {
+            format!(
+                "rising at once, it moves the other tracked outputs ≥ {} scale units",
+                num(excursion)
+            )
+        } else {
+            "no other tracked output lies along this zero's direction, so it cannot rise at once"
+                .into()
+        };
+        let _ = writeln!(
+            out,
+            "        a step of {}: {rising}; with them held, settling in {LIMIT_SETTLING_TIME_S} s within ±{} % it undershoots ≥ {} %",
+            problem.outputs[o].name,
+            100.0 * LIMIT_SETTLING_BAND,
+            num(100.0 * undershoot)
+        );
+    }
+    for (j, a) in along.iter().enumerate() {
+        if !c.inputs.contains(&j) && *a > OUTSIDE_COUPLING_NOTE {
+            let _ = writeln!(
+                out,
+                "        input {} outside the channel reaches along this zero's direction ({} of its effect): the bounds bind a controller only as far as it leaves that input still",
+                problem.inputs[j].name,
+                num(*a)
+            );
+        }
+    }
 }
 
 /// The settling time and band the undershoot limit is quoted for (a fast short-period

@@ -87,7 +87,14 @@ pub fn sensitivity_bound(z: &Zero, p: &PoleDirection) -> (f64, f64) {
 
 /// The limits of every RHP zero of the square channel `g`.
 pub fn rhp_limits(g: &StateSpace) -> Result<Vec<ZeroLimit>, ModelError> {
-    let zeros = g.transmission_zeros()?;
+    // directions only for the RHP zeros: one on the axis may sit on a pole there (an
+    // integrator cancelled by a zero at s = 0), where G has no value
+    let zeros = g
+        .transmission_zero_values()?
+        .into_iter()
+        .filter(|z| z.re > super::AXIS_TOLERANCE * z.norm().max(1.0))
+        .map(|z| g.zero_at(z))
+        .collect::<Result<Vec<_>, _>>()?;
     let poles: Vec<PoleDirection> = g
         .pole_directions()?
         .into_iter()

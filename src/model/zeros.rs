@@ -104,6 +104,15 @@ impl StateSpace {
     /// The transmission zeros of this square system, in order of increasing |z|, each
     /// with its directions.
     pub fn transmission_zeros(&self) -> Result<Vec<Zero>, ModelError> {
+        self.transmission_zero_values()?
+            .into_iter()
+            .map(|z| self.zero_at(z))
+            .collect()
+    }
+
+    /// The transmission zeros' values, in order of increasing |z| (the finite generalized
+    /// eigenvalues of the Rosenbrock pencil).
+    pub fn transmission_zero_values(&self) -> Result<Vec<c64>, ModelError> {
         let (n, m, p) = (self.n_states(), self.n_inputs(), self.n_outputs());
         if m != p {
             return Err(ModelError::NotSquare {
@@ -144,11 +153,11 @@ impl StateSpace {
             })
             .collect();
         values.sort_by(|a, b| a.norm().total_cmp(&b.norm()).then(b.im.total_cmp(&a.im)));
-        values.into_iter().map(|z| self.zero_at(z)).collect()
+        Ok(values)
     }
 
-    /// The directions of G at z from its SVD.
-    fn zero_at(&self, z: c64) -> Result<Zero, ModelError> {
+    /// The zero at z with the directions of G(z) from its SVD (z must not be a pole).
+    pub fn zero_at(&self, z: c64) -> Result<Zero, ModelError> {
         let g = self.response_at(z)?;
         let svd = g.svd().map_err(|_| {
             ModelError::Linalg(crate::linalg::LinalgError::NoConvergence {

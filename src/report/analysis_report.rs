@@ -109,7 +109,83 @@ pub fn report_json(problem: &Problem, a: &Analysis) -> Value {
         },
         "warnings": a.warnings.iter().map(|w| w.to_string()).collect::<Vec<_>>(),
         "closed_loop": a.closed_loop.as_ref().map(closed_loop_json),
+        "limits": limits_json(problem),
     })
+}
+
+/// The limits of performance of every `[design]` structure
+/// ([`crate::synthesis::limits`]; the scaled signals), or why a structure has none.
+fn limits_json(problem: &Problem) -> Value {
+    let Some(d) = &problem.design else {
+        return json!([]);
+    };
+    let plant = match problem.nominal_scaled() {
+        Ok(p) => p,
+        Err(e) => return json!([{ "unavailable": e.to_string() }]),
+    };
+    json!(d
+        .structures
+        .iter()
+        .map(
+            |spec| match crate::synthesis::limits::structure_limits(problem, &plant, spec) {
+                Ok(l) => l.json(problem),
+                Err(e) => json!({ "structure": spec.name, "unavailable": e.to_string() }),
+            }
+        )
+        .collect::<Vec<_>>())
+}
+
+/// One line per `[design]` structure: its tracked channel's RHP zeros with the ‖S‖∞ bound,
+/// each input loop's disk-margin ceiling, and the stated requirements ruled out together.
+pub fn limits_text(problem: &Problem) -> String {
+    let Some(d) = &problem.design else {
+        return String::new();
+    };
+    let Ok(plant) = problem.nominal_scaled() else {
+        return String::new();
+    };
+    let mut out = String::new();
+    for spec in &d.structures {
+        let Ok(l) = crate::synthesis::limits::structure_limits(problem, &plant, spec) else {
+            continue;
+        };
+        let mut parts = Vec::new();
+        if let Some(Ok(c)) = &l.tracked {
+            parts.push(format!(
+                "tracked channel RHP zeros [{}] (‖S‖∞ ≥ {:.3})",
+                c.zeros
+                    .iter()
+                    .map(|z| format!("{:.4}", z.zero.value().norm()))
+                    .collect::<Vec<_>>()
+                    .join(", "),
+                c.zeros
+                    .iter()
+                    .map(|z| z.peak_sensitivity_bound())
+                    .fold(1.0, f64::max)
+            ));
+        }
+        for lp in l
+            .loops
+            .iter()
+            .filter(|lp| lp.disk_margin_ceiling_db.is_finite())
+        {
+            parts.push(format!(
+                "loop at {} (initial blend, other loops open) disk margin ≤ {:.2} dB",
+                problem.inputs[lp.input].name, lp.disk_margin_ceiling_db
+            ));
+        }
+        for u in &l.unreachable {
+            parts.push(format!(
+                "UNREACHABLE together: {} ({})",
+                u.requirements.join(" and "),
+                u.why
+            ));
+        }
+        if !parts.is_empty() {
+            out += &format!("Limits of `{}`: {}.\n", l.structure, parts.join("; "));
+        }
+    }
+    out
 }
 
 fn lft_mu_json(m: &crate::uncertainty::LftMu) -> Value {

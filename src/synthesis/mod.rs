@@ -18,7 +18,8 @@
 //!    step (optimal scalings per frequency), K step (gains), the dense check.
 //! 6. [`mod@certify`]: every requirement certified on the flexible uncertain plant (the
 //!    dense grid, the exact plant's checks) into one [`Certificate`] and its verdict.
-//! 7. [`pipeline`]: the run: the settings read from the problem file, the flexible LFT
+//! 7. [`limits`]: what the plant's RHP zeros and poles allow a structure before tuning.
+//! 8. [`pipeline`]: the run: the settings read from the problem file, the flexible LFT
 //!    built once (or taken from the analysis), each design start to end, and the baseline
 //!    `[controller]`.
 //!
@@ -27,6 +28,7 @@
 pub mod certify;
 pub mod controller;
 pub mod dk;
+pub mod limits;
 pub mod optim;
 pub mod pipeline;
 pub mod plant;
