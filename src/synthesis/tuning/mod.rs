@@ -154,6 +154,16 @@ pub struct ExactSearch<'a> {
     pub settings: CertifySettings,
 }
 
+/// The index robust stability's μ figures carry (no requirement of the file has it).
+const ROBUST_STABILITY: usize = usize::MAX;
+
+/// Halvings of a round's step back toward its start where the dense check finds μ above
+/// the held level; after the last, the round's start is kept.
+const DENSE_BACKTRACKS: usize = 5;
+
+/// Decades below the D–K's lowest design frequency that the tuner's μ grids reach.
+const TUNING_LOW_DECADES: i32 = 2;
+
 /// The margin the file's robust-stability requirement asks.
 fn stated_margin(problem: &Problem) -> f64 {
     problem
@@ -219,8 +229,25 @@ pub fn tune(
         omega_rad_s,
         margin: stated_margin(problem) * settings.mu_headroom,
     };
-    let mut grid = design_grid(dk, structure, dk.grid_points);
-    let dense = design_grid(dk, structure, dk.grid_points * dk.dense_factor);
+    // two decades below the design grid too: the tuner moves the slow poles (decay,
+    // phugoid), and μ's peak can follow them below the D–K's lowest frequency
+    let low = TUNING_LOW_DECADES;
+    let below = |points: usize| -> Vec<f64> {
+        let w0 = dk.omega_min_rad_s;
+        let mut g = crate::model::log_grid(w0 * 10f64.powi(-low), w0, points + 1);
+        g.pop();
+        g
+    };
+    let with_low = |mut g: Vec<f64>, points: usize| {
+        let at = usize::from(g.first() == Some(&0.0));
+        g.splice(at..at, below(points));
+        g
+    };
+    let mut grid = with_low(design_grid(dk, structure, dk.grid_points), 4 * low as usize);
+    let dense = with_low(
+        design_grid(dk, structure, dk.grid_points * dk.dense_factor),
+        4 * low as usize * dk.dense_factor,
+    );
     let mut worst: Vec<Vec<f64>> = Vec::new();
     let mut set = vec![plants.nominal.clone()];
     let mut x = x0.to_vec();
@@ -246,9 +273,13 @@ pub fn tune(
             .filter(|t| t.hard && t.value > 1.0)
             .map(|t| t.index)
             .collect();
+        // robust stability is always held, never traded against the other hard figures:
+        // minimized beside them by their largest, a slightly missed μ could rise up to it
         let minimized = |t: &Tuned| match phase {
             Phase::Soft => !t.hard,
-            Phase::Feasibility => t.hard && missed.contains(&t.index),
+            Phase::Feasibility => {
+                t.hard && t.index != ROBUST_STABILITY && missed.contains(&t.index)
+            }
         };
         let level = match phase {
             Phase::Soft => soft,
@@ -291,7 +322,23 @@ pub fn tune(
             Ok(Some(ps.into_iter().filter(|p| p.value >= floor).collect()))
         };
         let r = minimize_max(pieces, &map.to_z(&x), &settings.minimax)?;
-        let xn = map.to_x(&r.z).0;
+        // the round held μ at the design frequencies only: back toward its start until
+        // the dense check finds no μ above the held level between them either
+        let mut xn = map.to_x(&r.z).0;
+        let mut halvings = 0;
+        loop {
+            let d = d_step(&round, &xn, None, None)?;
+            let above =
+                dense_peak_above(model, structure, &xn, &d, &dense, 1.0 / held.margin, &dk.mu)?;
+            if above.is_none() || halvings == DENSE_BACKTRACKS {
+                if above.is_some() {
+                    xn = x.clone();
+                }
+                break;
+            }
+            halvings += 1;
+            xn = xn.iter().zip(&x).map(|(a, b)| b + 0.5 * (a - b)).collect();
+        }
         let moved = xn
             .iter()
             .zip(&x)
@@ -424,7 +471,7 @@ impl Held<'_> {
                 // φ_k = μ̄_k²: margin · μ̄_k, ∂ = margin ∂φ_k / (2 μ̄_k)
                 let m = p.value.max(0.0).sqrt();
                 Tuned {
-                    index: usize::MAX,
+                    index: ROBUST_STABILITY,
                     hard: true,
                     value: margin * m,
                     gradient: p
@@ -478,9 +525,12 @@ fn search_worst(
                 .map(|f| f.value)
                 .fold(f64::NEG_INFINITY, f64::max);
             let w = t.worst();
+            // a pole figure stays finite on an unstable loop, where the other figures do
+            // not exist: such a plant is robust stability's, not a worst plant to hold
             if w.normalized.is_finite()
                 && w.normalized > held + NEW_WORST_ABOVE
                 && !out.contains(&w.delta)
+                && exact.at(&w.delta)?.stable
             {
                 out.push(w.delta.clone());
             }
