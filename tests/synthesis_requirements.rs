@@ -9,6 +9,9 @@
 //! - pole damping and decay of a known pair;
 //! - the validation of bad requirement tables: file, line, column and field.
 
+#[path = "common/design_run.rs"]
+mod design_run;
+
 use hsv_synth::problem::requirements::{LoopPoint, RequirementKind};
 use hsv_synth::problem::Problem;
 use hsv_synth::synthesis::certify::exact_plant::ExactClosedLoop;
@@ -382,22 +385,9 @@ gain_margin_db = 3.0
 /// the output alike.
 #[test]
 fn worst_case_disk_certificate_has_the_closed_form_and_never_exceeds_the_samples() {
-    let dir = std::env::temp_dir().join(format!("hsv_disk_cert_{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
-    let file = dir.join("static.toml");
-    std::fs::write(&file, UNCERTAIN_STATIC).unwrap();
-    let out = std::process::Command::new(env!("CARGO_BIN_EXE_hsv-synth"))
-        .args(["design", "--quiet", "--out"])
-        .arg(dir.join("out"))
-        .arg(&file)
-        .output()
-        .unwrap();
-    let text =
-        String::from_utf8_lossy(&out.stdout).to_string() + &String::from_utf8_lossy(&out.stderr);
-    assert_eq!(out.status.code(), Some(0), "{text}");
-    let report: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(dir.join("out/report.json")).unwrap())
-            .unwrap();
+    let run = design_run::design("uncertain_static", UNCERTAIN_STATIC);
+    let (text, report) = (&run.text, &run.report);
+    assert_eq!(run.code, Some(0), "{text}");
     let flexible = &report["design"]["flexible"];
     let g = flexible["parameters"][0]["value"].as_f64().unwrap();
     let disk = |c: f64| {
@@ -442,5 +432,4 @@ fn worst_case_disk_certificate_has_the_closed_form_and_never_exceeds_the_samples
         assert!(certified <= sampled && sampled <= nominal, "{name}");
         assert_eq!(r["met"], true, "{r}");
     }
-    std::fs::remove_dir_all(&dir).ok();
 }

@@ -9,6 +9,9 @@
 //!   compute them without any derivative;
 //! - a textbook problem tuned to one requirement reaches its closed-form optimum.
 
+#[path = "common/design_run.rs"]
+mod design_run;
+
 use hsv_synth::problem::Problem;
 use hsv_synth::synthesis::certify::exact_plant::ExactClosedLoop;
 use hsv_synth::synthesis::dk::stabilize::{stabilize, StabilizeSettings};
@@ -228,22 +231,9 @@ over = "nominal"
 
 #[test]
 fn an_integrating_loop_tuned_for_speed_under_a_damping_floor_reaches_k_9() {
-    let dir = std::env::temp_dir().join(format!("hsv_tuning_{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
-    let file = dir.join("integrating.toml");
-    std::fs::write(&file, INTEGRATING).unwrap();
-    let out = std::process::Command::new(env!("CARGO_BIN_EXE_hsv-synth"))
-        .args(["design", "--quiet", "--out"])
-        .arg(dir.join("out"))
-        .arg(&file)
-        .output()
-        .unwrap();
-    let text =
-        String::from_utf8_lossy(&out.stdout).to_string() + &String::from_utf8_lossy(&out.stderr);
-    assert!(out.status.code().is_some_and(|c| c <= 1), "{text}");
-    let report: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(dir.join("out/report.json")).unwrap())
-            .unwrap();
+    let run = design_run::design("integrating", INTEGRATING);
+    let (text, report) = (&run.text, &run.report);
+    assert!(run.code.is_some_and(|c| c <= 1), "{text}");
     let flexible = &report["design"]["flexible"];
     assert!(!flexible["tuning"].is_null(), "{text}");
     let k = flexible["parameters"]
@@ -265,5 +255,4 @@ fn an_integrating_loop_tuned_for_speed_under_a_damping_floor_reaches_k_9() {
         .find(|r| r["name"] == "damped")
         .unwrap();
     assert_eq!(damped["met"], true, "{damped}");
-    std::fs::remove_dir_all(&dir).ok();
 }

@@ -7,7 +7,7 @@
 //!   excursion an at-once step forces on the other tracked outputs, and the undershoot a
 //!   step settled in 5 s with the others held must show;
 //! - the loop at each plant input through the structure's feedback blend at its initial
-//!   values, the other loops open: L_i(s) = K_u[i, :](s) G[:, i](s) (u = K_u y), its RHP
+//!   values, the other loops open: L_i(s) = K_u\[i, :\](s) G\[:, i\](s) (u = K_u y), its RHP
 //!   poles and zeros, the same bounds, and the disk a loop with that ‖S‖∞ can have at
 //!   most: |S − T| = |2S − 1| ≥ 2|S| − 1, so α ≤ 2/(2‖S‖∞ − 1);
 //! - the stated requirements no controller can meet together, by the interpolation
@@ -142,7 +142,7 @@ fn rhp_poles(g: &StateSpace) -> Result<Vec<c64>, SynthesisError> {
         .collect())
 }
 
-/// L_i = K_u[i, :] G[:, i] for every plant input the law drives, at the structure's
+/// L_i = K_u\[i, :\] G\[:, i\] for every plant input the law drives, at the structure's
 /// initial values: x = [x_g; x_k], ẋ_g = A x_g + b_i u, ẋ_k = A_k x_k + B_k (C x_g + d_i u),
 /// y = C_k,i x_k + D_k,i (C x_g + d_i u).
 fn input_loops(
