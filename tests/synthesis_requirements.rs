@@ -431,5 +431,28 @@ fn worst_case_disk_certificate_has_the_closed_form_and_never_exceeds_the_samples
         );
         assert!(certified <= sampled && sampled <= nominal, "{name}");
         assert_eq!(r["met"], true, "{r}");
+        // the cover it rests on, in report.json: [0, ∞] in contiguous intervals, each at
+        // most the level whose disk α_tried/level is the certified one
+        let covers = r["certified"]["covers"].as_array().unwrap();
+        assert_eq!(covers.len(), 1, "{name}");
+        let cover = &covers[0]["axis_certificate"];
+        let upper = cover["upper"].as_f64().unwrap();
+        let tried = covers[0]["alpha"].as_f64().unwrap();
+        assert!(
+            (tried / upper - certified).abs() < 1e-9 * certified,
+            "{name}"
+        );
+        let intervals = cover["intervals"].as_array().unwrap();
+        assert_eq!(intervals[0]["omega_lo_rad_s"].as_f64(), Some(0.0), "{name}");
+        assert!(
+            intervals.last().unwrap()["omega_hi_rad_s"].is_null(),
+            "{name}"
+        );
+        for w in intervals.windows(2) {
+            assert_eq!(w[0]["omega_hi_rad_s"], w[1]["omega_lo_rad_s"], "{name}");
+        }
+        assert!(intervals
+            .iter()
+            .all(|i| i["beta"].as_f64().unwrap() <= upper));
     }
 }

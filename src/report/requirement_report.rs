@@ -113,7 +113,7 @@ pub fn requirements_json(d: &Design, outputs: &[Signal]) -> Value {
                     "hard": t.spec.hard,
                     "nominal": at_json(&t.nominal, &names),
                     "worst": worst,
-                    "certified": t.certified.as_ref().map(|c| json!({"figure": figure_json(&c.figure), "by": c.by})),
+                    "certified": t.certified.as_ref().map(|c| json!({"figure": figure_json(&c.figure), "by": c.by, "covers": c.covers})),
                     "normalized": finite(t.normalized),
                     "met": t.met,
                     "time_s": t.time_s,

@@ -150,6 +150,20 @@ pub struct CertifiedBound {
     pub figure: Figure,
     /// what certifies it
     pub by: String,
+    /// the covers of the whole frequency axis it rests on, where they are its own (a disk
+    /// margin's, one per loop; robust stability's cover is the design's `axis_certificate`)
+    pub covers: Vec<LoopCover>,
+}
+
+/// The axis cover of μ of one loop's disk beside the parameters' blocks
+/// ([`super::disk_margin::certified_disk`]).
+#[derive(Debug, Clone, Serialize)]
+pub struct LoopCover {
+    /// the loop (or "all N loops at the …")
+    pub loops: String,
+    /// the disk size the μ problem was set at
+    pub alpha: f64,
+    pub axis_certificate: crate::mu::axis::AxisCertificate,
 }
 
 /// One stated requirement checked for one design.

@@ -33,7 +33,7 @@ use crate::mu::dscale::upper_complex;
 use crate::mu::structure::{Block, BlockStructure};
 use crate::mu::MuSettings;
 use crate::model::{log_grid, FrequencyResponder};
-use crate::mu::axis::{axis_certificate, AxisSettings, AxisSystem};
+use crate::mu::axis::{axis_certificate, AxisCertificate, AxisSettings, AxisSystem};
 use crate::mu::{refine_peaks, LOCAL_PEAK_SHARE, MAX_LOCAL_PEAKS};
 use crate::problem::requirements::{LoopPoint, Over, RequirementKind, RequirementSpec};
 use crate::problem::Problem;
@@ -41,7 +41,7 @@ use crate::synthesis::certify::certificate::{Certified, Failure};
 use crate::synthesis::controller::structure::TunableStructure;
 use crate::synthesis::plant::q::sweep_q;
 use crate::synthesis::requirement::check::{
-    check, CertifiedBound, Curves, Figure, Figures, TargetCheck,
+    check, CertifiedBound, Curves, Figure, Figures, LoopCover, TargetCheck,
 };
 use crate::synthesis::requirement::contract::{Certification, Requirement, Tuned, TuningPoint};
 use crate::synthesis::requirement::response::{Loops, Sensitivity};
@@ -365,6 +365,8 @@ pub struct CertifiedDisk {
     pub mu_upper: f64,
     /// why no cover over the whole axis was given (then `alpha` is 0)
     pub unavailable: Option<String>,
+    /// the cover
+    pub cover: Option<AxisCertificate>,
 }
 
 /// sup over [0, ∞] of μ of Q(s) with the disks of `signals` at size `alpha`
@@ -376,7 +378,7 @@ fn disk_mu_upper(
     at: LoopPoint,
     signals: &[usize],
     alpha: f64,
-) -> Result<Option<Result<f64, String>>, SynthesisError> {
+) -> Result<Option<Result<AxisCertificate, String>>, SynthesisError> {
     let Some((q, blocks)) = on
         .model
         .disk_state_space(on.structure, on.x, at, signals, alpha)?
@@ -403,7 +405,6 @@ fn disk_mu_upper(
     Ok(Some(
         AxisSystem::new(&q, &blocks)
             .and_then(|system| axis_certificate(&system, &sweep, &AxisSettings::default()))
-            .map(|c| c.upper)
             .map_err(|e| e.to_string()),
     ))
 }
@@ -423,12 +424,14 @@ pub fn certified_disk(
             alpha_tried: required,
             mu_upper: f64::INFINITY,
             unavailable: Some(why),
+            cover: None,
         },
-        Ok(m) => CertifiedDisk {
-            alpha: if m < 1.0 { required / m } else { 0.0 },
+        Ok(c) => CertifiedDisk {
+            alpha: if c.upper < 1.0 { required / c.upper } else { 0.0 },
             alpha_tried: required,
-            mu_upper: m,
+            mu_upper: c.upper,
             unavailable: None,
+            cover: Some(c),
         },
     }))
 }
@@ -480,8 +483,19 @@ fn certified_bound(
     let figure = Figure::at_least("gain_margin_db", gain_margin_db(a), db)
         .normalized_as(if a > 0.0 { need / a } else { f64::INFINITY })
         .with_note(format!("worst {worst_name}; {}", notes.join("; ")));
+    let covers = found
+        .iter()
+        .filter_map(|(name, c)| {
+            c.cover.as_ref().map(|cover| LoopCover {
+                loops: name.clone(),
+                alpha: c.alpha_tried,
+                axis_certificate: cover.clone(),
+            })
+        })
+        .collect();
     Ok(Some(CertifiedBound {
         figure,
+        covers,
         by: "μ over the whole frequency axis with each disk's complex scalar beside the parameters' blocks, on the exact LFT".into(),
     }))
 }

@@ -146,6 +146,7 @@ fn target_check(
         certified: Some(CertifiedBound {
             figure: certified,
             by: lft,
+            covers: Vec::new(),
         }),
         normalized,
         met: normalized <= 1.0,
