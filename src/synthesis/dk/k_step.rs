@@ -116,21 +116,7 @@ fn reoptimized_step(
     d: &SweepResult,
 ) -> Result<(Vec<f64>, KStep), SynthesisError> {
     let settings = round.settings;
-    let objective = BoundObjective {
-        model: round.model,
-        structure: round.structure,
-        plant: &round.plant,
-        columns: round.columns.clone(),
-        nominal_margin_rad_s: settings.nominal_margin_rad_s,
-        mu: settings.mu,
-        cache: std::sync::Mutex::new(
-            d.bounds
-                .iter()
-                .map(|b| (b.clone(), HeldScaling::of(b, &round.model.blocks)))
-                .collect(),
-        ),
-        searches: Default::default(),
-    };
+    let objective = BoundObjective::on(round, d);
     let map = BoxMap::new(&round.structure.coordinates(), x);
     let r = minimize_max(
         |z, tol| {

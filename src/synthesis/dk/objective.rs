@@ -17,7 +17,7 @@ use std::sync::Mutex;
 
 use crate::linalg::CMat;
 use crate::mu::scaling::HeldScaling;
-use crate::mu::{mu_bounds, MuBounds, MuSettings, WarmStart};
+use crate::mu::{mu_bounds, MuBounds, MuSettings, SweepResult, WarmStart};
 use crate::synthesis::controller::structure::TunableStructure;
 use crate::synthesis::dk::gradient::{bound_gradient, dual_gradient};
 use crate::synthesis::dk::stabilize::abscissa_at;
@@ -138,6 +138,28 @@ fn floor(best: f64, tolerance: f64) -> f64 {
         best - tolerance * best.abs().max(1.0)
     } else {
         best
+    }
+}
+
+impl<'a> BoundObjective<'a> {
+    /// The bound on `round`'s grid, its scalings started from the sweep `d` of that grid
+    /// (a D step).
+    pub fn on(round: &'a crate::synthesis::dk::round::Round<'a>, d: &SweepResult) -> Self {
+        Self {
+            model: round.model,
+            structure: round.structure,
+            plant: &round.plant,
+            columns: round.columns.clone(),
+            nominal_margin_rad_s: round.settings.nominal_margin_rad_s,
+            mu: round.settings.mu,
+            cache: Mutex::new(
+                d.bounds
+                    .iter()
+                    .map(|b| (b.clone(), HeldScaling::of(b, &round.model.blocks)))
+                    .collect(),
+            ),
+            searches: Default::default(),
+        }
     }
 }
 

@@ -212,11 +212,12 @@ impl DesignModel {
         let (Some(lft), None) = (&self.lft, &self.performance) else {
             return Ok(None);
         };
-        let law = structure.feedback_realization(x)?;
-        let law = StateSpace::new(law.A, law.B, law.C, law.D)?;
-        let q22 = crate::uncertainty::q22_realization::q22_realization(lft, &law)?;
-        let columns = self.column_ranges();
-        Ok(Some(q22.scaled(&columns, &vec![1.0; columns.len()])?))
+        Ok(Some(closed_scaled(
+            lft,
+            structure,
+            x,
+            &self.column_ranges(),
+        )?))
     }
 
     /// Q(s) with the disk channels of the loops `signals` at `at` after the parameters'
@@ -235,9 +236,6 @@ impl DesignModel {
             return Ok(None);
         };
         let with_disks = super::disk_channel::with_disk_channels(lft, at, signals);
-        let law = structure.feedback_realization(x)?;
-        let law = StateSpace::new(law.A, law.B, law.C, law.D)?;
-        let q = crate::uncertainty::q22_realization::q22_realization(&with_disks, &law)?;
         let mut columns = self.column_ranges();
         columns.extend(std::iter::repeat_n(alpha / 2.0, signals.len()));
         let mut blocks = self.blocks.blocks().to_vec();
@@ -246,7 +244,7 @@ impl DesignModel {
             signals.len(),
         ));
         Ok(Some((
-            q.scaled(&columns, &vec![1.0; columns.len()])?,
+            closed_scaled(&with_disks, structure, x, &columns)?,
             BlockStructure::new(blocks).map_err(SynthesisError::Mu)?,
         )))
     }
@@ -297,6 +295,20 @@ impl DesignModel {
             }
         }
     }
+}
+
+/// Q22 of `lft` under the structure's feedback law at x, its columns scaled by `columns`
+/// ([`crate::uncertainty::q22_realization`]).
+fn closed_scaled(
+    lft: &LftModel,
+    structure: &TunableStructure,
+    x: &[f64],
+    columns: &[f64],
+) -> Result<StateSpace, SynthesisError> {
+    let law = structure.feedback_realization(x)?;
+    let law = StateSpace::new(law.A, law.B, law.C, law.D)?;
+    let q22 = crate::uncertainty::q22_realization::q22_realization(lft, &law)?;
+    Ok(q22.scaled(columns, &vec![1.0; columns.len()])?)
 }
 
 fn blocks_of(channels: &[ParameterChannel]) -> Result<BlockStructure, SynthesisError> {
