@@ -353,35 +353,50 @@ impl Requirement for DiskMargins {
 
 /// Frequencies of the sweep whose scalings start the worst-case disk's axis cover (the
 /// cover proves every frequency between them).
-const CERTIFY_POINTS: usize = 50;
+pub const CERTIFY_POINTS: usize = 50;
 
-/// The μ-certified worst-case disk size over the box of a loop (or of all loops at once):
-/// the largest α the certificate proves, 0 where it proves none.
+/// The μ-certified worst-case disk over the box of a loop (or of all loops at once): the
+/// cover of the whole axis at the disk size tried.
 #[derive(Debug, Clone)]
 pub struct CertifiedDisk {
-    pub alpha: f64,
-    /// the disk size μ was computed at, and sup_ω μ there (over the whole axis)
+    /// the disk size μ was computed at
     pub alpha_tried: f64,
-    pub mu_upper: f64,
-    /// why no cover over the whole axis was given (then `alpha` is 0)
-    pub unavailable: Option<String>,
-    /// the cover
-    pub cover: Option<AxisCertificate>,
+    /// the cover of [0, ∞] at that size, or why none was given
+    pub cover: Result<AxisCertificate, String>,
 }
 
-/// sup over [0, ∞] of μ of Q(s) with the disks of `signals` at size `alpha`
-/// ([`crate::synthesis::plant::disk_channel`]), from a sweep of [`CERTIFY_POINTS`]
-/// frequencies and its refined peaks; Err(why) where no cover can be given, None for a
-/// model without an LFT state space.
-fn disk_mu_upper(
+impl CertifiedDisk {
+    /// sup_ω μ ≤ this (∞ without a cover).
+    pub fn mu_upper(&self) -> f64 {
+        self.cover.as_ref().map_or(f64::INFINITY, |c| c.upper)
+    }
+
+    /// The largest disk proved on the box: α_tried/μ̄ where μ̄ < 1, else 0.
+    pub fn alpha(&self) -> f64 {
+        let m = self.mu_upper();
+        if m < 1.0 {
+            self.alpha_tried / m
+        } else {
+            0.0
+        }
+    }
+}
+
+/// The worst-case disk over the box of `signals`: μ of Q(s) with their disks at the
+/// required size α_req ([`crate::synthesis::plant::disk_channel`]) bounded over the whole
+/// axis by a cover started from a sweep of [`CERTIFY_POINTS`] frequencies and its refined
+/// peaks, sup_ω μ ≤ m; m < 1 proves the disk α_req/m on the whole box (the box scaled by
+/// 1/m contains it), m ≥ 1 proves no disk of the required size. None for a model
+/// without an LFT state space.
+pub fn certified_disk(
     on: &Certification<'_>,
     at: LoopPoint,
     signals: &[usize],
-    alpha: f64,
-) -> Result<Option<Result<AxisCertificate, String>>, SynthesisError> {
+    required: f64,
+) -> Result<Option<CertifiedDisk>, SynthesisError> {
     let Some((q, blocks)) = on
         .model
-        .disk_state_space(on.structure, on.x, at, signals, alpha)?
+        .disk_state_space(on.structure, on.x, at, signals, required)?
     else {
         return Ok(None);
     };
@@ -402,37 +417,11 @@ fn disk_mu_upper(
     };
     let mut sweep = sweep_q(&w, &on_grid, &blocks, &mu, None)?;
     refine_peaks(&mut sweep, q_of, &blocks, &mu, LOCAL_PEAK_SHARE, MAX_LOCAL_PEAKS)?;
-    Ok(Some(
-        AxisSystem::new(&q, &blocks)
+    Ok(Some(CertifiedDisk {
+        alpha_tried: required,
+        cover: AxisSystem::new(&q, &blocks)
             .and_then(|system| axis_certificate(&system, &sweep, &AxisSettings::default()))
             .map_err(|e| e.to_string()),
-    ))
-}
-
-/// The worst-case disk over the box of `signals`: μ at the required size α_req gives
-/// sup_ω μ ≤ m over the whole axis; m < 1 proves the disk α_req/m on the whole box (the
-/// box scaled by 1/m contains it), m ≥ 1 proves no disk of the required size.
-pub fn certified_disk(
-    on: &Certification<'_>,
-    at: LoopPoint,
-    signals: &[usize],
-    required: f64,
-) -> Result<Option<CertifiedDisk>, SynthesisError> {
-    Ok(disk_mu_upper(on, at, signals, required)?.map(|m| match m {
-        Err(why) => CertifiedDisk {
-            alpha: 0.0,
-            alpha_tried: required,
-            mu_upper: f64::INFINITY,
-            unavailable: Some(why),
-            cover: None,
-        },
-        Ok(c) => CertifiedDisk {
-            alpha: if c.upper < 1.0 { required / c.upper } else { 0.0 },
-            alpha_tried: required,
-            mu_upper: c.upper,
-            unavailable: None,
-            cover: Some(c),
-        },
     }))
 }
 
@@ -461,32 +450,35 @@ fn certified_bound(
     }
     let Some((worst_name, worst)) = found
         .iter()
-        .min_by(|a, b| a.1.alpha.total_cmp(&b.1.alpha))
+        .min_by(|a, b| a.1.alpha().total_cmp(&b.1.alpha()))
     else {
         return Ok(None);
     };
     let notes: Vec<String> = found
         .iter()
-        .map(|(name, c)| match &c.unavailable {
-            Some(why) => format!("{name}: no cover of the axis ({why})"),
-            None if c.alpha > 0.0 => format!(
+        .map(|(name, c)| match &c.cover {
+            Err(why) => format!("{name}: no cover of the axis ({why})"),
+            Ok(_) if c.alpha() > 0.0 => format!(
                 "{name}: α ≥ {:.4} (μ ≤ {:.4} at α = {:.4})",
-                c.alpha, c.mu_upper, c.alpha_tried
+                c.alpha(),
+                c.mu_upper(),
+                c.alpha_tried
             ),
-            None => format!(
+            Ok(_) => format!(
                 "{name}: the target's disk not proved (μ ≤ {:.4} at α = {:.4}, not below 1)",
-                c.mu_upper, c.alpha_tried
+                c.mu_upper(),
+                c.alpha_tried
             ),
         })
         .collect();
-    let a = worst.alpha;
+    let a = worst.alpha();
     let figure = Figure::at_least("gain_margin_db", gain_margin_db(a), db)
         .normalized_as(if a > 0.0 { need / a } else { f64::INFINITY })
         .with_note(format!("worst {worst_name}; {}", notes.join("; ")));
     let covers = found
         .iter()
         .filter_map(|(name, c)| {
-            c.cover.as_ref().map(|cover| LoopCover {
+            c.cover.as_ref().ok().map(|cover| LoopCover {
                 loops: name.clone(),
                 alpha: c.alpha_tried,
                 axis_certificate: cover.clone(),

@@ -35,7 +35,6 @@
 use std::time::Instant;
 
 use crate::model::StateSpace;
-use crate::mu::scaling::HeldScaling;
 use crate::problem::requirements::{Over, RequirementKind, DEFAULT_ROBUST_STABILITY_MARGIN};
 use crate::problem::Problem;
 use crate::synthesis::certify::exact_plant::ExactClosedLoop;
@@ -231,23 +230,22 @@ pub fn tune(
     };
     // two decades below the design grid too: the tuner moves the slow poles (decay,
     // phugoid), and μ's peak can follow them below the D–K's lowest frequency
-    let low = TUNING_LOW_DECADES;
-    let below = |points: usize| -> Vec<f64> {
+    // (4 points a decade, times the dense factor for the dense grid), after ω = 0
+    let grid_with_low = |points: usize, per_decade: usize| {
         let w0 = dk.omega_min_rad_s;
-        let mut g = crate::model::log_grid(w0 * 10f64.powi(-low), w0, points + 1);
-        g.pop();
-        g
-    };
-    let with_low = |mut g: Vec<f64>, points: usize| {
+        let mut low = crate::model::log_grid(
+            w0 * 10f64.powi(-TUNING_LOW_DECADES),
+            w0,
+            per_decade * TUNING_LOW_DECADES as usize + 1,
+        );
+        low.pop();
+        let mut g = design_grid(dk, structure, points);
         let at = usize::from(g.first() == Some(&0.0));
-        g.splice(at..at, below(points));
+        g.splice(at..at, low);
         g
     };
-    let mut grid = with_low(design_grid(dk, structure, dk.grid_points), 4 * low as usize);
-    let dense = with_low(
-        design_grid(dk, structure, dk.grid_points * dk.dense_factor),
-        4 * low as usize * dk.dense_factor,
-    );
+    let mut grid = grid_with_low(dk.grid_points, 4);
+    let dense = grid_with_low(dk.grid_points * dk.dense_factor, 4 * dk.dense_factor);
     let mut worst: Vec<Vec<f64>> = Vec::new();
     let mut set = vec![plants.nominal.clone()];
     let mut x = x0.to_vec();
@@ -325,19 +323,19 @@ pub fn tune(
         // the round held μ at the design frequencies only: back toward its start until
         // the dense check finds no μ above the held level between them either
         let mut xn = map.to_x(&r.z).0;
-        let mut halvings = 0;
-        loop {
-            let d = d_step(&round, &xn, None, None)?;
+        let mut d = d_step(&round, &xn, None, None)?;
+        for halving in 0..=DENSE_BACKTRACKS {
             let above =
                 dense_peak_above(model, structure, &xn, &d, &dense, 1.0 / held.margin, &dk.mu)?;
-            if above.is_none() || halvings == DENSE_BACKTRACKS {
-                if above.is_some() {
-                    xn = x.clone();
-                }
+            if above.is_none() {
                 break;
             }
-            halvings += 1;
-            xn = xn.iter().zip(&x).map(|(a, b)| b + 0.5 * (a - b)).collect();
+            xn = if halving == DENSE_BACKTRACKS {
+                x.clone()
+            } else {
+                xn.iter().zip(&x).map(|(a, b)| b + 0.5 * (a - b)).collect()
+            };
+            d = d_step(&round, &xn, None, None)?;
         }
         let moved = xn
             .iter()
@@ -347,8 +345,8 @@ pub fn tune(
             .sqrt();
         x = xn;
         let after = held.figures(&mu, &x, &set, 0.0)?.unwrap_or_default();
-        // a μ peak between the design frequencies grows the grid there (the D–K rule)
-        let d = d_step(&round, &x, None, None)?;
+        // a μ peak between the design frequencies grows the grid there (the D–K rule), d
+        // being the D step at x
         let threshold = d.peak.bounds.upper * (1.0 + dk.growth_threshold);
         let grown = match dense_peak_above(model, structure, &x, &d, &dense, threshold, &dk.mu)? {
             Some(j) => {
@@ -414,22 +412,7 @@ fn bound_objective<'r>(
     round: &'r Round<'r>,
     x: &[f64],
 ) -> Result<BoundObjective<'r>, SynthesisError> {
-    let d = d_step(round, x, None, None)?;
-    Ok(BoundObjective {
-        model: round.model,
-        structure: round.structure,
-        plant: &round.plant,
-        columns: round.columns.clone(),
-        nominal_margin_rad_s: round.settings.nominal_margin_rad_s,
-        mu: round.settings.mu,
-        cache: std::sync::Mutex::new(
-            d.bounds
-                .iter()
-                .map(|b| (b.clone(), HeldScaling::of(b, &round.model.blocks)))
-                .collect(),
-        ),
-        searches: Default::default(),
-    })
+    Ok(BoundObjective::on(round, &d_step(round, x, None, None)?))
 }
 
 /// What every round holds: the requirements, their grids and the μ margin.
